@@ -1,0 +1,143 @@
+"""Parameter sets with documented SI defaults, each overridable from a scene table.
+
+Each dataclass field's metadata gives the valid range (``range``: inclusive bounds, None
+for open) or the valid choices; ``warp_rover.scene`` validates scene tables against them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+__all__ = [
+    "PlannerParams",
+    "SimulationParams",
+    "SoilParams",
+    "VehicleParams",
+    "preset_vehicle",
+]
+
+
+def _f(default, lo=None, hi=None, doc=""):
+    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The articulated six-wheeled rover. Lengths [m], masses [kg], torques [N·m].
+
+    Bodies: a chassis box, three axles (front, middle, rear) on passive roll joints, and
+    six driven wheels. Inertia tensors follow from these shapes (solid box and solid
+    cylinders).
+
+    The motor torque limit defaults to 150 N·m, not the 60 N·m of a first sizing: a skid
+    turn on μ = 0.8 needs about 89 N·m on each middle wheel, and at 60 N·m every motor
+    saturates and the rover barely turns (shared/reference/rover-mechanics.md).
+    """
+
+    chassis_size: tuple[float, float, float] = (1.6, 0.9, 0.3)
+    chassis_mass: float = _f(180.0, 1.0, 1e4)
+    chassis_height: float = _f(0.25, 0.0, 2.0, "chassis centre above the axle line")
+    axle_spacing: float = _f(0.7, 0.1, 5.0, "distance between neighbouring axles")
+    axle_mass: float = _f(15.0, 0.1, 1e3)
+    axle_length: float = _f(0.9, 0.1, 5.0)
+    axle_radius: float = _f(0.05, 0.005, 0.5)
+    wheel_radius: float = _f(0.25, 0.05, 2.0)
+    wheel_width: float = _f(0.2, 0.02, 1.0)
+    wheel_mass: float = _f(8.0, 0.1, 500.0)
+    track: float = _f(1.1, 0.2, 5.0, "lateral distance between left and right wheels")
+    motor_torque_limit: float = _f(150.0, 0.0, 1e4)
+    brake_torque_limit: float = _f(400.0, 0.0, 1e5)
+    motor_kp: float = _f(300.0, 0.0, 1e5, "wheel angle gain [N·m/rad] of the speed PD")
+    motor_kd: float = _f(60.0, 0.0, 1e4, "wheel speed gain [N·m·s/rad] of the speed PD")
+    roll_limit_deg: float = _f(25.0, 0.0, 90.0)
+    roll_stiffness: float = _f(4000.0, 0.0, 1e7, "centring spring of each axle roll joint")
+    roll_damping: float = _f(200.0, 0.0, 1e6)
+    roll_limit_stiffness: float = _f(4.0e4, 0.0, 1e8, "stop spring past the roll limit")
+    joint_stiffness: float = _f(4.0e5, 1e2, 1e9, "point-pair connector stiffness [N/m]")
+    joint_damping: float = _f(1500.0, 0.0, 1e7, "point-pair connector damping [N·s/m]")
+    max_speed: float = _f(1.2, 0.05, 20.0, "top speed [m/s]")
+
+    @property
+    def total_mass(self) -> float:
+        return self.chassis_mass + 3.0 * self.axle_mass + 6.0 * self.wheel_mass
+
+
+def preset_vehicle(name: str) -> VehicleParams:
+    """Return the named preset. Only ``six-wheel`` exists today."""
+    if name != "six-wheel":
+        raise KeyError(name)
+    return VehicleParams()
+
+
+@dataclass(frozen=True)
+class SoilParams:
+    """The particle terrain. Defaults model a firm soil layer 0.3 m deep.
+
+    ``sphere_radius`` 0 means 2.5 × spacing, which keeps the covering error near 1 cm at
+    the default 0.1 m spacing.
+    """
+
+    density: float = _f(1600.0, 1.0, 2e4, "soil density [kg/m³]")
+    depth: float = _f(0.3, 0.01, 10.0, "active layer depth [m]: particle mass = ρ·s²·depth")
+    sphere_radius: float = _f(0.0, 0.0, 5.0, "non-penetration shell radius [m]")
+    anchor_stiffness: float = _f(3.0e4, 1.0, 1e9, "spring to the rest position [N/m]")
+    anchor_damping: float = _f(300.0, 0.0, 1e7, "[N·s/m]")
+    neighbor_stiffness: float = _f(1.0e4, 0.0, 1e9, "spring to each of 8 neighbours [N/m]")
+    neighbor_damping: float = _f(60.0, 0.0, 1e7, "[N·s/m]")
+
+
+@dataclass(frozen=True)
+class SimulationParams:
+    """Time step, contact law and divergence bounds of the physical level."""
+
+    dt: float = _f(1.0e-3, 1e-5, 5e-3, "time step [s]")
+    settle_s: float = _f(0.6, 0.0, 10.0, "settling time before a program starts [s]")
+    contact_stiffness: float = _f(6.0e4, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
+    contact_damping: float = _f(600.0, 0.0, 1e7, "normal damping [N·s/m]")
+    tangential_stiffness: float = _f(4.0e4, 1.0, 1e9, "GRIP spring stiffness [N/m]")
+    tangential_damping: float = _f(300.0, 0.0, 1e7, "GRIP damping [N·s/m]")
+    regrip_speed: float = _f(0.01, 0.0, 10.0, "SLIDE → GRIP below this sliding speed [m/s]")
+    record_hz: float = _f(50.0, 1.0, 1000.0, "trajectory sampling rate [Hz]")
+    max_speed_bound: float = _f(30.0, 0.1, 1e4, "a body faster than this diverged [m/s]")
+    threads: int = _f(2, 1, 64, "host threads that each launch on a slice of the batch")
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """A* lattice, primitives, cost weights, budgets and rollout failure thresholds."""
+
+    cell_size: float = _f(0.5, 0.05, 10.0, "lattice cell [m]")
+    heading_bins: int = _f(16, 4, 128)
+    primitive_length: float = _f(1.5, 0.2, 20.0, "successor arc length L [m]")
+    min_turn_radius: float = _f(1.5, 0.1, 100.0, "r_min [m]; κmax = 1/r_min")
+    reverse: bool = True
+    reverse_penalty: float = _f(1.0, 0.0, 1e3, "extra cost per reverse second [s/s]")
+    batch_nodes: int = _f(4, 1, 256, "K: open nodes popped per batched expansion")
+    max_expansions: int = _f(600, 1, 10**7)
+    max_wall_s: float = _f(300.0, 0.1, 1e6)
+    cruise_speed: float = _f(0.8, 0.05, 20.0, "reference speed along nominal paths [m/s]")
+    heuristic_weight: float = _f(1.0, 1.0, 10.0, "w of weighted A*; 1 keeps it admissible")
+    analytic_shot_every: int = _f(2, 0, 1000, "try a Dubins shot every N batches (0: never)")
+    analytic_shot_range: float = _f(12.0, 0.0, 1e4, "only shoot from within this range [m]")
+    w_slip: float = _f(2.0, 0.0, 1e3, "cost per unit of mean slip ratio per second")
+    w_tilt: float = _f(0.05, 0.0, 1e3, "cost per degree of max tilt per edge")
+    w_roughness: float = _f(2.0, 0.0, 1e3, "cost per metre of height std along the edge")
+    d_max: float = _f(0.3, 0.01, 10.0, "slip failure: deviation from the nominal path [m]")
+    heading_dev_max_deg: float = _f(15.0, 0.1, 180.0)
+    max_tilt_deg: float = _f(30.0, 1.0, 89.0, "tip-over failure: roll or pitch [deg]")
+    static_tilt_max_deg: float = _f(25.0, 1.0, 89.0, "geometric check: placed roll/pitch")
+    min_stability_deg: float = _f(10.0, 0.0, 89.0, "geometric check: force-angle margin")
+    min_clearance: float = _f(0.05, -1.0, 5.0, "geometric check: chassis ground clearance")
+    contact_lost_s: float = _f(0.3, 0.0, 10.0)
+    replan_period: float = _f(0.25, 0.01, 10.0, "T_replan: Dubins re-hypothesis period [s]")
+    subgoal_tolerance: float = _f(0.3, 0.01, 10.0, "sub-goal neighbourhood radius [m]")
+    subgoal_heading_deg: float = _f(20.0, 0.1, 180.0)
+    timeout_factor: float = _f(2.0, 1.0, 100.0, "timeout after this × nominal duration")
+
+
+def field_names(cls) -> list[str]:
+    return [f.name for f in fields(cls)]
+
+
+def with_overrides(obj, **kw):
+    return replace(obj, **kw)
