@@ -1,0 +1,1 @@
+"""Terrain sources: readers that turn DEM rasters and meshes into heightfields."""
