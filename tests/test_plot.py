@@ -1,0 +1,165 @@
+"""Tests of warp_rover.plot on synthetic data (matplotlib, Agg canvas)."""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+
+import numpy as np
+import pytest
+
+from warp_rover.plot import hillshade, plot_plan, plot_simulation
+
+SPACING = 0.1
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's IHDR chunk."""
+    assert data[:8] == PNG_SIGNATURE
+    assert data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+def plan_kwargs(outcomes=("ok", "slip", "tipover")) -> dict:
+    """A 10 x 8 m map at 0.1 m with a slippery patch, a keep-out box and a few edges."""
+    nx, ny = 101, 81
+    gx, gy = np.meshgrid(np.arange(nx) * SPACING, np.arange(ny) * SPACING)
+    heights = 0.4 * np.sin(gx / 2.0) * np.cos(gy / 3.0)
+    mu = np.where((gx - 5.0) ** 2 + (gy - 4.0) ** 2 < 1.5**2, 0.15, 0.8)
+    keep_out = (np.abs(gx - 7.5) < 0.7) & (np.abs(gy - 2.0) < 0.9)
+    s = np.linspace(0.0, 1.0, 12)
+    edges = [
+        (np.column_stack([1.0 + k * 0.9 + s, 4.0 + 0.5 * np.sin(3 * s + k)]), outcome)
+        for k, outcome in enumerate(outcomes * 3)
+    ]
+    arc = np.linspace(0.0, math.pi / 2, 60)
+    executed = np.column_stack([1.0 + 4.0 * np.sin(arc), 2.0 + 4.0 * (1 - np.cos(arc))])
+    return dict(
+        heights=heights,
+        spacing=SPACING,
+        mu=mu,
+        keep_out_mask=keep_out,
+        edges=edges,
+        executed_xy=executed,
+        start=(1.0, 2.0, 0.0),
+        goal=(5.0, 6.0, math.pi / 2),
+        goal_tolerance_m=0.6,
+        title="synthetic plan",
+    )
+
+
+def simulation_kwargs() -> dict:
+    t = np.arange(150) / 30.0
+    rng = np.random.default_rng(0)
+    return dict(
+        t=t,
+        speed=0.5 + 0.1 * np.sin(t),
+        wheel_slip=0.05 * rng.random((150, 6)),
+        roll=0.1 * np.sin(t),
+        pitch=0.05 * np.cos(t),
+        title="synthetic run",
+    )
+
+
+def test_plot_plan_writes_a_png(tmp_path):
+    """plot_plan writes a valid, non-trivial PNG (signature, size in pixels and bytes, not
+    a blank image) and leaves no temporary file beside it."""
+    out = plot_plan(tmp_path / "plan.png", **plan_kwargs())
+    data = out.read_bytes()
+    width, height = png_size(data)
+    assert width >= 800 and height >= 500
+    assert len(data) > 50_000
+    import matplotlib.image
+
+    pixels = matplotlib.image.imread(out)
+    assert pixels[..., :3].std() > 0.05
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.png"]
+
+
+def test_plot_plan_legend_lists_only_present_outcomes(tmp_path, monkeypatch):
+    """The legend names exactly the edge outcomes that occur, plus path, start and goal."""
+    import matplotlib.axes
+
+    labels = []
+    original = matplotlib.axes.Axes.legend
+
+    def spy(self, *args, **kwargs):
+        labels.extend(h.get_label() for h in kwargs["handles"])
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "legend", spy)
+    plot_plan(tmp_path / "plan.png", **plan_kwargs(outcomes=("ok", "contact_lost")))
+    edge_labels = [label for label in labels if label.startswith("edge: ")]
+    assert edge_labels == ["edge: ok", "edge: contact_lost"]
+    assert {"keep-out", "executed path", "start", "goal"} <= set(labels)
+
+
+def test_plot_plan_without_optional_layers(tmp_path):
+    """No keep-out mask, no edges and no executed path still give a valid PNG."""
+    kwargs = plan_kwargs() | {"keep_out_mask": None, "edges": [], "executed_xy": None}
+    png_size(plot_plan(tmp_path / "bare.png", **kwargs).read_bytes())
+
+
+def test_plot_simulation_writes_a_png(tmp_path):
+    """plot_simulation writes a valid, non-trivial PNG of the three panels."""
+    out = plot_simulation(tmp_path / "sim.png", **simulation_kwargs())
+    data = out.read_bytes()
+    width, height = png_size(data)
+    assert width >= 800 and height >= 800
+    assert len(data) > 50_000
+
+
+def test_plot_simulation_rejects_wrong_wheel_count(tmp_path):
+    """wheel_slip must have one column per wheel (6); otherwise ValueError, no file."""
+    kwargs = simulation_kwargs() | {"wheel_slip": np.zeros((150, 4))}
+    with pytest.raises(ValueError, match="wheel_slip"):
+        plot_simulation(tmp_path / "sim.png", **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unknown_outcome_raises(tmp_path):
+    """An edge outcome outside OUTCOME_COLORS is a ValueError and nothing is written."""
+    kwargs = plan_kwargs() | {"edges": [(np.zeros((2, 2)), "exploded")]}
+    with pytest.raises(ValueError, match="outcome"):
+        plot_plan(tmp_path / "plan.png", **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_matplotlib_gives_install_hint(tmp_path, monkeypatch):
+    """With matplotlib unimportable, both plots raise ImportError naming the extra."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    hint = r"matplotlib is not installed: pip install 'warp_rover\[plot\]'"
+    with pytest.raises(ImportError, match=hint):
+        plot_plan(tmp_path / "plan.png", **plan_kwargs())
+    with pytest.raises(ImportError, match=hint):
+        plot_simulation(tmp_path / "sim.png", **simulation_kwargs())
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_save_leaves_no_file(tmp_path, monkeypatch):
+    """If saving fails midway, neither the target nor a temporary file is left behind."""
+    import matplotlib.figure
+
+    def boom(self, fname, **kwargs):
+        with open(fname, "wb") as f:
+            f.write(b"\x89PNG half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", boom)
+    with pytest.raises(OSError, match="disk full"):
+        plot_simulation(tmp_path / "sim.png", **simulation_kwargs())
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_hillshade_lights_slopes_facing_north_west():
+    """With light from the north-west at 45°, a flat cell has brightness sin 45°, a slope
+    facing north-west is brighter and one facing south-east darker."""
+    x, y = np.meshgrid(np.arange(20) * SPACING, np.arange(20) * SPACING)
+    flat = hillshade(np.zeros_like(x), SPACING)
+    facing_nw = hillshade(0.5 * (x - y), SPACING)  # rises to the south-east
+    facing_se = hillshade(0.5 * (y - x), SPACING)
+    assert np.allclose(flat, math.sin(math.radians(45)))
+    assert np.all(facing_nw > flat + 0.1)
+    assert np.all(facing_se < flat - 0.1)
