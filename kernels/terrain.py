@@ -12,8 +12,9 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})
 
 # Neighbour offsets (di, dj) in grid order; index k of particle_neighbor.
-NEIGHBOR_DI = wp.constant(wp.vec(length=8, dtype=wp.int32)(1, 1, 0, -1, -1, -1, 0, 1))
-NEIGHBOR_DJ = wp.constant(wp.vec(length=8, dtype=wp.int32)(0, 1, 1, 1, 0, -1, -1, -1))
+vec8i = wp.types.vector(length=8, dtype=wp.int32)
+NEIGHBOR_DI = wp.constant(vec8i(1, 1, 0, -1, -1, -1, 0, 1))
+NEIGHBOR_DJ = wp.constant(vec8i(0, 1, 1, 1, 0, -1, -1, -1))
 
 NEIGHBOR_AT_REST = wp.constant(-1)
 NEIGHBOR_NONE = wp.constant(-2)

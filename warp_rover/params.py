@@ -29,6 +29,12 @@ class VehicleParams:
     six driven wheels. Inertia tensors follow from these shapes (solid box and solid
     cylinders).
 
+    ``axle_armature`` is added to each axle's inertia about its own (y) axis: it stands
+    for the gear-motor housings, and it keeps the explicit integrator stable, because a
+    bare 15 kg beam has only 0.05 kg·m² about its axis while the motor reaction torques
+    and the roll-joint connectors act on it. The joint holds the axle's pitch to the
+    chassis, so the only effect on the motion is +4% on the chassis pitch inertia.
+
     The motor torque limit defaults to 150 N·m, not the 60 N·m of a first sizing: a skid
     turn on μ = 0.8 needs about 89 N·m on each middle wheel, and at 60 N·m every motor
     saturates and the rover barely turns (shared/reference/rover-mechanics.md).
@@ -40,7 +46,10 @@ class VehicleParams:
     axle_spacing: float = _f(0.7, 0.1, 5.0, "distance between neighbouring axles")
     axle_mass: float = _f(15.0, 0.1, 1e3)
     axle_length: float = _f(0.9, 0.1, 5.0)
-    axle_radius: float = _f(0.05, 0.005, 0.5)
+    axle_radius: float = _f(0.08, 0.005, 0.5, "radius of the axle housing")
+    axle_armature: float = _f(
+        0.5, 0.0, 100.0, "inertia added about each axle's own axis [kg·m²] (see above)"
+    )
     wheel_radius: float = _f(0.25, 0.05, 2.0)
     wheel_width: float = _f(0.2, 0.02, 1.0)
     wheel_mass: float = _f(8.0, 0.1, 500.0)
@@ -54,7 +63,7 @@ class VehicleParams:
     roll_damping: float = _f(200.0, 0.0, 1e6)
     roll_limit_stiffness: float = _f(4.0e4, 0.0, 1e8, "stop spring past the roll limit")
     joint_stiffness: float = _f(4.0e5, 1e2, 1e9, "point-pair connector stiffness [N/m]")
-    joint_damping: float = _f(1500.0, 0.0, 1e7, "point-pair connector damping [N·s/m]")
+    joint_damping: float = _f(300.0, 0.0, 1e7, "point-pair connector damping [N·s/m]")
     max_speed: float = _f(1.2, 0.05, 20.0, "top speed [m/s]")
 
     @property

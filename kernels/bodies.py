@@ -1,0 +1,181 @@
+"""Rigid bodies of the rover: connectors, roll joints, motors, Newton–Euler integration.
+
+One thread per rollout steps all the rover's bodies (chassis, 3 axles, 6 wheels). Joints
+are networks of point-pair connectors: stiff spring–dampers of zero rest length tying a
+point of one body to a point of the other. A rotoid joint is two such pairs on its axis.
+
+Integration is semi-implicit Euler on the Newton–Euler equations with the inertia tensor
+in world frame, *including* the gyroscopic term ω × (I ω): the paper neglects it, but the
+wheels spin at several rad/s while the chassis yaws and rolls, so it is kept.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+BODY_COUNT = wp.constant(10)
+WHEEL_COUNT = wp.constant(6)
+FIRST_WHEEL = wp.constant(4)
+
+
+@wp.func
+def world_inertia_inv(q: wp.quat, inertia: wp.vec3) -> wp.mat33:
+    """Inverse inertia tensor in world frame for a diagonal body-frame inertia."""
+    r = wp.quat_to_matrix(q)
+    d = wp.mat33(1.0 / inertia[0], 0.0, 0.0, 0.0, 1.0 / inertia[1], 0.0, 0.0, 0.0, 1.0 / inertia[2])
+    return r * d * wp.transpose(r)
+
+
+@wp.func
+def world_inertia(q: wp.quat, inertia: wp.vec3) -> wp.mat33:
+    r = wp.quat_to_matrix(q)
+    d = wp.mat33(inertia[0], 0.0, 0.0, 0.0, inertia[1], 0.0, 0.0, 0.0, inertia[2])
+    return r * d * wp.transpose(r)
+
+
+@wp.func
+def signed_roll(chassis_q: wp.quat, axle_q: wp.quat) -> wp.vec2:
+    """Roll of the axle relative to the chassis about the chassis x axis [rad], and the
+    chassis x axis's z component (unused by callers that only need the angle)."""
+    yc = wp.quat_rotate(chassis_q, wp.vec3(0.0, 1.0, 0.0))
+    zc = wp.quat_rotate(chassis_q, wp.vec3(0.0, 0.0, 1.0))
+    ya = wp.quat_rotate(axle_q, wp.vec3(0.0, 1.0, 0.0))
+    return wp.vec2(wp.atan2(wp.dot(ya, zc), wp.dot(ya, yc)), 0.0)
+
+
+@wp.kernel
+def vehicle_step(
+    # Model:
+    body_mass: wp.array(dtype=float),
+    body_inertia: wp.array(dtype=wp.vec3),
+    connector_a: wp.array(dtype=wp.int32),
+    connector_b: wp.array(dtype=wp.int32),
+    connector_pa: wp.array(dtype=wp.vec3),
+    connector_pb: wp.array(dtype=wp.vec3),
+    joint_ke: float,
+    joint_kd: float,
+    roll_ke: float,
+    roll_kd: float,
+    roll_limit: float,
+    roll_limit_ke: float,
+    roll_locked: int,
+    motor_kp: float,
+    motor_kd: float,
+    motor_limit: float,
+    brake_limit: float,
+    gravity: float,
+    dt: float,
+    # In:
+    rollout_active: wp.array(dtype=wp.int32),
+    wheel_f: wp.array2d(dtype=wp.vec3),
+    wheel_t: wp.array2d(dtype=wp.vec3),
+    wheel_target: wp.array2d(dtype=float),
+    wheel_mode: wp.array2d(dtype=wp.int32),
+    # State in/out (one thread owns rollout b):
+    body_x: wp.array2d(dtype=wp.vec3),
+    body_r: wp.array2d(dtype=wp.quat),
+    body_v: wp.array2d(dtype=wp.vec3),
+    body_w: wp.array2d(dtype=wp.vec3),
+    wheel_angle_error: wp.array2d(dtype=float),
+    # Scratch (per rollout):
+    body_f: wp.array2d(dtype=wp.vec3),
+    body_t: wp.array2d(dtype=wp.vec3),
+    # Out:
+    wheel_torque_out: wp.array2d(dtype=float),
+    rollout_work_out: wp.array(dtype=float),
+):
+    """Advance rollout b's bodies by one step.
+
+    ``wheel_mode`` per wheel: 0 speed target [rad/s] through the motor PD, 1 brake (PD to
+    zero speed with the brake limit), 2 torque target [N·m], 3 free (no torque).
+    """
+    b = wp.tid()
+    if rollout_active[b] == 0:
+        return
+    for i in range(BODY_COUNT):
+        body_f[b, i] = wp.vec3(0.0, 0.0, -body_mass[i] * gravity)
+        body_t[b, i] = wp.vec3(0.0)
+    # Wheel–terrain contact (computed by kernels.contact, torques about wheel centres).
+    for w in range(WHEEL_COUNT):
+        body_f[b, FIRST_WHEEL + w] = body_f[b, FIRST_WHEEL + w] + wheel_f[b, w]
+        body_t[b, FIRST_WHEEL + w] = body_t[b, FIRST_WHEEL + w] + wheel_t[b, w]
+    # Point-pair connectors of every joint.
+    for c in range(connector_a.shape[0]):
+        ia = connector_a[c]
+        ib = connector_b[c]
+        ra = wp.quat_rotate(body_r[b, ia], connector_pa[c])
+        rb = wp.quat_rotate(body_r[b, ib], connector_pb[c])
+        pa = body_x[b, ia] + ra
+        pb = body_x[b, ib] + rb
+        va = body_v[b, ia] + wp.cross(body_w[b, ia], ra)
+        vb = body_v[b, ib] + wp.cross(body_w[b, ib], rb)
+        f = joint_ke * (pb - pa) + joint_kd * (vb - va)
+        body_f[b, ia] = body_f[b, ia] + f
+        body_t[b, ia] = body_t[b, ia] + wp.cross(ra, f)
+        body_f[b, ib] = body_f[b, ib] - f
+        body_t[b, ib] = body_t[b, ib] - wp.cross(rb, f)
+    # Passive roll joints: centring spring-damper, a stiff stop past the limit.
+    xc = wp.quat_rotate(body_r[b, 0], wp.vec3(1.0, 0.0, 0.0))
+    for k in range(3):
+        ax = 1 + k
+        ang = signed_roll(body_r[b, 0], body_r[b, ax])[0]
+        rate = wp.dot(body_w[b, ax] - body_w[b, 0], xc)
+        tau = -roll_ke * ang - roll_kd * rate
+        if roll_locked != 0:
+            tau = -roll_limit_ke * ang - roll_kd * rate
+        excess = wp.abs(ang) - roll_limit
+        if excess > 0.0:
+            tau -= wp.sign(ang) * roll_limit_ke * excess
+        body_t[b, ax] = body_t[b, ax] + tau * xc
+        body_t[b, 0] = body_t[b, 0] - tau * xc
+    # Motors: wheel about the axle's y axis; the reaction goes to the axle.
+    work = float(0.0)
+    for w in range(WHEEL_COUNT):
+        iw = FIRST_WHEEL + w
+        ia = 1 + w / 2
+        axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
+        rel = wp.dot(body_w[b, iw] - body_w[b, ia], axis)
+        mode = wheel_mode[b, w]
+        tau = float(0.0)
+        if mode == 0 or mode == 1:
+            target = wheel_target[b, w]
+            limit = motor_limit
+            if mode == 1:
+                target = 0.0
+                limit = brake_limit
+            err = wheel_angle_error[b, w] + (target - rel) * dt
+            # Anti-windup: the angle term alone never asks for more than the limit.
+            if motor_kp > 0.0:
+                err = wp.clamp(err, -limit / motor_kp, limit / motor_kp)
+            wheel_angle_error[b, w] = err
+            tau = wp.clamp(motor_kp * err + motor_kd * (target - rel), -limit, limit)
+        elif mode == 2:
+            tau = wp.clamp(wheel_target[b, w], -motor_limit, motor_limit)
+            wheel_angle_error[b, w] = 0.0
+        else:
+            wheel_angle_error[b, w] = 0.0
+        wheel_torque_out[b, w] = tau
+        if mode != 1:
+            work += wp.abs(tau * rel) * dt
+        body_t[b, iw] = body_t[b, iw] + tau * axis
+        body_t[b, ia] = body_t[b, ia] - tau * axis
+    rollout_work_out[b] = rollout_work_out[b] + work
+    # Semi-implicit Euler: velocities first, then positions with the new velocities.
+    for i in range(BODY_COUNT):
+        m = body_mass[i]
+        q = body_r[b, i]
+        w0 = body_w[b, i]
+        inertia_w = world_inertia(q, body_inertia[i])
+        iinv = world_inertia_inv(q, body_inertia[i])
+        v = body_v[b, i] + body_f[b, i] * (dt / m)
+        wn = w0 + iinv * (body_t[b, i] - wp.cross(w0, inertia_w * w0)) * dt
+        x = body_x[b, i] + v * dt
+        dq = wp.quat(wn[0], wn[1], wn[2], 0.0) * q
+        qn = wp.normalize(
+            wp.quat(q[0] + 0.5 * dt * dq[0], q[1] + 0.5 * dt * dq[1],
+                    q[2] + 0.5 * dt * dq[2], q[3] + 0.5 * dt * dq[3])
+        )
+        body_x[b, i] = x
+        body_v[b, i] = v
+        body_w[b, i] = wn
+        body_r[b, i] = qn

@@ -1,0 +1,185 @@
+"""Wheel–terrain contact: hierarchical detection and the NONE/GRIP/SLIDE automaton.
+
+One thread per (rollout, wheel). Candidate particles are the corridor particles of the
+grid cells under the wheel; each is tested first against the wheel's bounding sphere,
+then against the exact cylinder (radius R, width W) for penetration depth, normal and
+contact point. The normal force is visco-elastic on the penetration and never pulls.
+The tangential force follows one automaton state per (rollout, particle):
+
+- NONE: no contact.
+- GRIP: a visco-elastic spring on the tangential displacement accumulated since grip
+  began (the anchor); it is the displacement of the wheel's contact point relative to
+  the particle, so a wheel that rolls without slipping does not stretch it.
+- SLIDE: Coulomb friction μ·F_n against the sliding velocity. Entered when the grip
+  force exceeds μ·F_n; left for GRIP, with the anchor placed so the spring carries the
+  current friction force, when the sliding speed falls below ``regrip_speed``.
+- Back to NONE when the shells separate.
+
+The opposite force acts on the particle (action = reaction).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+STATE_NONE = wp.constant(0)
+STATE_GRIP = wp.constant(1)
+STATE_SLIDE = wp.constant(2)
+
+
+@wp.kernel
+def wheel_contact(
+    # Model:
+    particle_mu: wp.array(dtype=float),
+    grid_nx: int,
+    grid_ny: int,
+    spacing: float,
+    sphere_radius: float,
+    wheel_radius: float,
+    wheel_half_width: float,
+    contact_ke: float,
+    contact_kd: float,
+    tangent_ke: float,
+    tangent_kd: float,
+    regrip_speed: float,
+    dt: float,
+    # Batch:
+    rollout_active: wp.array(dtype=wp.int32),
+    window_origin: wp.array(dtype=wp.vec2i),
+    window_slot: wp.array3d(dtype=wp.int32),
+    particle_gid: wp.array2d(dtype=wp.int32),
+    # State in:
+    body_x: wp.array2d(dtype=wp.vec3),
+    body_r: wp.array2d(dtype=wp.quat),
+    body_v: wp.array2d(dtype=wp.vec3),
+    body_w: wp.array2d(dtype=wp.vec3),
+    particle_q: wp.array2d(dtype=wp.vec3),
+    particle_qd: wp.array2d(dtype=wp.vec3),
+    # State in/out:
+    contact_state: wp.array2d(dtype=wp.int32),
+    contact_delta: wp.array2d(dtype=wp.vec3),
+    # Out:
+    particle_f: wp.array2d(dtype=wp.vec3),
+    wheel_f_out: wp.array2d(dtype=wp.vec3),
+    wheel_t_out: wp.array2d(dtype=wp.vec3),
+    wheel_load_out: wp.array2d(dtype=float),
+    wheel_state_out: wp.array2d(dtype=wp.int32),
+):
+    b, w = wp.tid()
+    if rollout_active[b] == 0:
+        return
+    iw = 4 + w
+    xw = body_x[b, iw]
+    qw = body_r[b, iw]
+    vw = body_v[b, iw]
+    ww = body_w[b, iw]
+    axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))
+    bound = wp.sqrt(wheel_radius * wheel_radius + wheel_half_width * wheel_half_width)
+    reach = bound + sphere_radius
+    i0 = wp.max(int(wp.floor((xw[0] - reach) / spacing)), 0)
+    i1 = wp.min(int(wp.ceil((xw[0] + reach) / spacing)), grid_nx - 1)
+    j0 = wp.max(int(wp.floor((xw[1] - reach) / spacing)), 0)
+    j1 = wp.min(int(wp.ceil((xw[1] + reach) / spacing)), grid_ny - 1)
+    org = window_origin[b]
+    wy = window_slot.shape[1]
+    wx = window_slot.shape[2]
+    f_sum = wp.vec3(0.0)
+    t_sum = wp.vec3(0.0)
+    load = float(0.0)
+    load_grip = float(0.0)
+    load_slide = float(0.0)
+    for j in range(j0, j1 + 1):
+        lj = j - org[1]
+        if lj < 0 or lj >= wy:
+            continue
+        for i in range(i0, i1 + 1):
+            li = i - org[0]
+            if li < 0 or li >= wx:
+                continue
+            slot = window_slot[b, lj, li]
+            if slot < 0:
+                continue
+            c = particle_q[b, slot]
+            d = c - xw
+            # Level 1: bounding sphere of the wheel against the particle's shell.
+            if wp.length_sq(d) > reach * reach:
+                contact_state[b, slot] = STATE_NONE
+                continue
+            # Level 2: exact cylinder. Closest point q of the solid cylinder to c.
+            a = wp.dot(d, axis)
+            radial = d - a * axis
+            rho = wp.length(radial)
+            ac = wp.clamp(a, -wheel_half_width, wheel_half_width)
+            rdir = wp.vec3(0.0, 0.0, -1.0)
+            if rho > 1.0e-9:
+                rdir = radial / rho
+            pen = float(0.0)
+            n = rdir  # from the wheel toward the particle
+            qpt = xw + ac * axis + wp.min(rho, wheel_radius) * rdir
+            if rho <= wheel_radius and wp.abs(a) <= wheel_half_width:
+                # Centre inside the cylinder: push out radially.
+                pen = sphere_radius + (wheel_radius - rho)
+                qpt = xw + a * axis + wheel_radius * rdir
+            else:
+                gap = c - qpt
+                dist = wp.length(gap)
+                pen = sphere_radius - dist
+                if dist > 1.0e-9:
+                    n = gap / dist
+            if pen <= 0.0:
+                contact_state[b, slot] = STATE_NONE
+                continue
+            ng = -n  # ground normal, pushing the wheel away from the particle
+            vrel = vw + wp.cross(ww, qpt - xw) - particle_qd[b, slot]
+            vn = wp.dot(vrel, ng)
+            fn = wp.max(contact_ke * pen - contact_kd * vn, 0.0)
+            vt = vrel - vn * ng
+            mu = particle_mu[particle_gid[b, slot]]
+            state = contact_state[b, slot]
+            delta = contact_delta[b, slot]
+            ft = wp.vec3(0.0)
+            if state == STATE_NONE:
+                state = STATE_GRIP
+                delta = wp.vec3(0.0)
+            if state == STATE_SLIDE:
+                speed = wp.length(vt)
+                if speed < regrip_speed:
+                    # New anchor: delta already holds the friction force / tangent_ke.
+                    state = STATE_GRIP
+                else:
+                    ft = -(mu * fn / speed) * vt
+                    delta = -ft / tangent_ke
+            if state == STATE_GRIP:
+                # Keep the anchor in the current tangent plane, then stretch it.
+                delta = delta - wp.dot(delta, ng) * ng + vt * dt
+                ft = -tangent_ke * delta - tangent_kd * vt
+                limit = mu * fn
+                mag = wp.length(ft)
+                if mag > limit:
+                    state = STATE_SLIDE
+                    speed = wp.length(vt)
+                    if speed > 1.0e-9:
+                        ft = -(limit / speed) * vt
+                    else:
+                        ft = ft * (limit / mag)
+                    delta = -ft / tangent_ke
+            contact_state[b, slot] = state
+            contact_delta[b, slot] = delta
+            f = fn * ng + ft
+            f_sum += f
+            t_sum += wp.cross(qpt - xw, f)
+            wp.atomic_add(particle_f, b, slot, -f)
+            load += fn
+            if state == STATE_GRIP:
+                load_grip += fn
+            else:
+                load_slide += fn
+    wheel_f_out[b, w] = f_sum
+    wheel_t_out[b, w] = t_sum
+    wheel_load_out[b, w] = load
+    dominant = STATE_NONE
+    if load > 0.0:
+        dominant = STATE_GRIP
+        if load_slide > load_grip:
+            dominant = STATE_SLIDE
+    wheel_state_out[b, w] = dominant

@@ -1,0 +1,193 @@
+"""Geometric placement: the full configuration of the rover resting on the terrain.
+
+One thread per configuration q = (x, y, θ). Each wheel's centre height is the lowest at
+which the wheel disc clears the surface under its footprint; each axle takes the mean
+height and the roll of its two wheels; the chassis rests on the upper support line of
+the three axle heights (so on convex ground the middle axle carries it and one end axle
+hangs), rolls by the mean of the axle rolls (equal centring springs), and pitches with
+the line. From that pose come the force-angle stability margin over the support polygon
+of the four corner wheels, the chassis ground clearance, the largest wheel gap, and
+whether the footprint is inside the map and outside the keep-out zones.
+"""
+
+import warp as wp
+
+from .heightfield import height_normal
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def wheel_rest_height(
+    heights: wp.array2d(dtype=float),
+    spacing: float,
+    p: wp.vec2,
+    fwd: wp.vec2,
+    left: wp.vec2,
+    radius: float,
+    half_width: float,
+) -> float:
+    """Lowest wheel-centre height [m] at which the wheel disc clears the surface."""
+    best = float(-1.0e30)
+    for iu in range(9):
+        u = (float(iu) / 4.0 - 1.0) * 0.85 * radius
+        lift = wp.sqrt(radius * radius - u * u)
+        for iv in range(3):
+            v = (float(iv) - 1.0) * half_width
+            q = p + u * fwd + v * left
+            h = height_normal(heights, spacing, q[0], q[1])[3]
+            best = wp.max(best, h + lift)
+    return best
+
+
+@wp.func
+def edge_stability(a: wp.vec3, b: wp.vec3, com: wp.vec3) -> float:
+    """Force-angle stability [rad] of the tip-over axis a→b (support polygon CCW from
+    above): the angle gravity must turn, about the axis, to pass over it."""
+    e = wp.normalize(b - a)
+    rel = a - com
+    l = rel - wp.dot(rel, e) * e
+    g = wp.vec3(0.0, 0.0, -1.0)
+    gp = g - wp.dot(g, e) * e
+    return wp.atan2(-wp.dot(wp.cross(gp, l), e), wp.dot(gp, l))
+
+
+@wp.kernel
+def place_configurations(
+    # Model:
+    heights: wp.array2d(dtype=float),
+    spacing: float,
+    keep_out: wp.array2d(dtype=wp.int32),
+    body_mass: wp.array(dtype=float),
+    body_offset: wp.array(dtype=wp.vec3),
+    chassis_size: wp.vec3,
+    wheel_radius: float,
+    wheel_half_width: float,
+    roll_limit: float,
+    map_margin: float,
+    # In:
+    config: wp.array(dtype=wp.vec3),
+    # Out:
+    chassis_x_out: wp.array(dtype=wp.vec3),
+    chassis_q_out: wp.array(dtype=wp.quat),
+    axle_roll_out: wp.array(dtype=wp.vec3),
+    stability_out: wp.array(dtype=float),
+    clearance_out: wp.array(dtype=float),
+    wheel_gap_out: wp.array(dtype=float),
+    inside_out: wp.array(dtype=wp.int32),
+    keep_out_hit_out: wp.array(dtype=wp.int32),
+):
+    n = wp.tid()
+    q = config[n]
+    c = wp.cos(q[2])
+    s = wp.sin(q[2])
+    fwd = wp.vec2(c, s)
+    left = wp.vec2(-s, c)
+    centre = wp.vec2(q[0], q[1])
+    track = body_offset[4][1] - body_offset[5][1]
+    # Wheel centre heights, then per-axle height and world roll.
+    zw = wp.vector(length=6, dtype=float)
+    for w in range(6):
+        o = body_offset[4 + w]
+        p = centre + o[0] * fwd + o[1] * left
+        zw[w] = wheel_rest_height(heights, spacing, p, fwd, left, wheel_radius, wheel_half_width)
+    za = wp.vec3(0.5 * (zw[0] + zw[1]), 0.5 * (zw[2] + zw[3]), 0.5 * (zw[4] + zw[5]))
+    phi = wp.vec3(
+        wp.atan2(zw[0] - zw[1], track),
+        wp.atan2(zw[2] - zw[3], track),
+        wp.atan2(zw[4] - zw[5], track),
+    )
+    # Upper support line through the axle heights at x_f > x_m > x_r.
+    xf = body_offset[1][0]
+    xm = body_offset[2][0]
+    xr = body_offset[3][0]
+    slope = (za[0] - za[2]) / (xf - xr)
+    z0 = za[2] + slope * (0.0 - xr)
+    gaps = wp.vec3(0.0)
+    zmid = za[2] + slope * (xm - xr)
+    if za[1] > zmid:
+        # Convex: rest on the middle axle and whichever end keeps the line above the other.
+        slope_f = (za[0] - za[1]) / (xf - xm)
+        at_r = za[1] + slope_f * (xr - xm)
+        if at_r >= za[2]:
+            slope = slope_f
+            gaps = wp.vec3(0.0, 0.0, at_r - za[2])
+        else:
+            slope = (za[1] - za[2]) / (xm - xr)
+            gaps = wp.vec3(za[1] + slope * (xf - xm) - za[0], 0.0, 0.0)
+        z0 = za[1] + slope * (0.0 - xm)
+    else:
+        gaps = wp.vec3(0.0, zmid - za[1], 0.0)
+    roll_c = (phi[0] + phi[1] + phi[2]) / 3.0
+    rel = phi - wp.vec3(roll_c)
+    max_gap = float(0.0)
+    for k in range(3):
+        # Past its roll limit an axle cannot follow: its high wheel lifts off.
+        excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
+        gk = gaps[k] + track * wp.sin(excess)
+        max_gap = wp.max(max_gap, gk)
+        rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
+    pitch = wp.atan(slope)  # nose up positive
+    rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
+    rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
+    rot = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), roll_c)
+    hc = -body_offset[1][2]
+    up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, hc))
+    x = wp.vec3(q[0], q[1], z0 + up[2])
+    chassis_x_out[n] = x
+    chassis_q_out[n] = rot
+    axle_roll_out[n] = rel
+    wheel_gap_out[n] = max_gap
+    # Centre of mass and the support polygon of the corner wheels (FL, RL, RR, FR: CCW).
+    com = wp.vec3(0.0)
+    mass = float(0.0)
+    for i in range(10):
+        com += body_mass[i] * (x + wp.quat_rotate(rot, body_offset[i]))
+        mass += body_mass[i]
+    com = com / mass
+    corner = wp.vec4i(0, 4, 5, 1)  # wheel indices FL, RL, RR, FR
+    margin = float(1.0e9)
+    for e in range(4):
+        wa = corner[e]
+        wb = corner[(e + 1) % 4]
+        pa = x + wp.quat_rotate(rot, body_offset[4 + wa])
+        pb = x + wp.quat_rotate(rot, body_offset[4 + wb])
+        pa = wp.vec3(pa[0], pa[1], zw[wa] - wheel_radius)
+        pb = wp.vec3(pb[0], pb[1], zw[wb] - wheel_radius)
+        margin = wp.min(margin, edge_stability(pa, pb, com))
+    stability_out[n] = wp.degrees(margin)
+    # Ground clearance under the chassis bottom face.
+    clear = float(1.0e9)
+    for ix in range(5):
+        for iy in range(3):
+            local = wp.vec3(
+                (float(ix) / 4.0 - 0.5) * chassis_size[0],
+                (float(iy) / 2.0 - 0.5) * chassis_size[1],
+                -0.5 * chassis_size[2],
+            )
+            pw = x + wp.quat_rotate(rot, local)
+            clear = wp.min(clear, pw[2] - height_normal(heights, spacing, pw[0], pw[1])[3])
+    clearance_out[n] = clear
+    # Map bounds and keep-out zones over the footprint (chassis corners, centre, wheels).
+    ny = heights.shape[0]
+    nx = heights.shape[1]
+    w_map = float(nx - 1) * spacing
+    h_map = float(ny - 1) * spacing
+    inside = int(1)
+    hit = int(0)
+    half_l = 0.5 * chassis_size[0]
+    half_w = 0.5 * track + wheel_half_width
+    for k in range(15):
+        u = float(k % 5) / 4.0 - 0.5
+        v = float(k / 5) / 2.0 - 0.5
+        p = centre + (2.0 * u * (half_l + wheel_radius)) * fwd + (2.0 * v * half_w) * left
+        if p[0] < map_margin or p[1] < map_margin or p[0] > w_map - map_margin:
+            inside = 0
+        if p[1] > h_map - map_margin:
+            inside = 0
+        i = wp.clamp(int(wp.round(p[0] / spacing)), 0, nx - 1)
+        j = wp.clamp(int(wp.round(p[1] / spacing)), 0, ny - 1)
+        if keep_out[j, i] != 0:
+            hit = 1
+    inside_out[n] = inside
+    keep_out_hit_out[n] = hit

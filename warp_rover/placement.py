@@ -1,0 +1,180 @@
+"""Geometric placement of the rover on the terrain, for many configurations at once.
+
+``place(world, configs)`` runs ``kernels.placement.place_configurations`` over an array
+of q = (x, y, θ) and returns the full configuration Q of each (chassis pose, axle roll
+angles) with the geometric safety measures the planner filters on. ``body_poses`` turns a
+placement into the poses of all ten bodies, the rover's initial simulated state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .kernels import placement as kp
+
+__all__ = ["Placement", "body_poses", "place", "quat_rotate_np"]
+
+
+@dataclass
+class Placement:
+    """Placed configurations; arrays over N configurations.
+
+    Attributes:
+        chassis_x: chassis centre [m], (N, 3).
+        chassis_q: chassis orientation (x, y, z, w), (N, 4).
+        axle_roll: roll of each axle relative to the chassis [rad], (N, 3).
+        roll, pitch: chassis roll and nose-up pitch [rad], (N,).
+        stability_deg: force-angle stability margin [deg], (N,).
+        clearance: chassis ground clearance [m], (N,).
+        wheel_gap: largest gap between a wheel and the ground [m], (N,).
+        inside: footprint inside the map, (N,) bool.
+        keep_out: footprint touches a keep-out zone, (N,) bool.
+    """
+
+    chassis_x: np.ndarray
+    chassis_q: np.ndarray
+    axle_roll: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+    stability_deg: np.ndarray
+    clearance: np.ndarray
+    wheel_gap: np.ndarray
+    inside: np.ndarray
+    keep_out: np.ndarray
+
+
+def quat_rotate_np(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4) in (x, y, z, w) order."""
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_mul_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def roll_pitch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roll [rad] about the body x axis and nose-up pitch [rad] of orientations (..., 4)."""
+    x_axis = quat_rotate_np(q, np.array([1.0, 0.0, 0.0]))
+    y_axis = quat_rotate_np(q, np.array([0.0, 1.0, 0.0]))
+    pitch = np.arcsin(np.clip(x_axis[..., 2], -1.0, 1.0))
+    roll = np.arcsin(np.clip(y_axis[..., 2], -1.0, 1.0))
+    return roll, pitch
+
+
+class Placer:
+    """Runs the placement kernel against one terrain and vehicle (arrays kept on device)."""
+
+    def __init__(self, terrain, vehicle, *, device: str = "cpu", map_margin: float = 0.3):
+        self.device = device
+        hf = terrain.heightfield
+        self.spacing = float(hf.spacing)
+        self.heights = wp.array(hf.heights.astype(np.float32), dtype=float, device=device)
+        self.keep = wp.array(terrain.keep_out.astype(np.int32), dtype=wp.int32, device=device)
+        self.mass = wp.array(vehicle.body_mass.astype(np.float32), dtype=float, device=device)
+        self.offset = wp.array(vehicle.body_offset.astype(np.float32), dtype=wp.vec3, device=device)
+        p = vehicle.params
+        self.chassis_size = wp.vec3(*p.chassis_size)
+        self.wheel_radius = float(p.wheel_radius)
+        self.half_width = 0.5 * float(p.wheel_width)
+        self.roll_limit = math.radians(p.roll_limit_deg)
+        self.map_margin = float(map_margin)
+
+    def place(self, configs: np.ndarray) -> Placement:
+        configs = np.asarray(configs, dtype=np.float32).reshape(-1, 3)
+        n = len(configs)
+        d = self.device
+        cfg = wp.array(configs, dtype=wp.vec3, device=d)
+        outs = [
+            wp.empty(n, dtype=wp.vec3, device=d),
+            wp.empty(n, dtype=wp.quat, device=d),
+            wp.empty(n, dtype=wp.vec3, device=d),
+            wp.empty(n, dtype=float, device=d),
+            wp.empty(n, dtype=float, device=d),
+            wp.empty(n, dtype=float, device=d),
+            wp.empty(n, dtype=wp.int32, device=d),
+            wp.empty(n, dtype=wp.int32, device=d),
+        ]
+        if n:
+            wp.launch(
+                kp.place_configurations,
+                dim=n,
+                inputs=[
+                    self.heights,
+                    self.spacing,
+                    self.keep,
+                    self.mass,
+                    self.offset,
+                    self.chassis_size,
+                    self.wheel_radius,
+                    self.half_width,
+                    self.roll_limit,
+                    self.map_margin,
+                    cfg,
+                ],
+                outputs=outs,
+                device=d,
+            )
+        x, q, axle, stab, clear, gap, inside, keep = (o.numpy().astype(np.float64) for o in outs)
+        roll, pitch = roll_pitch(q)
+        return Placement(
+            chassis_x=x,
+            chassis_q=q,
+            axle_roll=axle,
+            roll=roll,
+            pitch=pitch,
+            stability_deg=stab,
+            clearance=clear,
+            wheel_gap=gap,
+            inside=inside.astype(bool),
+            keep_out=keep.astype(bool),
+        )
+
+
+def place(terrain, vehicle, configs: np.ndarray, *, device: str = "cpu") -> Placement:
+    """Place the rover at each configuration (N, 3) = (x [m], y [m], θ [rad])."""
+    return Placer(terrain, vehicle, device=device).place(configs)
+
+
+def body_poses(vehicle, placement: Placement, *, lift: float = 0.0) -> np.ndarray:
+    """Poses of the ten bodies, (N, 10, 7) as (x, y, z, qx, qy, qz, qw).
+
+    Axles carry their relative roll; wheels share their axle's orientation (zero spin
+    angle). ``lift`` [m] raises the whole rover, e.g. to drop it onto the terrain.
+    """
+    n = len(placement.chassis_x)
+    qc = placement.chassis_q
+    xc = placement.chassis_x + np.array([0.0, 0.0, lift])
+    out = np.zeros((n, 10, 7))
+    out[:, 0, :3] = xc
+    out[:, 0, 3:] = qc
+    off = vehicle.body_offset
+    for k in range(3):
+        half = 0.5 * placement.axle_roll[:, k]
+        qrel = np.stack([np.sin(half), 0 * half, 0 * half, np.cos(half)], axis=-1)
+        qa = quat_mul_np(qc, qrel)
+        xa = xc + quat_rotate_np(qc, off[1 + k])
+        out[:, 1 + k, :3] = xa
+        out[:, 1 + k, 3:] = qa
+        for side in range(2):
+            w = 2 * k + side
+            rel = off[4 + w] - off[1 + k]
+            out[:, 4 + w, :3] = xa + quat_rotate_np(qa, rel)
+            out[:, 4 + w, 3:] = qa
+    return out
