@@ -2,7 +2,9 @@
 
 One thread per rollout steps all the rover's bodies (chassis, 3 axles, 6 wheels). Joints
 are networks of point-pair connectors: stiff spring–dampers of zero rest length tying a
-point of one body to a point of the other. A rotoid joint is two such pairs on its axis.
+point of one body to a point of the other. A rotoid joint is two such pairs on its axis;
+an angular damper across the axis damps the tilt modes the pairs make stiff (without it a
+wheel's wobble rings, and the vibration keeps its contacts sliding).
 
 Integration is semi-implicit Euler on the Newton–Euler equations with the inertia tensor
 in world frame, *including* the gyroscopic term ω × (I ω): the paper neglects it, but the
@@ -54,6 +56,7 @@ def vehicle_step(
     connector_pb: wp.array(dtype=wp.vec3),
     joint_ke: float,
     joint_kd: float,
+    joint_angular_kd: float,
     roll_ke: float,
     roll_kd: float,
     roll_limit: float,
@@ -61,6 +64,7 @@ def vehicle_step(
     roll_locked: int,
     motor_kp: float,
     motor_kd: float,
+    brake_kp: float,
     motor_limit: float,
     brake_limit: float,
     gravity: float,
@@ -87,7 +91,10 @@ def vehicle_step(
     """Advance rollout b's bodies by one step.
 
     ``wheel_mode`` per wheel: 0 speed target [rad/s] through the motor PD, 1 brake (PD to
-    zero speed with the brake limit), 2 torque target [N·m], 3 free (no torque).
+    zero speed with the stiffer brake gain and the brake limit), 2 torque target [N·m],
+    3 free (no torque). A speed PD integrates the speed error into an angle error, so a
+    held speed has no steady-state error; the angle error is clamped so its term alone
+    never exceeds the torque limit (anti-windup).
     """
     b = wp.tid()
     if rollout_active[b] == 0:
@@ -126,8 +133,11 @@ def vehicle_step(
         excess = wp.abs(ang) - roll_limit
         if excess > 0.0:
             tau -= wp.sign(ang) * roll_limit_ke * excess
-        body_t[b, ax] = body_t[b, ax] + tau * xc
-        body_t[b, 0] = body_t[b, 0] - tau * xc
+        # Damp the rotation across the joint axis (the connectors' stiff tilt modes).
+        wrel = body_w[b, ax] - body_w[b, 0]
+        damp = -joint_angular_kd * (wrel - wp.dot(wrel, xc) * xc)
+        body_t[b, ax] = body_t[b, ax] + tau * xc + damp
+        body_t[b, 0] = body_t[b, 0] - tau * xc - damp
     # Motors: wheel about the axle's y axis; the reaction goes to the axle.
     work = float(0.0)
     for w in range(WHEEL_COUNT):
@@ -140,15 +150,17 @@ def vehicle_step(
         if mode == 0 or mode == 1:
             target = wheel_target[b, w]
             limit = motor_limit
+            kp = motor_kp
             if mode == 1:
                 target = 0.0
                 limit = brake_limit
+                kp = brake_kp
             err = wheel_angle_error[b, w] + (target - rel) * dt
             # Anti-windup: the angle term alone never asks for more than the limit.
-            if motor_kp > 0.0:
-                err = wp.clamp(err, -limit / motor_kp, limit / motor_kp)
+            if kp > 0.0:
+                err = wp.clamp(err, -limit / kp, limit / kp)
             wheel_angle_error[b, w] = err
-            tau = wp.clamp(motor_kp * err + motor_kd * (target - rel), -limit, limit)
+            tau = wp.clamp(kp * err + motor_kd * (target - rel), -limit, limit)
         elif mode == 2:
             tau = wp.clamp(wheel_target[b, w], -motor_limit, motor_limit)
             wheel_angle_error[b, w] = 0.0
@@ -157,8 +169,10 @@ def vehicle_step(
         wheel_torque_out[b, w] = tau
         if mode != 1:
             work += wp.abs(tau * rel) * dt
-        body_t[b, iw] = body_t[b, iw] + tau * axis
-        body_t[b, ia] = body_t[b, ia] - tau * axis
+        wrel = body_w[b, iw] - body_w[b, ia]
+        damp = -joint_angular_kd * (wrel - wp.dot(wrel, axis) * axis)
+        body_t[b, iw] = body_t[b, iw] + tau * axis + damp
+        body_t[b, ia] = body_t[b, ia] - tau * axis - damp
     rollout_work_out[b] = rollout_work_out[b] + work
     # Semi-implicit Euler: velocities first, then positions with the new velocities.
     for i in range(BODY_COUNT):

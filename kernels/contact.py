@@ -12,7 +12,9 @@ The tangential force follows one automaton state per (rollout, particle):
   the particle, so a wheel that rolls without slipping does not stretch it.
 - SLIDE: Coulomb friction μ·F_n against the sliding velocity. Entered when the grip
   force exceeds μ·F_n; left for GRIP, with the anchor placed so the spring carries the
-  current friction force, when the sliding speed falls below ``regrip_speed``.
+  current friction force, when the sliding speed falls below ``regrip_speed`` or the
+  sliding velocity reverses within a step (it passed through zero: without this test an
+  explicit Coulomb step chatters, flipping the velocity every step, and never regrips).
 - Back to NONE when the shells separate.
 
 The opposite force acts on the particle (action = reaction).
@@ -143,7 +145,10 @@ def wheel_contact(
                 delta = wp.vec3(0.0)
             if state == STATE_SLIDE:
                 speed = wp.length(vt)
-                if speed < regrip_speed:
+                # delta holds friction / tangent_ke, so it points along the last sliding
+                # velocity. A velocity that turned against it has passed through zero
+                # within the step: the slide stopped, even if an explicit step overshot.
+                if speed < regrip_speed or wp.dot(vt, delta) <= 0.0:
                     # New anchor: delta already holds the friction force / tangent_ke.
                     state = STATE_GRIP
                 else:

@@ -41,6 +41,18 @@ def wheel_rest_height(
 
 
 @wp.func
+def tilt_angle(rise: float, span: float, it: int) -> float:
+    """Tilt [rad] of a rigid span whose ends differ in height by ``rise``.
+
+    In the first pass the ends were sampled ``span`` apart horizontally (atan); in the
+    second, at the tilted positions, so the span itself is the hypotenuse (asin).
+    """
+    if it == 0:
+        return wp.atan2(rise, span)
+    return wp.asin(wp.clamp(rise / span, -1.0, 1.0))
+
+
+@wp.func
 def edge_stability(a: wp.vec3, b: wp.vec3, com: wp.vec3) -> float:
     """Force-angle stability [rad] of the tip-over axis a→b (support polygon CCW from
     above): the angle gravity must turn, about the axis, to pass over it."""
@@ -85,55 +97,65 @@ def place_configurations(
     left = wp.vec2(-s, c)
     centre = wp.vec2(q[0], q[1])
     track = body_offset[4][1] - body_offset[5][1]
-    # Wheel centre heights, then per-axle height and world roll.
-    zw = wp.vector(length=6, dtype=float)
-    for w in range(6):
-        o = body_offset[4 + w]
-        p = centre + o[0] * fwd + o[1] * left
-        zw[w] = wheel_rest_height(heights, spacing, p, fwd, left, wheel_radius, wheel_half_width)
-    za = wp.vec3(0.5 * (zw[0] + zw[1]), 0.5 * (zw[2] + zw[3]), 0.5 * (zw[4] + zw[5]))
-    phi = wp.vec3(
-        wp.atan2(zw[0] - zw[1], track),
-        wp.atan2(zw[2] - zw[3], track),
-        wp.atan2(zw[4] - zw[5], track),
-    )
-    # Upper support line through the axle heights at x_f > x_m > x_r.
-    xf = body_offset[1][0]
-    xm = body_offset[2][0]
-    xr = body_offset[3][0]
-    slope = (za[0] - za[2]) / (xf - xr)
-    z0 = za[2] + slope * (0.0 - xr)
-    gaps = wp.vec3(0.0)
-    zmid = za[2] + slope * (xm - xr)
-    if za[1] > zmid:
-        # Convex: rest on the middle axle and whichever end keeps the line above the other.
-        slope_f = (za[0] - za[1]) / (xf - xm)
-        at_r = za[1] + slope_f * (xr - xm)
-        if at_r >= za[2]:
-            slope = slope_f
-            gaps = wp.vec3(0.0, 0.0, at_r - za[2])
-        else:
-            slope = (za[1] - za[2]) / (xm - xr)
-            gaps = wp.vec3(za[1] + slope * (xf - xm) - za[0], 0.0, 0.0)
-        z0 = za[1] + slope * (0.0 - xm)
-    else:
-        gaps = wp.vec3(0.0, zmid - za[1], 0.0)
-    roll_c = (phi[0] + phi[1] + phi[2]) / 3.0
-    rel = phi - wp.vec3(roll_c)
-    max_gap = float(0.0)
-    for k in range(3):
-        # Past its roll limit an axle cannot follow: its high wheel lifts off.
-        excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
-        gk = gaps[k] + track * wp.sin(excess)
-        max_gap = wp.max(max_gap, gk)
-        rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
-    pitch = wp.atan(slope)  # nose up positive
-    rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
-    rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
-    rot = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), roll_c)
     hc = -body_offset[1][2]
-    up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, hc))
-    x = wp.vec3(q[0], q[1], z0 + up[2])
+    rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
+    x = wp.vec3(q[0], q[1], 0.0)
+    zw = wp.vector(length=6, dtype=float)
+    rel = wp.vec3(0.0)
+    max_gap = float(0.0)
+    # Two passes: the wheels sit under the *tilted* chassis, so their horizontal
+    # positions depend on the tilt found in the first pass (14 cm on a 35° slope).
+    for it in range(2):
+        # Wheel centre heights, then per-axle height and world roll.
+        for w in range(6):
+            ow = wp.quat_rotate(rot, body_offset[4 + w])
+            p = centre + wp.vec2(ow[0], ow[1])
+            zw[w] = wheel_rest_height(
+                heights, spacing, p, fwd, left, wheel_radius, wheel_half_width
+            )
+        za = wp.vec3(0.5 * (zw[0] + zw[1]), 0.5 * (zw[2] + zw[3]), 0.5 * (zw[4] + zw[5]))
+        phi = wp.vec3(
+            tilt_angle(zw[0] - zw[1], track, it),
+            tilt_angle(zw[2] - zw[3], track, it),
+            tilt_angle(zw[4] - zw[5], track, it),
+        )
+        # Upper support line through the axle heights at x_f > x_m > x_r (chassis frame).
+        xf = body_offset[1][0]
+        xm = body_offset[2][0]
+        xr = body_offset[3][0]
+        slope = (za[0] - za[2]) / (xf - xr)
+        z0 = za[2] + slope * (0.0 - xr)
+        gaps = wp.vec3(0.0)
+        zmid = za[2] + slope * (xm - xr)
+        if za[1] > zmid:
+            # Convex: rest on the middle axle and whichever end keeps the line above.
+            slope_f = (za[0] - za[1]) / (xf - xm)
+            at_r = za[1] + slope_f * (xr - xm)
+            if at_r >= za[2]:
+                slope = slope_f
+                gaps = wp.vec3(0.0, 0.0, at_r - za[2])
+            else:
+                slope = (za[1] - za[2]) / (xm - xr)
+                gaps = wp.vec3(za[1] + slope * (xf - xm) - za[0], 0.0, 0.0)
+            z0 = za[1] + slope * (0.0 - xm)
+        else:
+            gaps = wp.vec3(0.0, zmid - za[1], 0.0)
+        pitch = tilt_angle(slope, 1.0, it)
+        roll_c = (phi[0] + phi[1] + phi[2]) / 3.0
+        rel = phi - wp.vec3(roll_c)
+        max_gap = 0.0
+        for k in range(3):
+            # Past its roll limit an axle cannot follow: its high wheel lifts off.
+            excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
+            gk = gaps[k] + track * wp.sin(excess)
+            max_gap = wp.max(max_gap, gk)
+            rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
+        rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
+        rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
+        rot = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), roll_c)
+        # The chassis centre sits h_c above the axle line's midpoint along its own z.
+        up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, hc))
+        x = wp.vec3(q[0], q[1], z0 + up[2])
     chassis_x_out[n] = x
     chassis_q_out[n] = rot
     axle_roll_out[n] = rel

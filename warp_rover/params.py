@@ -58,12 +58,16 @@ class VehicleParams:
     brake_torque_limit: float = _f(400.0, 0.0, 1e5)
     motor_kp: float = _f(300.0, 0.0, 1e5, "wheel angle gain [N·m/rad] of the speed PD")
     motor_kd: float = _f(60.0, 0.0, 1e4, "wheel speed gain [N·m·s/rad] of the speed PD")
+    brake_kp: float = _f(4000.0, 0.0, 1e6, "wheel angle gain [N·m/rad] of a held brake")
     roll_limit_deg: float = _f(25.0, 0.0, 90.0)
     roll_stiffness: float = _f(4000.0, 0.0, 1e7, "centring spring of each axle roll joint")
     roll_damping: float = _f(200.0, 0.0, 1e6)
     roll_limit_stiffness: float = _f(4.0e4, 0.0, 1e8, "stop spring past the roll limit")
     joint_stiffness: float = _f(4.0e5, 1e2, 1e9, "point-pair connector stiffness [N/m]")
     joint_damping: float = _f(300.0, 0.0, 1e7, "point-pair connector damping [N·s/m]")
+    joint_angular_damping: float = _f(
+        20.0, 0.0, 1e5, "damping of rotation across each joint axis [N·m·s/rad]"
+    )
     max_speed: float = _f(1.2, 0.05, 20.0, "top speed [m/s]")
 
     @property
@@ -80,7 +84,9 @@ def preset_vehicle(name: str) -> VehicleParams:
 
 @dataclass(frozen=True)
 class SoilParams:
-    """The particle terrain. Defaults model a firm soil layer 0.3 m deep.
+    """The particle terrain. Defaults model a firm soil layer 0.3 m deep: a 446 N wheel
+    load sinks about 3 mm. Softer soil sinks more and resists a sliding or rolling wheel
+    more (the particles pressed down in front of the wheel rebound late behind it).
 
     ``sphere_radius`` 0 means 2.5 × spacing, which keeps the covering error near 1 cm at
     the default 0.1 m spacing.
@@ -89,9 +95,9 @@ class SoilParams:
     density: float = _f(1600.0, 1.0, 2e4, "soil density [kg/m³]")
     depth: float = _f(0.3, 0.01, 10.0, "active layer depth [m]: particle mass = ρ·s²·depth")
     sphere_radius: float = _f(0.0, 0.0, 5.0, "non-penetration shell radius [m]")
-    anchor_stiffness: float = _f(3.0e4, 1.0, 1e9, "spring to the rest position [N/m]")
-    anchor_damping: float = _f(300.0, 0.0, 1e7, "[N·s/m]")
-    neighbor_stiffness: float = _f(1.0e4, 0.0, 1e9, "spring to each of 8 neighbours [N/m]")
+    anchor_stiffness: float = _f(2.0e5, 1.0, 1e9, "spring to the rest position [N/m]")
+    anchor_damping: float = _f(500.0, 0.0, 1e7, "[N·s/m]")
+    neighbor_stiffness: float = _f(2.0e4, 0.0, 1e9, "spring to each of 8 neighbours [N/m]")
     neighbor_damping: float = _f(60.0, 0.0, 1e7, "[N·s/m]")
 
 
@@ -101,10 +107,10 @@ class SimulationParams:
 
     dt: float = _f(1.0e-3, 1e-5, 5e-3, "time step [s]")
     settle_s: float = _f(0.6, 0.0, 10.0, "settling time before a program starts [s]")
-    contact_stiffness: float = _f(6.0e4, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
-    contact_damping: float = _f(600.0, 0.0, 1e7, "normal damping [N·s/m]")
+    contact_stiffness: float = _f(2.0e5, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
+    contact_damping: float = _f(700.0, 0.0, 1e7, "normal damping [N·s/m]")
     tangential_stiffness: float = _f(4.0e4, 1.0, 1e9, "GRIP spring stiffness [N/m]")
-    tangential_damping: float = _f(300.0, 0.0, 1e7, "GRIP damping [N·s/m]")
+    tangential_damping: float = _f(80.0, 0.0, 1e7, "GRIP damping [N·s/m]")
     regrip_speed: float = _f(0.01, 0.0, 10.0, "SLIDE → GRIP below this sliding speed [m/s]")
     record_hz: float = _f(50.0, 1.0, 1000.0, "trajectory sampling rate [Hz]")
     max_speed_bound: float = _f(30.0, 0.1, 1e4, "a body faster than this diverged [m/s]")

@@ -326,8 +326,9 @@ class RolloutBatch:
                 inputs=[
                     st["body_mass"], st["body_inertia"], st["conn_a"], st["conn_b"],
                     st["conn_pa"], st["conn_pb"], v.joint_stiffness, v.joint_damping,
+                    v.joint_angular_damping,
                     v.roll_stiffness, v.roll_damping, math.radians(v.roll_limit_deg),
-                    v.roll_limit_stiffness, int(self.roll_locked), v.motor_kp, v.motor_kd,
+                    v.roll_limit_stiffness, int(self.roll_locked), v.motor_kp, v.motor_kd, v.brake_kp,
                     v.motor_torque_limit, v.brake_torque_limit, GRAVITY, sim.dt,
                     self.rollout_active, self.wheel_f, self.wheel_t, self.wheel_target,
                     self.wheel_mode, self.body_x, self.body_r, self.body_v, self.body_w,
@@ -658,7 +659,7 @@ class Simulator:
         rb = self._batch(slot, specs)
         rb.load(specs)
         dur = max(s.settle + s.duration for s in specs)
-        rb.run(int(math.ceil(dur / self.sim.dt)) + 1)
+        rb.run(int(math.ceil(dur / self.sim.dt)) + 10)
         return rb.results()
 
     def run(self, specs: list[RolloutSpec], *, batch_size: int | None = None) -> list[RolloutResult]:
