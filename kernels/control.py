@@ -314,15 +314,28 @@ def control_step(
         r = dub_radius[b]
         path = dub_path[b]
         remaining = path[1] + path[2] + path[3] - dub_s[b]
-        if replan_time[b] < 0.0 or (
-            t - replan_time[b] >= cp.replan_period and remaining > cp.replan_min_remaining
-        ):
+        if replan_time[b] < 0.0:
+            # A new segment: its own arc or straight is the first sub-path, taken from
+            # the segment's start (in the flipped frame for reverse travel).
+            r = segment_radius(shape, r_min)
+            kv = shape[0] * dirn
+            path = wp.vec4(0.0, 0.0, shape[1], 0.0)
+            if kv > 1.0e-6:
+                path = wp.vec4(0.0, shape[1], 0.0, 0.0)
+            elif kv < -1.0e-6:
+                path = wp.vec4(1.0, shape[1], 0.0, 0.0)
+            dub_origin[b] = wp.vec3(start[0], start[1], start[2] + flip)
+            dub_path[b] = path
+            dub_radius[b] = r
+            dub_s[b] = 0.0
+            replan_time[b] = t
+        elif t - replan_time[b] >= cp.replan_period and remaining > cp.replan_min_remaining:
             r_new = segment_radius(shape, r_min)
             th_v = theta + flip
             new_path = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r_new)
             new_len = new_path[1] + new_path[2] + new_path[3]
             # A loop (a sub-path much longer than what is left) is not a correction.
-            if replan_time[b] < 0.0 or new_len < remaining + 0.5:
+            if new_len < remaining + 0.5:
                 dub_origin[b] = wp.vec3(xc[0], xc[1], th_v)
                 dub_path[b] = new_path
                 dub_radius[b] = r_new

@@ -41,6 +41,10 @@ __all__ = [
 SOURCES = ("plane", "procedural", "dem", "mesh")
 SHAPES = ("circle", "polygon", "rectangle")
 FEATURE_KINDS = ("bump", "ditch", "step")
+# Keys of [terrain.dem] and [terrain.mesh]. A table for a source that is not selected is
+# kept (so a scene can switch source by one line) but its keys are still checked.
+DEM_KEYS = ("path", "cell_size", "crop", "height_scale", "height_offset", "relative")
+MESH_KEYS = ("path",)
 
 
 @dataclass(frozen=True)
@@ -389,7 +393,7 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
             if dem.crop is not None and min(dem.crop[2:]) < 4 * spacing:
                 raise dr.err("crop", "a crop at least 4 particle spacings per side")
         else:
-            dr.used.update(dr.table)
+            dr.used.update(k for k in dr.table if k in DEM_KEYS)
         dr.done()
     mesh = None
     if r.has("mesh") or source == "mesh":
@@ -397,7 +401,7 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
         if source == "mesh":
             mesh = MeshSpec(path=_resolve(base_dir, mr, "path"))
         else:
-            mr.used.update(mr.table)
+            mr.used.update(k for k in mr.table if k in MESH_KEYS)
         mr.done()
     soil = _read_params(r.sub("soil"), SoilParams())
     features = tuple(_read_feature(f) for f in r.tables("features"))
@@ -478,8 +482,10 @@ def _locate(path_or_name: str | Path) -> Path:
     candidate = resources.files("warp_rover.scenes") / f"{p.name}.toml"
     if candidate.is_file():
         return Path(str(candidate))
-    names = ", ".join(bundled_scene_names())
-    raise SceneError(str(path_or_name), "", f"a scene file or a bundled scene name ({names})")
+    names = ", ".join(bundled_scene_names()) or "none are bundled"
+    raise SceneError(
+        str(path_or_name), "", f"a scene file or a bundled scene name (bundled: {names})"
+    )
 
 
 def load_scene(path_or_name: str | Path) -> Scene:

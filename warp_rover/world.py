@@ -55,6 +55,25 @@ class World:
         pts = np.stack([wx.ravel(), wy.ravel()], axis=-1)
         return self.terrain.corridor(pts, self.wheel_reach() + margin)
 
+    def drive_corridor(self, pose, v: float, omega: float, seconds: float, margin: float = 0.6):
+        """Corridor under the wheels along the kinematic arc of a constant (v, ω) drive.
+
+        A skid-steered rover turns slower than commanded, so the arc is widened by
+        ``margin`` [m] and also covers the turn at half the commanded yaw rate.
+        """
+        t = np.linspace(0.0, max(seconds, 0.0), max(2, int(abs(v) * seconds / 0.1) + 2))
+        poses = [np.asarray(pose, dtype=np.float64).reshape(1, 3)]
+        for k in (1.0, 0.5):
+            th = pose[2] + k * omega * t
+            if abs(omega) > 1e-9:
+                x = pose[0] + v / (k * omega) * (np.sin(th) - np.sin(pose[2]))
+                y = pose[1] - v / (k * omega) * (np.cos(th) - np.cos(pose[2]))
+            else:
+                x = pose[0] + v * t * np.cos(th)
+                y = pose[1] + v * t * np.sin(th)
+            poses.append(np.stack([x, y, th], axis=-1))
+        return self.footprint_corridor(np.concatenate(poses), margin)
+
     def settled_state(self, pose, *, seconds: float | None = None) -> VehicleState:
         """The rover placed at ``pose`` and settled on the particle terrain, brakes on."""
         t = self.scene.simulation.settle_s if seconds is None else seconds
