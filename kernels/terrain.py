@@ -3,8 +3,13 @@
 Each rollout b owns up to ``P`` corridor particles. Particle p of rollout b is linked to
 its rest position (the soil below) and to each of its 8 grid neighbours by spring–dampers.
 A neighbour outside the corridor is held at its rest position; a neighbour outside the map
-does not exist. Rest lengths come from the rest positions, and the anchor carries the
-particle's weight, so the rest configuration is an equilibrium under gravity.
+does not exist. Rest lengths come from the rest positions (precomputed per connector), and the anchor
+carries the particle's weight, so the rest configuration is an equilibrium under gravity.
+
+Sleeping: with ``wake_radius`` > 0, a particle farther than that from every wheel centre
+(horizontally), within 20 µm of its rest position and slower than 1 mm/s keeps its state
+without being integrated. The anchor is ten times stiffer than a neighbour connector, so
+a wheel's load decays by about 20× per cell and such a particle would not move.
 """
 
 import warp as wp
@@ -17,6 +22,13 @@ NEIGHBOR_DI = wp.constant(vec8i(1, 1, 0, -1, -1, -1, 0, 1))
 NEIGHBOR_DJ = wp.constant(vec8i(0, 1, 1, 1, 0, -1, -1, -1))
 
 NEIGHBOR_AT_REST = wp.constant(-1)
+# Sleeping thresholds: a particle this close to rest and this slow, far from every wheel,
+# is not integrated (its motion would be below float32 resolution of the map anyway).
+SLEEP_OFFSET = wp.constant(2.0e-5)
+SLEEP_SPEED = wp.constant(1.0e-3)
+# Horizontal reach of the wheel centres from the chassis centre [m], with a margin for a
+# tilted chassis (the six-wheel preset's is 0.89 m).
+ROVER_REACH = wp.constant(1.5)
 NEIGHBOR_NONE = wp.constant(-2)
 
 
@@ -34,8 +46,12 @@ def terrain_step(
     # Batch:
     particle_gid: wp.array2d(dtype=wp.int32),
     particle_neighbor: wp.array3d(dtype=wp.int32),
+    particle_rest_length: wp.array3d(dtype=float),
     particle_count: wp.array(dtype=wp.int32),
     rollout_active: wp.array(dtype=wp.int32),
+    # Sleeping (wake_radius <= 0 integrates every particle):
+    body_x: wp.array2d(dtype=wp.vec3),
+    wake_radius: float,
     # State in:
     particle_q_in: wp.array2d(dtype=wp.vec3),
     particle_qd_in: wp.array2d(dtype=wp.vec3),
@@ -56,6 +72,29 @@ def terrain_step(
         return
     gid = particle_gid[b, p]
     x0 = rest_q[gid]
+    if wake_radius > 0.0:
+        # A particle far from every wheel and at rest stays asleep: it would not move.
+        awake = int(0)
+        if wp.length_sq(v) > SLEEP_SPEED * SLEEP_SPEED:
+            awake = 1
+        if wp.length_sq(x - x0) > SLEEP_OFFSET * SLEEP_OFFSET:
+            awake = 1
+        r2 = wake_radius * wake_radius
+        # One test against a circle around the chassis rules out most far particles.
+        cc = body_x[b, 0]
+        far = wake_radius + ROVER_REACH
+        if (cc[0] - x[0]) * (cc[0] - x[0]) + (cc[1] - x[1]) * (cc[1] - x[1]) < far * far:
+            for w in range(6):
+                c = body_x[b, 4 + w]
+                dx = c[0] - x[0]
+                dy = c[1] - x[1]
+                if dx * dx + dy * dy < r2:
+                    awake = 1
+        if awake == 0:
+            particle_q_out[b, p] = x
+            particle_qd_out[b, p] = v
+            particle_f[b, p] = wp.vec3(0.0)
+            return
     # Gravity (-m g z) and the anchor's preload (+m g z: the soil below carries the
     # weight) cancel exactly at every position, so neither is written out.
     f = particle_f[b, p] - anchor_ke * (x - x0) - anchor_kd * v
@@ -66,16 +105,16 @@ def terrain_step(
         j = particle_neighbor[b, p, k]
         if j == NEIGHBOR_NONE:
             continue
-        nb_gid = (gj + NEIGHBOR_DJ[k]) * grid_nx + gi + NEIGHBOR_DI[k]
-        xr = rest_q[nb_gid]
-        xj = xr
+        xj = wp.vec3(0.0)
         vj = wp.vec3(0.0)
         if j >= 0:
             xj = particle_q_in[b, j]
             vj = particle_qd_in[b, j]
+        else:
+            xj = rest_q[(gj + NEIGHBOR_DJ[k]) * grid_nx + gi + NEIGHBOR_DI[k]]
         d = xj - x
         length = wp.length(d)
-        rest_length = wp.length(xr - x0)
+        rest_length = particle_rest_length[b, p, k]
         if length > 1.0e-9:
             u = d / length
             f += u * (neighbor_ke * (length - rest_length) + neighbor_kd * wp.dot(vj - v, u))

@@ -28,7 +28,7 @@ from .kernels import control as kctl
 from .kernels import terrain as kt
 from .params import PlannerParams, SimulationParams
 from .state import VehicleState
-from .terrain import TerrainModel
+from .terrain import TerrainModel, rest_lengths
 from .vehicle import VehicleModel
 
 __all__ = [
@@ -148,6 +148,7 @@ class RolloutBatch:
         device: str = "cpu",
         static: dict | None = None,
         roll_locked: bool = False,
+        wake_radius: float | None = None,
     ):
         self.terrain = terrain
         self.vehicle = vehicle
@@ -160,6 +161,12 @@ class RolloutBatch:
         self.segment_capacity = segment_capacity
         self.frame_capacity = frame_capacity
         self.roll_locked = roll_locked
+        # Particles farther than this from every wheel, and at rest, sleep.
+        self.wake_radius = (
+            wake_radius
+            if wake_radius is not None
+            else float(0.6 * (vehicle.params.wheel_radius + terrain.sphere_radius) + 0.5 * vehicle.params.wheel_width + 0.2)
+        )
         self.static = static if static is not None else static_arrays(terrain, vehicle, device)
         self._alloc()
         self._record()
@@ -175,6 +182,7 @@ class RolloutBatch:
         self.particle_f = z((B, P), wp.vec3)
         self.particle_gid = z((B, P), wp.int32)
         self.particle_neighbor = z((B, P, 8), wp.int32)
+        self.particle_rest_length = z((B, P, 8), float)
         self.particle_count = z(B, wp.int32)
         self.window_origin = z(B, wp.vec2i)
         self.window_slot = z((B, wy, wx), wp.int32)
@@ -313,8 +321,9 @@ class RolloutBatch:
                 inputs=[
                     st["rest_q"], t.nx, float(t.particle_mass), float(t.anchor_ke),
                     float(t.anchor_kd), float(t.neighbor_ke), float(t.neighbor_kd), sim.dt,
-                    self.particle_gid, self.particle_neighbor, self.particle_count,
-                    self.rollout_active, self.particle_q[cur], self.particle_qd[cur],
+                    self.particle_gid, self.particle_neighbor, self.particle_rest_length,
+                    self.particle_count, self.rollout_active, self.body_x, self.wake_radius,
+                    self.particle_q[cur], self.particle_qd[cur],
                     self.particle_f, self.particle_q[nxt], self.particle_qd[nxt],
                 ],
                 device=d,
@@ -359,6 +368,7 @@ class RolloutBatch:
         n = len(specs)
         gid = np.zeros((B, P), np.int32)
         nbr = np.full((B, P, 8), -2, np.int32)
+        rlen = np.zeros((B, P, 8), np.float32)
         count = np.zeros(B, np.int32)
         q = np.zeros((B, P, 3), np.float32)
         qd = np.zeros((B, P, 3), np.float32)
@@ -389,6 +399,7 @@ class RolloutBatch:
             m = len(ids)
             gid[b, :m] = ids
             nbr[b, :m] = t.local_neighbors(ids)
+            rlen[b, :m] = rest_lengths(t, ids, nbr[b, :m])
             count[b] = m
             q[b, :m] = t.rest_q[ids]
             if len(s.state.particle_gid):
@@ -429,6 +440,7 @@ class RolloutBatch:
         a = lambda arr, val: arr.assign(val)  # noqa: E731
         a(self.particle_gid, gid)
         a(self.particle_neighbor, nbr)
+        a(self.particle_rest_length, rlen)
         a(self.particle_count, count)
         a(self.particle_q[0], q)
         a(self.particle_qd[0], qd)

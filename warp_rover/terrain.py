@@ -141,6 +141,19 @@ class TerrainModel:
         return out.astype(np.int32)
 
 
+def rest_lengths(model: "TerrainModel", gids: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+    """Rest length [m] of each of the 8 neighbour connectors, shape (len(gids), 8); 0
+    where the neighbour lies outside the map."""
+    gids = np.asarray(gids, dtype=np.int64)
+    i = gids % model.nx
+    j = gids // model.nx
+    ni = np.clip(i[:, None] + _DI[None, :], 0, model.nx - 1)
+    nj = np.clip(j[:, None] + _DJ[None, :], 0, model.ny - 1)
+    d = model.rest_q[nj * model.nx + ni] - model.rest_q[gids][:, None, :]
+    out = np.linalg.norm(d, axis=-1)
+    return np.where(neighbors == -2, 0.0, out)
+
+
 def covering_error(
     hf: HeightField, radius: float, rest_q: np.ndarray, *, samples: int = 60000, seed: int = 0
 ) -> tuple[float, float]:

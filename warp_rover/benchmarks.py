@@ -1,0 +1,185 @@
+"""Performance figures of the physical level, as plain dicts ready for JSON.
+
+``measure_terrain`` times the particle terrain step (``kernels.terrain.terrain_step``) on
+batches of corridors: the Warp kernel stepped by one host thread, by two host threads
+(each launching on its half of the batch), and the numpy reference of
+:mod:`warp_rover.terrain_reference`, all in the same run and on the same corridors.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from .scene import parse_scene
+from .terrain import TerrainModel, build_terrain
+from .terrain_reference import TerrainBatch, TerrainReference, pack_corridors
+
+__all__ = ["machine_info", "measure_terrain"]
+
+# (rollouts, particles per rollout): 1e4, 1e5 and 1e6 particles in all.
+_TERRAIN_CASES = ((10, 1000), (25, 4000), (100, 10000))
+_TERRAIN_CASES_QUICK = ((4, 500), (10, 1000))
+
+
+def machine_info(device: str = "cpu") -> dict:
+    """CPU model, core counts, load, library versions and the Warp device."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        usable = os.cpu_count()
+    try:
+        load = [float(x) for x in Path("/proc/loadavg").read_text().split()[:3]]
+    except OSError:  # pragma: no cover - not Linux
+        load = None
+    return {
+        "cpu_model": model,
+        "cpu_count": os.cpu_count(),
+        "cpu_usable": usable,
+        "loadavg_1_5_15": load,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "warp": wp.__version__,
+        "device": str(wp.get_device(device)),
+        "device_name": wp.get_device(device).name,
+    }
+
+
+def _bench_terrain_model() -> TerrainModel:
+    """A 40 m x 40 m procedural map at the default 0.1 m spacing (160,801 particles)."""
+    data = {
+        "name": "bench-terrain",
+        "terrain": {
+            "source": "procedural",
+            "size": [40.0, 40.0],
+            "spacing": 0.1,
+            "seed": 7,
+            "procedural": {"hill_amplitude": 1.0, "rocks": 20},
+        },
+        "start": {"pose": [2.0, 2.0, 0.0]},
+        "goal": {"pose": [38.0, 38.0, 0.0]},
+    }
+    return build_terrain(parse_scene(data, "<bench>", Path(".")))
+
+
+def _disc_corridors(model: TerrainModel, rollouts: int, per_rollout: int, seed: int):
+    """``rollouts`` disc corridors of about ``per_rollout`` particles, at random centres
+    kept clear of the map edge (rollouts overlap, as a planner's batch does)."""
+    rng = np.random.default_rng(seed)
+    s = model.spacing
+    radius = s * math.sqrt(per_rollout / math.pi)
+    w, h = model.heightfield.size
+    centres = rng.uniform([radius + s, radius + s], [w - radius - s, h - radius - s], (rollouts, 2))
+    return [model.corridor(c[None, :], radius) for c in centres]
+
+
+def _rate(run, particles: int, target_s: float, repeats: int = 3) -> float:
+    """Particle-steps per second of ``run(steps)``: the best of ``repeats`` timed runs,
+    each about ``target_s`` long, after one warm-up step."""
+    run(1)
+    t0 = time.perf_counter()
+    run(1)
+    one = max(time.perf_counter() - t0, 1e-6)
+    steps = max(1, int(target_s / one))
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run(steps)
+        best = min(best, time.perf_counter() - t0)
+    return particles * steps / best
+
+
+def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) -> dict:
+    """Particle-steps per second of the terrain step, Warp (1 and 2 threads) and numpy.
+
+    Corridors are discs of the procedural 40 m x 40 m map, B rollouts x n particles:
+    10 x 1000, 25 x 4000 and 100 x 10000 (1e4, 1e5 and 1e6 particles in all); ``quick``
+    runs 4 x 500 and 10 x 1000 only, with shorter timings. Compile time is excluded (the
+    module is loaded and one step taken before timing). dt = 1 ms.
+
+    Returns:
+        {"machine", "layout", "cases": [...], "bytes_per_particle": {...}}; each case's
+        ``particle_steps_per_s`` has keys ``warp_1_thread``, ``warp_2_thread``,
+        ``numpy_float64`` (every particle integrated: no sleeping) and
+        ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away); ``speedup_vs_numpy`` is relative to the numpy reference.
+    """
+    wp.init()
+    model = _bench_terrain_model()
+    cases = _TERRAIN_CASES_QUICK if quick else _TERRAIN_CASES
+    target = 0.1 if quick else 0.6
+    out_cases = []
+    bytes_pp = None
+    for k, (rollouts, per) in enumerate(cases):
+        corridors = _disc_corridors(model, rollouts, per, seed + k)
+        n = int(sum(len(c) for c in corridors))
+        rate = {}
+        for threads in (1, 2):
+            with TerrainBatch(model, corridors, threads=threads, device=device) as tb:
+                rate[f"warp_{threads}_thread"] = _rate(tb.step, n, target)
+                if bytes_pp is None:
+                    cap = sum(len(s.count) * s.particle_gid.shape[1] for s in tb.slices)
+                    bytes_pp = {
+                        "state": tb.state_bytes() / cap,
+                        "batch_tables": tb.static_bytes() / cap,
+                        "map_rest_q_per_map_particle": tb.rest_q.capacity / model.particle_count,
+                        "note": "state: q, qd (double-buffered) and f, float32 vec3; batch "
+                        "tables: gid, 8 neighbour ids (int32) and 8 rest lengths (float32) "
+                        "per padded corridor slot; rest_q is shared by every rollout",
+                    }
+        # Sleeping on, every wheel far away: the cost of a corridor with nothing to do.
+        with TerrainBatch(model, corridors, wake_radius=0.6, device=device) as tb:
+            tb.set_wheels(np.full((rollouts, 6, 3), -100.0))
+            rate["warp_1_thread_all_asleep"] = _rate(tb.step, n, target)
+        gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
+        ref = TerrainReference(
+            model.rest_q, model.nx, model.particle_mass, model.anchor_ke, model.anchor_kd,
+            model.neighbor_ke, model.neighbor_kd, 1.0e-3, gid, nbr, rest_length, count,
+            np.ones(rollouts, np.int32),
+        )  # fmt: skip
+        state = [q, np.zeros_like(q), np.zeros_like(q)]
+
+        def ref_run(steps, ref=ref, state=state):
+            for _ in range(steps):
+                state[0], state[1] = ref.step(state[0], state[1], state[2])
+
+        rate["numpy_float64"] = _rate(ref_run, n, target, repeats=2)
+        out_cases.append(
+            {
+                "particles": n,
+                "rollouts": rollouts,
+                "particles_per_rollout": n / rollouts,
+                "particle_steps_per_s": rate,
+                "speedup_vs_numpy": {
+                    "warp_1_thread": rate["warp_1_thread"] / rate["numpy_float64"],
+                    "warp_2_thread": rate["warp_2_thread"] / rate["numpy_float64"],
+                },
+                "scaling_2_vs_1_thread": rate["warp_2_thread"] / rate["warp_1_thread"],
+            }
+        )
+    return {
+        "benchmark": "terrain_step",
+        "quick": bool(quick),
+        "machine": machine_info(device),
+        "layout": (
+            "B rollouts x n particles, disc corridors at random centres on a 40 m x 40 m "
+            f"procedural map ({model.particle_count} particles, spacing 0.1 m), dt 1 ms; "
+            "Warp float32 on 1 and 2 host threads (each with its own arrays for its half "
+            "of the batch), numpy float64 reference on 1 thread"
+        ),
+        "cases": out_cases,
+        "bytes_per_particle": bytes_pp,
+    }

@@ -1,0 +1,396 @@
+"""The two-level planner: A* over (x, y, θ) with batched physical edge rollouts.
+
+Geometric level: successors of a node are circular arcs and straights (curvatures
+{-κmax, -κmax/2, 0, κmax/2, κmax} over a length L, forwards and, with a penalty, in
+reverse), started from the rover's *actual* simulated pose at the node. Each candidate is
+sampled and the rover placed on the terrain along it; a candidate that leaves the map,
+touches a keep-out zone, tilts past the static limit, loses its stability margin or its
+ground clearance, or lifts a wheel, fails with outcome ``geometry`` before any physics.
+
+Physical level: the K best open nodes are popped together, all their surviving
+successors are rolled out in one batch (``rollout_edges``), and only the edges the
+simulation could execute become nodes; a failed edge is dropped with its reason and the
+search carries on with the next best candidates (the paper's backtracking).
+
+Search order: f = g + w·h with w = ``heuristic_weight`` (1.5 by default: weighted A*,
+whose plan costs at most w times the optimum; w = 1 is plain A*). A successful analytic
+shot ends the search, as in Hybrid A*.
+
+Heuristic: straight-line distance to the goal, less the goal's position tolerance,
+divided by the rover's top speed. Every edge costs at least its simulated travel time,
+and travel time is at least distance over top speed, so it never overestimates
+(admissible), even though the simulated poses drift off the lattice. A Dubins or
+Reeds–Shepp length would be tighter, but it is not a lower bound once the goal is a
+tolerance region and the simulated rover may slide sideways.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dubins import dubins_shortest
+from .rollout import Edge, Segment, rollout_edges, sample_segments, segment_end
+from .simulator import RolloutResult, RolloutSpec
+from .state import VehicleState
+
+__all__ = ["EdgeRecord", "Node", "PlanResult", "Planner", "plan"]
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass
+class Node:
+    id: int
+    pose: tuple[float, float, float]
+    state: VehicleState
+    g: float
+    parent: int | None
+    segments: list[Segment] = field(default_factory=list)  # edge from the parent
+    result: RolloutResult | None = None
+    reverse: bool = False
+
+
+@dataclass
+class EdgeRecord:
+    """One edge tried, for plan.json and the plots."""
+
+    src: int
+    dst: int | None
+    primitive: str
+    outcome: str
+    max_deviation_m: float
+    max_tilt_deg: float
+    duration_s: float
+    path: np.ndarray  # sampled nominal (x, y), (n, 2)
+    detail: str = ""
+
+
+@dataclass
+class PlanResult:
+    status: str
+    nodes: list[Node]
+    path_nodes: list[int]
+    edges: list[EdgeRecord]
+    stats: dict
+    cost: float
+    validation: RolloutResult | None
+    validated: bool
+    goal_error: tuple[float, float]
+    start_state: VehicleState
+    segments: list[Segment]
+
+
+class Planner:
+    """A* with batched expansion over one :class:`~warp_rover.world.World`."""
+
+    def __init__(self, world, *, physics: bool = True, quiet: bool = False, log=None):
+        self.world = world
+        self.scene = world.scene
+        self.p = world.scene.planner
+        self.physics = physics
+        self.quiet = quiet
+        self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        v = world.vehicle.params
+        self.top_speed = v.max_speed
+        self.cruise = min(self.p.cruise_speed, v.max_speed)
+        self.kmax = 1.0 / self.p.min_turn_radius
+        self.heading_bin = 2 * math.pi / self.p.heading_bins
+
+    # ------------------------------------------------------------------ lattice
+    def key(self, pose) -> tuple[int, int, int]:
+        cs = self.p.cell_size
+        return (
+            int(math.floor(pose[0] / cs)),
+            int(math.floor(pose[1] / cs)),
+            int(round(pose[2] / self.heading_bin)) % self.p.heading_bins,
+        )
+
+    def heuristic(self, pose) -> float:
+        gx, gy, _ = self.scene.goal
+        d = math.hypot(gx - pose[0], gy - pose[1]) - self.scene.goal_tolerance[0]
+        return max(d, 0.0) / self.top_speed
+
+    def at_goal(self, pose) -> bool:
+        gx, gy, gth = self.scene.goal
+        tol_p, tol_h = self.scene.goal_tolerance
+        return (
+            math.hypot(gx - pose[0], gy - pose[1]) <= tol_p
+            and abs(_wrap(pose[2] - gth)) <= tol_h
+        )
+
+    def goal_error(self, pose) -> tuple[float, float]:
+        gx, gy, gth = self.scene.goal
+        return (math.hypot(gx - pose[0], gy - pose[1]), abs(_wrap(pose[2] - gth)))
+
+    def primitives(self, pose) -> list[tuple[list[Segment], str, bool]]:
+        L = self.p.primitive_length
+        out = []
+        dirs = (1, -1) if self.p.reverse else (1,)
+        for d in dirs:
+            for f in (-1.0, -0.5, 0.0, 0.5, 1.0):
+                k = f * self.kmax
+                name = f"{'fwd' if d > 0 else 'rev'} k={k:+.3f} L={L:g}"
+                out.append(([Segment(tuple(pose), k, L, d)], name, d < 0))
+        return out
+
+    def analytic_shot(self, pose) -> list[Segment] | None:
+        path = dubins_shortest(tuple(pose), tuple(self.scene.goal), self.p.min_turn_radius)
+        segs = []
+        cur = tuple(pose)
+        for s in path.segments:
+            if s.length < 1e-6:
+                continue
+            seg = Segment(cur, s.curvature, s.length, 1)
+            segs.append(seg)
+            cur = segment_end(seg)
+        return segs or None
+
+    # ------------------------------------------------------------------ geometry
+    def geometric_check(self, candidates: list[list[Segment]]) -> list[str]:
+        """'' for a candidate that passes, else the reason it fails."""
+        p = self.p
+        samples = [sample_segments(c, 0.25)[1:] for c in candidates]
+        counts = [len(s) for s in samples]
+        pl = self.world.placer.place(np.concatenate(samples))
+        out = []
+        k = 0
+        tilt_max = math.radians(p.static_tilt_max_deg)
+        for n in counts:
+            sl = slice(k, k + n)
+            k += n
+            reason = ""
+            if not pl.inside[sl].all():
+                reason = "outside the map"
+            elif pl.keep_out[sl].any():
+                reason = "keep-out zone"
+            elif (np.abs(pl.roll[sl]) > tilt_max).any() or (np.abs(pl.pitch[sl]) > tilt_max).any():
+                reason = "static tilt"
+            elif (pl.stability_deg[sl] < p.min_stability_deg).any():
+                reason = "tip-over margin"
+            elif (pl.clearance[sl] < p.min_clearance).any():
+                reason = "ground clearance"
+            elif (pl.wheel_gap[sl] > 0.08).any():
+                reason = "wheel off the ground"
+            out.append(reason)
+        return out
+
+    def roughness(self, segments) -> float:
+        """Std of the terrain height's deviation from a straight chord along the edge [m]."""
+        xy = sample_segments(segments, 0.2)[:, :2]
+        z, _ = self.world.terrain.heightfield.height_at(xy[:, 0], xy[:, 1])
+        s = np.linspace(0.0, 1.0, len(z))
+        return float(np.std(z - (z[0] + (z[-1] - z[0]) * s)))
+
+    # ------------------------------------------------------------------ physics
+    def simulate(self, edges: list[Edge]) -> list[RolloutResult]:
+        return rollout_edges(self.world, edges)
+
+    def edge_cost(self, segments, res: RolloutResult | None, reverse: bool) -> float:
+        p = self.p
+        if res is None:  # physics off: length over cruise speed
+            t = sum(s.length for s in segments) / self.cruise
+            tilt = 0.0
+            slip = 0.0
+        else:
+            t = res.duration
+            tilt = math.degrees(max(res.max_roll, res.max_pitch))
+            slip = res.mean_slip
+        cost = t + p.w_slip * slip * t + p.w_tilt * tilt + p.w_roughness * self.roughness(segments)
+        if reverse:
+            cost += p.reverse_penalty * t
+        return cost
+
+    # ------------------------------------------------------------------ search
+    def run(self, start_state: VehicleState) -> PlanResult:
+        p = self.p
+        t_start = time.perf_counter()
+        t_physics = 0.0
+        nodes: list[Node] = [Node(0, start_state.pose, start_state, 0.0, None)]
+        best_g = {self.key(nodes[0].pose): 0.0}
+        open_heap = [(self.heuristic(nodes[0].pose), 0, 0)]
+        closed: set[int] = set()
+        edges: list[EdgeRecord] = []
+        failed: dict[str, int] = {}
+        stats = {"expansions": 0, "rollouts": 0, "batches": 0, "pruned": 0}
+        goal_node = None
+        shot_goal = None
+        status = "no_path"
+        tie = 1
+        while open_heap:
+            if stats["expansions"] >= p.max_expansions:
+                status = "budget_exhausted"
+                break
+            if time.perf_counter() - t_start > p.max_wall_s:
+                status = "budget_exhausted"
+                break
+            batch: list[Node] = []
+            while open_heap and len(batch) < p.batch_nodes:
+                _, _, nid = heapq.heappop(open_heap)
+                if nid in closed:
+                    continue
+                n = nodes[nid]
+                if best_g.get(self.key(n.pose), math.inf) < n.g - 1e-9:
+                    continue  # a cheaper node reached this cell since
+                if self.at_goal(n.pose):
+                    goal_node = n
+                    break
+                closed.add(nid)
+                batch.append(n)
+            if goal_node is not None:
+                status = "found"
+                break
+            if not batch:
+                continue
+            stats["expansions"] += len(batch)
+            # Candidates: primitives of every popped node, plus an analytic shot.
+            cands: list[tuple[Node, list[Segment], str, bool]] = []
+            for n in batch:
+                for segs, name, rev in self.primitives(n.pose):
+                    # Duplicate pruning (as in Hybrid A*): skip a successor whose nominal
+                    # end cell is already reached more cheaply than it could be reached.
+                    lower = n.g + sum(s.length for s in segs) / self.top_speed
+                    if best_g.get(self.key(segment_end(segs[-1])), math.inf) <= lower:
+                        stats["pruned"] = stats.get("pruned", 0) + 1
+                        continue
+                    cands.append((n, segs, name, rev))
+            if p.analytic_shot_every and stats["batches"] % p.analytic_shot_every == 0:
+                n = min(batch, key=lambda b: self.heuristic(b.pose))
+                if math.hypot(self.scene.goal[0] - n.pose[0], self.scene.goal[1] - n.pose[1]) <= p.analytic_shot_range:
+                    shot = self.analytic_shot(n.pose)
+                    if shot:
+                        cands.append((n, shot, "shot:dubins", False))
+            reasons = self.geometric_check([c[1] for c in cands])
+            survivors = []
+            for c, reason in zip(cands, reasons):
+                if reason:
+                    edges.append(self._record(c, None, "geometry", None, reason))
+                    failed["geometry"] = failed.get("geometry", 0) + 1
+                else:
+                    survivors.append(c)
+            if not survivors:
+                continue
+            if self.physics:
+                t0 = time.perf_counter()
+                results = self.simulate([Edge(c[0].state, c[1]) for c in survivors])
+                t_physics += time.perf_counter() - t0
+                stats["rollouts"] += len(results)
+                stats["batches"] += 1
+            else:
+                results = [None] * len(survivors)
+                stats["batches"] += 1
+            for c, res in zip(survivors, results):
+                src, segs, name, rev = c
+                if res is not None and res.outcome != "ok":
+                    edges.append(self._record(c, None, res.outcome, res))
+                    failed[res.outcome] = failed.get(res.outcome, 0) + 1
+                    continue
+                if res is None:
+                    end_pose = segment_end(segs[-1])
+                    state = src.state  # unused without physics until validation
+                else:
+                    state = res.end_state
+                    end_pose = state.pose
+                g = src.g + self.edge_cost(segs, res, rev)
+                k = self.key(end_pose)
+                nid = len(nodes)
+                edges.append(self._record(c, nid, "ok", res))
+                if g >= best_g.get(k, math.inf) - 1e-9:
+                    continue
+                best_g[k] = g
+                nodes.append(Node(nid, end_pose, state, g, src.id, segs, res, rev))
+                heapq.heappush(open_heap, (g + p.heuristic_weight * self.heuristic(end_pose), tie, nid))
+                tie += 1
+                if name.startswith("shot") and self.at_goal(end_pose):
+                    # As in Hybrid A*, a physically checked analytic shot ends the search.
+                    shot_goal = nodes[nid]
+            if shot_goal is not None:
+                goal_node = shot_goal
+                status = "found"
+                break
+            if not self.quiet:
+                best = min((nodes[i].g for _, _, i in open_heap), default=float("nan"))
+                fails = ", ".join(f"{k} {v}" for k, v in sorted(failed.items())) or "none"
+                self.log(
+                    f"expansions {stats['expansions']:4d}  open {len(open_heap):5d}  "
+                    f"best g {best:7.2f}  rollouts {stats['rollouts']:5d}  failures: {fails}"
+                )
+        wall = time.perf_counter() - t_start
+        stats["rollouts_failed"] = failed
+        path_nodes: list[int] = []
+        segments: list[Segment] = []
+        cost = math.nan
+        if goal_node is not None:
+            n = goal_node
+            while n is not None:
+                path_nodes.append(n.id)
+                n = nodes[n.parent] if n.parent is not None else None
+            path_nodes.reverse()
+            for i in path_nodes[1:]:
+                segments.extend(nodes[i].segments)
+            cost = goal_node.g
+        t_val = time.perf_counter()
+        validation = None
+        validated = False
+        goal_err = (math.nan, math.nan)
+        if segments:
+            validation = self.validate(start_state, segments)
+            goal_err = self.goal_error(validation.end_state.pose)
+            validated = validation.outcome == "ok" and self.at_goal(validation.end_state.pose)
+        t_val = time.perf_counter() - t_val
+        stats["wall_s"] = {
+            "total": wall + t_val,
+            "physics": t_physics + t_val,
+            "search": wall - t_physics,
+            "validation": t_val,
+        }
+        return PlanResult(
+            status=status, nodes=nodes, path_nodes=path_nodes, edges=edges, stats=stats,
+            cost=cost, validation=validation, validated=validated, goal_error=goal_err,
+            start_state=start_state, segments=segments,
+        )
+
+    def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
+        """Re-simulate the whole plan from the start in one continuous run."""
+        from .rollout import edge_corridor, nominal_duration
+
+        p = self.p
+        limit = p.timeout_factor * nominal_duration(segments, self.cruise) + 2.0
+        spec = RolloutSpec(
+            state=start_state,
+            mode="track",
+            duration=limit,
+            corridor=edge_corridor(self.world, segments),
+            segments=[s.as_tuple() for s in segments],
+            tilt_limit_deg=p.max_tilt_deg,
+            check_contact=True,
+        )
+        return self.world.simulator.run([spec])[0]
+
+    def _record(self, cand, dst, outcome, res, detail=""):
+        src, segs, name, _ = cand
+        xy = sample_segments(segs, 0.25)[:, :2]
+        return EdgeRecord(
+            src=src.id,
+            dst=dst,
+            primitive=name,
+            outcome=outcome,
+            max_deviation_m=float(res.max_deviation) if res is not None else 0.0,
+            max_tilt_deg=float(math.degrees(max(res.max_roll, res.max_pitch))) if res is not None else 0.0,
+            duration_s=float(res.duration) if res is not None else 0.0,
+            path=xy,
+            detail=detail,
+        )
+
+
+def plan(world, *, physics: bool = True, quiet: bool = False) -> PlanResult:
+    """Plan from the scene's start to its goal (the start state is settled first)."""
+    start = world.settled_state(world.scene.start)
+    return Planner(world, physics=physics, quiet=quiet).run(start)
