@@ -10,7 +10,8 @@ TRACK follows the paper's local motion scheme: towards the current segment's sub
 hypothesises a nominal sub-path, the shortest CSC Dubins curve from the rover's actual
 simulated pose, and tracks it; every ``replan_period`` it hypothesises again from where
 the rover really is. A reference point moves along the sub-path at the cruise speed
-(ramped by ``accel``); Kanayama's law turns the pose error into (v, ω); a yaw-rate PI
+(ramped by ``accel``, and slowed so it never asks for more than ``yaw_rate_max``);
+Kanayama's law turns the pose error into (v, ω); a yaw-rate PI
 loop corrects ω, because a skid-steered rover turns only at a fraction of the kinematic
 rate; skid steering turns (v, ω) into left and right wheel speed targets, which the motor
 PD of ``kernels.bodies`` turns into saturated torques. Reverse segments are tracked as a
@@ -60,8 +61,11 @@ class ControlParams:
     k_x: float
     k_y: float
     k_theta: float
+    yaw_ff: float
     yaw_kp: float
     yaw_ki: float
+    yaw_int_max: float
+    yaw_rate_max: float
     replan_period: float
     replan_min_remaining: float
     d_max: float
@@ -344,14 +348,18 @@ def control_step(
                 r = r_new
             replan_time[b] = t
         length = path[1] + path[2] + path[3]
-        vr = wp.min(v_ref[b] + cp.accel * cp.dt, cp.cruise_speed)
+        # Slow down on tight nominal arcs: a skid-steered rover cannot yaw fast.
+        o = dub_origin[b]
+        v_cap = cp.cruise_speed
+        if wp.abs(shape[0]) > 1.0e-6:
+            v_cap = wp.min(v_cap, cp.yaw_rate_max / wp.abs(shape[0]))
+        vr = wp.min(v_ref[b] + cp.accel * cp.dt, v_cap)
         s_new = dub_s[b] + vr * cp.dt
         if s_new >= length:
             s_new = length
             vr = 0.0
         v_ref[b] = vr
         dub_s[b] = s_new
-        o = dub_origin[b]
         ref = dubins_pose(o[0], o[1], o[2], path, r, s_new)
         th_v = theta + flip
         dx = ref[0] - xc[0]
@@ -407,8 +415,9 @@ def control_step(
         yaw_int[b] = 0.0
         err = 0.0
     else:
-        yaw_int[b] = wp.clamp(yaw_int[b] + cp.yaw_ki * err * cp.dt, -2.0, 2.0)
-    w_eff = w_cmd + cp.yaw_kp * err + yaw_int[b]
+        yaw_int[b] = wp.clamp(yaw_int[b] + cp.yaw_ki * err * cp.dt, -cp.yaw_int_max, cp.yaw_int_max)
+    # Feedforward: a skid-steered rover yaws at only part of the kinematic rate.
+    w_eff = cp.yaw_ff * w_cmd + cp.yaw_kp * err + yaw_int[b]
     half = 0.5 * cp.track
     for w in range(6):
         side = float(1.0)  # left wheels (even index) are at +y

@@ -115,7 +115,8 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         {"machine", "layout", "cases": [...], "bytes_per_particle": {...}}; each case's
         ``particle_steps_per_s`` has keys ``warp_1_thread``, ``warp_2_thread``,
         ``numpy_float64`` (every particle integrated: no sleeping) and
-        ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away); ``speedup_vs_numpy`` is relative to the numpy reference.
+        ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away);
+        ``speedup_vs_numpy`` is relative to the numpy reference.
     """
     wp.init()
     model = _bench_terrain_model()

@@ -85,7 +85,8 @@ class Feature:
 
 @dataclass(frozen=True)
 class ProceduralSpec:
-    """Fractal hills (sum of random plane waves per octave) plus rocks and ditches."""
+    """Fractal hills (sum of random plane waves per octave) plus rocks and ditches, on a
+    plane tilted by ``slope_deg`` rising toward ``slope_direction_deg``."""
 
     hill_amplitude: float = 1.0
     hill_wavelength: float = 12.0
@@ -97,6 +98,8 @@ class ProceduralSpec:
     ditches: int = 0
     ditch_width: float = 1.2
     ditch_depth: float = 0.3
+    slope_deg: float = 0.0
+    slope_direction_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -363,6 +366,8 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
         ditches=pr.integer("ditches", 0, lo=0, hi=1000),
         ditch_width=pr.number("ditch_width", 1.2, lo=0.0, lo_open=True),
         ditch_depth=pr.number("ditch_depth", 0.3, lo=0.0),
+        slope_deg=pr.number("slope_deg", 0.0, lo=0.0, hi=75.0),
+        slope_direction_deg=pr.number("slope_direction_deg", 0.0),
     )
     pr.done()
     for k in ("rock_radius", "rock_height"):

@@ -249,8 +249,11 @@ class RolloutBatch:
         cp.k_x = 1.5
         cp.k_y = 6.0
         cp.k_theta = 3.0
-        cp.yaw_kp = 1.0
-        cp.yaw_ki = 4.0
+        cp.yaw_ff = 1.8
+        cp.yaw_kp = 2.0
+        cp.yaw_ki = 2.0
+        cp.yaw_int_max = 1.0
+        cp.yaw_rate_max = 0.4
         cp.replan_period = p.replan_period
         cp.replan_min_remaining = 0.4
         cp.d_max = p.d_max

@@ -25,11 +25,15 @@ def grid_shape(size: tuple[float, float], spacing: float) -> tuple[int, int]:
     return ny, nx
 
 
+def _tilt(slope_deg: float, direction_deg: float, x, y):
+    a = math.radians(slope_deg)
+    d = math.radians(direction_deg)
+    return math.tan(a) * (x * math.cos(d) + y * math.sin(d))
+
+
 def _plane(scene: Scene, x, y):
     p = scene.terrain.plane
-    a = math.radians(p.slope_deg)
-    d = math.radians(p.slope_direction_deg)
-    return math.tan(a) * (x * math.cos(d) + y * math.sin(d))
+    return _tilt(p.slope_deg, p.slope_direction_deg, x, y)
 
 
 def _procedural(scene: Scene, x, y):
@@ -37,7 +41,7 @@ def _procedural(scene: Scene, x, y):
     t = scene.terrain
     pr = t.procedural
     rng = np.random.default_rng(t.seed)
-    z = np.zeros_like(x)
+    z = _tilt(pr.slope_deg, pr.slope_direction_deg, x, y)
     amp, lam = pr.hill_amplitude, pr.hill_wavelength
     waves = 6
     # Each octave is a sum of ``waves`` unit cosines (RMS sqrt(waves/2)); normalising the

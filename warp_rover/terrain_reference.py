@@ -11,6 +11,7 @@ halves run on two cores).
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -108,7 +109,6 @@ class TerrainReference:
         live = np.arange(P)[None, :] < count[:, None]
         # Particles the kernel updates; it leaves padding slots untouched and copies the
         # state of inactive rollouts.
-        self.live = live
         self.update = live & active[:, None]
         di, dj = neighbor_offsets()
         nb_gid = (gid // grid_nx)[..., None] + dj
@@ -294,11 +294,11 @@ class TerrainBatch:
         self.particle_capacity = max(int(self.particle_count.max()), 1)
         self.rest_q = wp.array(model.rest_q.astype(np.float32), dtype=wp.vec3, device=device)
         bounds = np.linspace(0, len(corridors), n_thr + 1).round().astype(int)
+        self._ranges = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.slices = [
             _Slice(model, self.rest_q, corridors[a:b], self.dt, self.wake_radius, device)
-            for a, b in zip(bounds[:-1], bounds[1:])
+            for a, b in self._ranges
         ]
-        self._bounds = bounds
         self._pool = ThreadPoolExecutor(n_thr) if n_thr > 1 else None
 
     @property
@@ -331,33 +331,35 @@ class TerrainBatch:
                 fut.result()
         wp.synchronize_device(self.device)
 
-    def _gather(self, arrays) -> np.ndarray:
+    def _gather(self, name: str) -> np.ndarray:
         out = np.zeros((self.rollout_count, self.particle_capacity, 3), np.float32)
-        for s, a, (lo, hi) in zip(self.slices, arrays, zip(self._bounds, self._bounds[1:])):
-            v = a(s).numpy()
+        for s, (lo, hi) in zip(self.slices, self._ranges):
+            v = getattr(s, name)[s.cur].numpy()
             out[lo:hi, : v.shape[1]] = v
         return out
 
     def positions(self) -> np.ndarray:
         """Particle positions [m], shape (B, P, 3); padding slots are zero."""
-        return self._gather([lambda s: s.particle_q[s.cur]] * len(self.slices))
+        return self._gather("particle_q")
 
     def velocities(self) -> np.ndarray:
         """Particle velocities [m/s], shape (B, P, 3); padding slots are zero."""
-        return self._gather([lambda s: s.particle_qd[s.cur]] * len(self.slices))
+        return self._gather("particle_qd")
 
     def set_forces(self, force: np.ndarray) -> None:
         """External forces [N] for the next step only (the kernel clears them after use),
         shape (B, P, 3) or broadcastable to it."""
-        f = np.broadcast_to(np.asarray(force, np.float32), (self.rollout_count, self.particle_capacity, 3))
-        for s, lo, hi in zip(self.slices, self._bounds, self._bounds[1:]):
+        f = np.broadcast_to(
+            np.asarray(force, np.float32), (self.rollout_count, self.particle_capacity, 3)
+        )
+        for s, (lo, hi) in zip(self.slices, self._ranges):
             s.particle_f.assign(np.ascontiguousarray(f[lo:hi, : s.particle_f.shape[1]]))
 
     def set_bodies(self, body_x: np.ndarray) -> None:
         """Body positions [m], shape (B, 10, 3): chassis (0), axles (1..3), wheels (4..9),
         as the simulator lays them out. With sleeping on, they say where particles wake."""
         x = np.broadcast_to(np.asarray(body_x, np.float32), (self.rollout_count, _BODY_COUNT, 3))
-        for s, lo, hi in zip(self.slices, self._bounds, self._bounds[1:]):
+        for s, (lo, hi) in zip(self.slices, self._ranges):
             s.body_x.assign(np.ascontiguousarray(x[lo:hi]))
 
     def set_wheels(self, wheel_x: np.ndarray) -> None:
@@ -382,14 +384,11 @@ class TerrainBatch:
 
     def static_bytes(self) -> int:
         """Bytes of the batch tables (gid, neighbour ids, rest lengths, counts, flags)."""
-        return sum(
-            a.capacity
-            for s in self.slices
-            for a in (
-                s.particle_gid, s.particle_neighbor, s.particle_rest_length,
-                s.particle_count, s.rollout_active,
-            )  # fmt: skip
-        )
+        total = 0
+        for s in self.slices:
+            tables = (s.particle_gid, s.particle_neighbor, s.particle_rest_length)
+            total += sum(a.capacity for a in (*tables, s.particle_count, s.rollout_active))
+        return total
 
     def state_bytes(self) -> int:
         """Bytes of the double-buffered state and the force input."""
