@@ -87,20 +87,24 @@ def _disc_corridors(model: TerrainModel, rollouts: int, per_rollout: int, seed: 
     return [model.corridor(c[None, :], radius) for c in centres]
 
 
-def _rate(run, particles: int, target_s: float, repeats: int = 3) -> float:
+def _rate(run, particles: int, target_s: float, repeats: int = 3) -> tuple[float, float]:
     """Particle-steps per second of ``run(steps)``: the best of ``repeats`` timed runs,
-    each about ``target_s`` long, after one warm-up step."""
+    each about ``target_s`` long, after one warm-up step. Also returns the process's CPU
+    seconds per wall second in that run: about the thread count when no other process
+    competed for the cores."""
     run(1)
     t0 = time.perf_counter()
     run(1)
     one = max(time.perf_counter() - t0, 1e-6)
     steps = max(1, int(target_s / one))
-    best = math.inf
+    best, cpu = math.inf, 0.0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         run(steps)
-        best = min(best, time.perf_counter() - t0)
-    return particles * steps / best
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, cpu = wall, (time.process_time() - c0) / wall
+    return particles * steps / best, cpu
 
 
 def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) -> dict:
@@ -116,7 +120,8 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         ``particle_steps_per_s`` has keys ``warp_1_thread``, ``warp_2_thread``,
         ``numpy_float64`` (every particle integrated: no sleeping) and
         ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away);
-        ``speedup_vs_numpy`` is relative to the numpy reference.
+        ``speedup_vs_numpy`` is relative to the numpy reference; ``cpu_s_per_wall_s``
+        near 1 and 2 for the Warp runs means no other process took the cores.
     """
     wp.init()
     model = _bench_terrain_model()
@@ -127,10 +132,12 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
     for k, (rollouts, per) in enumerate(cases):
         corridors = _disc_corridors(model, rollouts, per, seed + k)
         n = int(sum(len(c) for c in corridors))
-        rate = {}
+        rate, load = {}, {}
         for threads in (1, 2):
             with TerrainBatch(model, corridors, threads=threads, device=device) as tb:
-                rate[f"warp_{threads}_thread"] = _rate(tb.step, n, target)
+                rate[f"warp_{threads}_thread"], load[f"warp_{threads}_thread"] = _rate(
+                    tb.step, n, target
+                )
                 if bytes_pp is None:
                     cap = sum(len(s.count) * s.particle_gid.shape[1] for s in tb.slices)
                     bytes_pp = {
@@ -144,7 +151,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         # Sleeping on, every wheel far away: the cost of a corridor with nothing to do.
         with TerrainBatch(model, corridors, wake_radius=0.6, device=device) as tb:
             tb.set_wheels(np.full((rollouts, 6, 3), -100.0))
-            rate["warp_1_thread_all_asleep"] = _rate(tb.step, n, target)
+            rate["warp_1_thread_all_asleep"], _ = _rate(tb.step, n, target)
         gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
         ref = TerrainReference(
             model.rest_q, model.nx, model.particle_mass, model.anchor_ke, model.anchor_kd,
@@ -157,7 +164,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
             for _ in range(steps):
                 state[0], state[1] = ref.step(state[0], state[1], state[2])
 
-        rate["numpy_float64"] = _rate(ref_run, n, target, repeats=2)
+        rate["numpy_float64"], _ = _rate(ref_run, n, target, repeats=2)
         out_cases.append(
             {
                 "particles": n,
@@ -169,6 +176,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
                     "warp_2_thread": rate["warp_2_thread"] / rate["numpy_float64"],
                 },
                 "scaling_2_vs_1_thread": rate["warp_2_thread"] / rate["warp_1_thread"],
+                "cpu_s_per_wall_s": load,
             }
         )
     return {

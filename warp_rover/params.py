@@ -132,6 +132,9 @@ class PlannerParams:
     max_wall_s: float = _f(300.0, 0.1, 1e6)
     cruise_speed: float = _f(0.8, 0.05, 20.0, "reference speed along nominal paths [m/s]")
     heuristic_weight: float = _f(1.5, 1.0, 10.0, "w of weighted A* (cost <= w x optimum)")
+    failure_penalty: float = _f(
+        1.0, 0.0, 1e3, "priority penalty [s] per failed rollout ending within ~1 m"
+    )
     analytic_shot_every: int = _f(2, 0, 1000, "try a Dubins shot every N batches (0: never)")
     analytic_shot_range: float = _f(12.0, 0.0, 1e4, "only shoot from within this range [m]")
     w_slip: float = _f(2.0, 0.0, 1e3, "cost per unit of mean slip ratio per second")

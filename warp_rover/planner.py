@@ -12,6 +12,11 @@ successors are rolled out in one batch (``rollout_edges``), and only the edges t
 simulation could execute become nodes; a failed edge is dropped with its reason and the
 search carries on with the next best candidates (the paper's backtracking).
 
+Reverse successors are generated on demand: for a node at least three of whose five
+forward motions failed (a manoeuvre is needed), as a later open entry with the reverse
+penalty. A rollout that fails also raises the priority of nodes near where it failed
+(``failure_penalty``), so the search leaves an area the physics keeps rejecting.
+
 Search order: f = g + w·h with w = ``heuristic_weight`` (1.5 by default: weighted A*,
 whose plan costs at most w times the optimum; w = 1 is plain A*). A successful analytic
 shot ends the search, as in Hybrid A*.
@@ -118,6 +123,21 @@ class Planner:
         d = math.hypot(gx - pose[0], gy - pose[1]) - self.scene.goal_tolerance[0]
         return max(d, 0.0) / self.top_speed
 
+    def priority(self, node: Node, fail_grid: dict) -> float:
+        """f = g + w·h + the failure penalty: ``failure_penalty`` seconds for each failed
+        rollout that ended within one metre-cell of the node. The penalty makes the
+        search leave an area where the physics keeps failing (an ice patch, a slope it
+        cannot climb) instead of trying every heading in it; 0 turns it off."""
+        f = node.g + self.p.heuristic_weight * self.heuristic(node.pose)
+        if self.p.failure_penalty > 0 and fail_grid:
+            cx, cy = int(math.floor(node.pose[0])), int(math.floor(node.pose[1]))
+            count = 0
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    count += fail_grid.get((cx + dx, cy + dy), 0)
+            f += self.p.failure_penalty * count
+        return f
+
     def at_goal(self, pose) -> bool:
         gx, gy, gth = self.scene.goal
         tol_p, tol_h = self.scene.goal_tolerance
@@ -130,10 +150,9 @@ class Planner:
         gx, gy, gth = self.scene.goal
         return (math.hypot(gx - pose[0], gy - pose[1]), abs(_wrap(pose[2] - gth)))
 
-    def primitives(self, pose) -> list[tuple[list[Segment], str, bool]]:
+    def primitives(self, pose, dirs=(1,)) -> list[tuple[list[Segment], str, bool]]:
         L = self.p.primitive_length
         out = []
-        dirs = (1, -1) if self.p.reverse else (1,)
         for d in dirs:
             for f in (-1.0, -0.5, 0.0, 0.5, 1.0):
                 k = f * self.kmax
@@ -215,8 +234,10 @@ class Planner:
         t_physics = 0.0
         nodes: list[Node] = [Node(0, start_state.pose, start_state, 0.0, None)]
         best_g = {self.key(nodes[0].pose): 0.0}
-        open_heap = [(self.heuristic(nodes[0].pose), 0, 0)]
-        closed: set[int] = set()
+        # Open entries: (f, tie, node id, directions to expand: 1 forward, -1 reverse).
+        open_heap = [(self.heuristic(nodes[0].pose), 0, 0, 1)]
+        closed: set[tuple[int, int]] = set()
+        fail_grid: dict[tuple[int, int], int] = {}
         edges: list[EdgeRecord] = []
         failed: dict[str, int] = {}
         stats = {"expansions": 0, "rollouts": 0, "batches": 0, "pruned": 0}
@@ -231,10 +252,10 @@ class Planner:
             if time.perf_counter() - t_start > p.max_wall_s:
                 status = "budget_exhausted"
                 break
-            batch: list[Node] = []
+            batch: list[tuple[Node, int]] = []
             while open_heap and len(batch) < p.batch_nodes:
-                _, _, nid = heapq.heappop(open_heap)
-                if nid in closed:
+                f, t_, nid, dirn = heapq.heappop(open_heap)
+                if (nid, dirn) in closed:
                     continue
                 n = nodes[nid]
                 if best_g.get(self.key(n.pose), math.inf) < n.g - 1e-9:
@@ -242,8 +263,13 @@ class Planner:
                 if self.at_goal(n.pose):
                     goal_node = n
                     break
-                closed.add(nid)
-                batch.append(n)
+                # Lazy re-evaluation: failures found since the push may raise f.
+                f_now = self.priority(n, fail_grid) + (p.reverse_penalty if dirn < 0 else 0.0)
+                if f_now > f + 1e-9:
+                    heapq.heappush(open_heap, (f_now, t_, nid, dirn))
+                    continue
+                closed.add((nid, dirn))
+                batch.append((n, dirn))
             if goal_node is not None:
                 status = "found"
                 break
@@ -252,8 +278,8 @@ class Planner:
             stats["expansions"] += len(batch)
             # Candidates: primitives of every popped node, plus an analytic shot.
             cands: list[tuple[Node, list[Segment], str, bool]] = []
-            for n in batch:
-                for segs, name, rev in self.primitives(n.pose):
+            for n, dirn in batch:
+                for segs, name, rev in self.primitives(n.pose, (dirn,)):
                     # Duplicate pruning (as in Hybrid A*): skip a successor whose nominal
                     # end cell is already reached more cheaply than it could be reached.
                     lower = n.g + sum(s.length for s in segs) / self.top_speed
@@ -262,22 +288,25 @@ class Planner:
                         continue
                     cands.append((n, segs, name, rev))
             if p.analytic_shot_every and stats["batches"] % p.analytic_shot_every == 0:
-                n = min(batch, key=lambda b: self.heuristic(b.pose))
+                n = min((b for b, _ in batch), key=lambda b: self.heuristic(b.pose))
                 if math.hypot(self.scene.goal[0] - n.pose[0], self.scene.goal[1] - n.pose[1]) <= p.analytic_shot_range:
                     shot = self.analytic_shot(n.pose)
                     if shot:
                         cands.append((n, shot, "shot:dubins", False))
-            reasons = self.geometric_check([c[1] for c in cands])
+            reasons = self.geometric_check([c[1] for c in cands]) if cands else []
             survivors = []
+            forward_failures: dict[int, int] = {}
             for c, reason in zip(cands, reasons):
                 if reason:
                     edges.append(self._record(c, None, "geometry", None, reason))
                     failed["geometry"] = failed.get("geometry", 0) + 1
+                    if not c[3]:
+                        forward_failures[c[0].id] = forward_failures.get(c[0].id, 0) + 1
                 else:
                     survivors.append(c)
             if not survivors:
-                continue
-            if self.physics:
+                results = []
+            elif self.physics:
                 t0 = time.perf_counter()
                 results = self.simulate([Edge(c[0].state, c[1]) for c in survivors])
                 t_physics += time.perf_counter() - t0
@@ -291,6 +320,12 @@ class Planner:
                 if res is not None and res.outcome != "ok":
                     edges.append(self._record(c, None, res.outcome, res))
                     failed[res.outcome] = failed.get(res.outcome, 0) + 1
+                    if not rev:
+                        forward_failures[src.id] = forward_failures.get(src.id, 0) + 1
+                    # Remember where the physics failed, to steer the search away.
+                    fx, fy, _ = res.end_state.pose
+                    cell = (int(math.floor(fx)), int(math.floor(fy)))
+                    fail_grid[cell] = fail_grid.get(cell, 0) + 1
                     continue
                 if res is None:
                     end_pose = segment_end(segs[-1])
@@ -306,21 +341,29 @@ class Planner:
                     continue
                 best_g[k] = g
                 nodes.append(Node(nid, end_pose, state, g, src.id, segs, res, rev))
-                heapq.heappush(open_heap, (g + p.heuristic_weight * self.heuristic(end_pose), tie, nid))
+                heapq.heappush(open_heap, (self.priority(nodes[nid], fail_grid), tie, nid, 1))
                 tie += 1
                 if name.startswith("shot") and self.at_goal(end_pose):
                     # As in Hybrid A*, a physically checked analytic shot ends the search.
                     shot_goal = nodes[nid]
+            # Reverse on demand: a node most of whose forward motions failed is worth a
+            # manoeuvre; its reverse successors are expanded as a later entry.
+            if p.reverse:
+                for n, dirn in batch:
+                    if dirn > 0 and forward_failures.get(n.id, 0) >= 3:
+                        f_rev = self.priority(n, fail_grid) + p.reverse_penalty
+                        heapq.heappush(open_heap, (f_rev, tie, n.id, -1))
+                        tie += 1
             if shot_goal is not None:
                 goal_node = shot_goal
                 status = "found"
                 break
             if not self.quiet:
-                best = min((nodes[i].g for _, _, i in open_heap), default=float("nan"))
+                best = min((e[0] for e in open_heap), default=float("nan"))
                 fails = ", ".join(f"{k} {v}" for k, v in sorted(failed.items())) or "none"
                 self.log(
                     f"expansions {stats['expansions']:4d}  open {len(open_heap):5d}  "
-                    f"best g {best:7.2f}  rollouts {stats['rollouts']:5d}  failures: {fails}"
+                    f"best f {best:7.2f}  rollouts {stats['rollouts']:5d}  failures: {fails}"
                 )
         wall = time.perf_counter() - t_start
         stats["rollouts_failed"] = failed
