@@ -4,6 +4,8 @@ import warp as _wp
 
 # Kernel-module load messages would interleave with the CLI's progress on stderr.
 _wp.config.quiet = True
+if hasattr(_wp, "LOG_WARNING"):
+    _wp.config.log_level = _wp.LOG_WARNING
 
 __version__ = "0.1.0"
 

@@ -124,6 +124,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         near 1 and 2 for the Warp runs means no other process took the cores.
     """
     wp.init()
+    machine = machine_info(device)  # load average before the run
     model = _bench_terrain_model()
     cases = _TERRAIN_CASES_QUICK if quick else _TERRAIN_CASES
     target = 0.1 if quick else 0.6
@@ -182,7 +183,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
     return {
         "benchmark": "terrain_step",
         "quick": bool(quick),
-        "machine": machine_info(device),
+        "machine": machine,
         "layout": (
             "B rollouts x n particles, disc corridors at random centres on a 40 m x 40 m "
             f"procedural map ({model.particle_count} particles, spacing 0.1 m), dt 1 ms; "
