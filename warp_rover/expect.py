@@ -1,0 +1,35 @@
+"""Check a plan against a scene's ``[expect]`` table (bundled scenes carry one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .shapes import friction_map
+
+__all__ = ["check_expectations"]
+
+
+def check_expectations(scene, plan: dict) -> list[str]:
+    """Return the list of expectations the plan document misses (empty: all met).
+
+    Keys: ``status``; ``validated``; ``avoid_mu_below`` (no trajectory sample on ground
+    whose μ is below the value); ``needs_reverse`` (the chosen path has a reverse edge).
+    """
+    exp = scene.expect
+    problems = []
+    if "status" in exp and plan["status"] != exp["status"]:
+        problems.append(f"status {plan['status']!r}, expected {exp['status']!r}")
+    if "validated" in exp and bool(plan["validated"]) != exp["validated"]:
+        problems.append(f"validated {plan['validated']}, expected {exp['validated']}")
+    pose = np.asarray(plan["trajectory"]["pose"], dtype=np.float64).reshape(-1, 7)
+    if "avoid_mu_below" in exp and len(pose):
+        mu = friction_map(scene.terrain.default_mu, scene.friction, pose[:, 0], pose[:, 1])
+        bad = int((mu < exp["avoid_mu_below"]).sum())
+        if bad:
+            problems.append(f"{bad} trajectory samples on ground with mu < {exp['avoid_mu_below']}")
+    if exp.get("needs_reverse"):
+        on_path = {e["to"] for e in plan["edges"] if e["outcome"] == "ok" and e["to"] is not None}
+        rev = [e for e in plan["edges"] if e["to"] in on_path and e["primitive"].startswith("rev")]
+        if not rev:
+            problems.append("no reverse edge on the plan, expected a manoeuvre")
+    return problems
