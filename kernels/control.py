@@ -356,8 +356,9 @@ def control_step(
         vr = wp.min(v_ref[b] + cp.accel * cp.dt, v_cap)
         s_new = dub_s[b] + vr * cp.dt
         if s_new >= length:
+            # The reference waits at the sub-goal; its speed stays as feedforward so the
+            # rover keeps moving through the sub-goal into the next segment.
             s_new = length
-            vr = 0.0
         v_ref[b] = vr
         dub_s[b] = s_new
         ref = dubins_pose(o[0], o[1], o[2], path, r, s_new)

@@ -227,10 +227,70 @@ class Planner:
             cost += p.reverse_penalty * t
         return cost
 
+    def goal_connected(self, start_pose) -> bool:
+        """Necessary condition for a path: the start and goal cells are connected in the
+        free space (keep-out zones and the map border grown by half the rover's width,
+        which its footprint always covers). Lets an unreachable goal fail at once."""
+        t = self.world.terrain
+        s = t.spacing
+        step = max(1, int(round(0.2 / s)))
+        blocked = t.keep_out[::step, ::step].copy()
+        blocked[0, :] = blocked[-1, :] = blocked[:, 0] = blocked[:, -1] = True
+        cell = s * step
+        grow = 0.5 * (self.world.vehicle.params.track + self.world.vehicle.params.wheel_width)
+        r = int((grow - 1e-6) // cell)
+        if r > 0:
+            by, bx = np.nonzero(blocked)
+            grown = blocked.copy()
+            for dy in range(-r, r + 1):
+                for dx in range(-r, r + 1):
+                    if dx * dx + dy * dy <= r * r:
+                        yy = np.clip(by + dy, 0, blocked.shape[0] - 1)
+                        xx = np.clip(bx + dx, 0, blocked.shape[1] - 1)
+                        grown[yy, xx] = True
+            blocked = grown
+        ny, nx = blocked.shape
+
+        def idx(pose):
+            return (min(max(int(round(pose[1] / cell)), 0), ny - 1),
+                    min(max(int(round(pose[0] / cell)), 0), nx - 1))
+
+        a, g = idx(start_pose), idx(self.scene.goal)
+        if blocked[g]:
+            return False
+        seen = np.zeros_like(blocked)
+        seen[a] = True
+        frontier = seen.copy()
+        free = ~blocked
+        while frontier.any():
+            nxt = np.zeros_like(frontier)
+            nxt[1:, :] |= frontier[:-1, :]
+            nxt[:-1, :] |= frontier[1:, :]
+            nxt[:, 1:] |= frontier[:, :-1]
+            nxt[:, :-1] |= frontier[:, 1:]
+            frontier = nxt & free & ~seen
+            seen |= frontier
+            if seen[g]:
+                return True
+        return bool(seen[g])
+
     # ------------------------------------------------------------------ search
     def run(self, start_state: VehicleState) -> PlanResult:
         p = self.p
         t_start = time.perf_counter()
+        if not self.goal_connected(start_state.pose):
+            if not self.quiet:
+                self.log("the goal is not connected to the start in the free space: no path")
+            return PlanResult(
+                status="no_path", nodes=[Node(0, start_state.pose, start_state, 0.0, None)],
+                path_nodes=[], edges=[],
+                stats={"expansions": 0, "rollouts": 0, "batches": 0, "pruned": 0,
+                       "rollouts_failed": {}, "reason": "goal not connected to the start",
+                       "wall_s": {"total": time.perf_counter() - t_start, "physics": 0.0,
+                                  "search": time.perf_counter() - t_start, "validation": 0.0}},
+                cost=math.nan, validation=None, validated=False, goal_error=(math.nan, math.nan),
+                start_state=start_state, segments=[],
+            )
         t_physics = 0.0
         nodes: list[Node] = [Node(0, start_state.pose, start_state, 0.0, None)]
         best_g = {self.key(nodes[0].pose): 0.0}

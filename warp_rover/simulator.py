@@ -122,6 +122,11 @@ class RolloutResult:
     steps: int
 
 
+def _quat_x_axis(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)])
+
+
 def _round_up(n: int, q: int) -> int:
     return max(q, int(math.ceil(n / q)) * q)
 
@@ -425,7 +430,11 @@ class RolloutBatch:
             bx[b], br[b], bv[b], bw[b] = st.body_x, st.body_q, st.body_v, st.body_w
             wae[b] = st.wheel_angle_error
             yaw[b] = st.yaw_int
-            vref[b] = st.speed_ref
+            # The reference continues at the speed the rover already has (no jump).
+            # A change of direction (forward to reverse) starts the reference from rest.
+            fwd = float(np.dot(st.body_v[0], _quat_x_axis(st.body_q[0])))
+            dirn = s.segments[0][3] if s.segments else 1
+            vref[b] = 0.0 if dirn * fwd < -0.05 else max(min(st.speed_ref, abs(fwd) + 0.1), abs(fwd))
             active[b] = 1
             mode[b] = MODE[s.mode]
             start[b] = s.settle

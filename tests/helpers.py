@@ -1,0 +1,30 @@
+"""Small builders shared by the rollout and planner tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from warp_rover.scene import parse_scene
+from warp_rover.world import World
+
+
+def plane_scene(
+    *, size=(16.0, 10.0), slope=0.0, direction=90.0, mu=0.8, start=(2.0, 5.0, 0.0),
+    goal=(13.0, 5.0, 0.0), **tables,
+):
+    d = {
+        "name": "test",
+        "terrain": {
+            "source": "plane", "size": list(size), "default_mu": mu,
+            "plane": {"slope_deg": slope, "slope_direction_deg": direction},
+        },
+        "start": {"pose": list(start)},
+        "goal": {"pose": list(goal)},
+    }
+    for k, v in tables.items():
+        d[k] = v
+    return parse_scene(d, "<test>", Path("."))
+
+
+def plane_world(threads=None, **kw) -> World:
+    return World(plane_scene(**kw), threads=threads)
