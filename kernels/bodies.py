@@ -6,6 +6,11 @@ point of one body to a point of the other. A rotoid joint is two such pairs on i
 an angular damper across the axis damps the tilt modes the pairs make stiff (without it a
 wheel's wobble rings, and the vibration keeps its contacts sliding).
 
+The axle pivots on the chassis are soft along the chassis z axis: a suspension with
+limited travel. Without it a rigid three-axle chassis rests on two axles on any curved
+ground (on a 2 cm crest the outer wheels carry almost nothing), and the roll joints
+alone cannot keep six wheels on the terrain.
+
 Integration is semi-implicit Euler on the Newton–Euler equations with the inertia tensor
 in world frame, *including* the gyroscopic term ω × (I ω): the paper neglects it, but the
 wheels spin at several rad/s while the chassis yaws and rolls, so it is kept.
@@ -57,6 +62,10 @@ def vehicle_step(
     joint_ke: float,
     joint_kd: float,
     joint_angular_kd: float,
+    susp_ke: float,
+    susp_kd: float,
+    susp_preload: float,
+    susp_travel: float,
     roll_ke: float,
     roll_kd: float,
     roll_limit: float,
@@ -117,6 +126,31 @@ def vehicle_step(
         va = body_v[b, ia] + wp.cross(body_w[b, ia], ra)
         vb = body_v[b, ib] + wp.cross(body_w[b, ib], rb)
         f = joint_ke * (pb - pa) + joint_kd * (vb - va)
+        if ia == 0:
+            # Axle pivot on the chassis (connectors 2k, 2k+1 belong to axle k): soft along
+            # the chassis z axis in common mode (the suspension travel), with a preload
+            # that carries the chassis at zero deflection and a stiff stop past the
+            # travel; the differential part stays stiff so the axle cannot pitch.
+            zc = wp.quat_rotate(body_r[b, 0], wp.vec3(0.0, 0.0, 1.0))
+            c0 = c - c % 2
+            dz_mean = float(0.0)
+            vz_mean = float(0.0)
+            for side in range(2):
+                cm = c0 + side
+                ram = wp.quat_rotate(body_r[b, 0], connector_pa[cm])
+                rbm = wp.quat_rotate(body_r[b, ib], connector_pb[cm])
+                dz_mean += 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, 0] - ram, zc)
+                vm = body_v[b, ib] + wp.cross(body_w[b, ib], rbm)
+                vm = vm - body_v[b, 0] - wp.cross(body_w[b, 0], ram)
+                vz_mean += 0.5 * wp.dot(vm, zc)
+            dz = wp.dot(pb - pa, zc)
+            vz = wp.dot(vb - va, zc)
+            fz = joint_ke * (dz - dz_mean) + joint_kd * (vz - vz_mean)
+            fz += susp_ke * dz_mean + susp_kd * vz_mean + susp_preload
+            excess = wp.abs(dz_mean) - susp_travel
+            if excess > 0.0:
+                fz += wp.sign(dz_mean) * joint_ke * excess
+            f = f - wp.dot(f, zc) * zc + fz * zc
         body_f[b, ia] = body_f[b, ia] + f
         body_t[b, ia] = body_t[b, ia] + wp.cross(ra, f)
         body_f[b, ib] = body_f[b, ib] - f

@@ -76,6 +76,7 @@ def place_configurations(
     wheel_radius: float,
     wheel_half_width: float,
     roll_limit: float,
+    susp_travel: float,
     map_margin: float,
     # In:
     config: wp.array(dtype=wp.vec3),
@@ -147,7 +148,8 @@ def place_configurations(
         for k in range(3):
             # Past its roll limit an axle cannot follow: its high wheel lifts off.
             excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
-            gk = gaps[k] + track * wp.sin(excess)
+            # The suspension takes up to its travel of a gap under a hanging axle.
+            gk = wp.max(gaps[k] - susp_travel, 0.0) + track * wp.sin(excess)
             max_gap = wp.max(max_gap, gk)
             rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
         rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])

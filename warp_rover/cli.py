@@ -64,6 +64,12 @@ def _cmd_plan(args) -> int:
                     usd=not args.no_usd, plot=not args.no_plot, quiet=args.quiet)
 
 
+def _cmd_batch(args) -> int:
+    from .batch import run_from_args
+
+    return run_from_args(args)
+
+
 def _cmd_scenes(args) -> int:
     from .scene import bundled_scene_names, load_scene
 
@@ -107,6 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--program", required=True, help="hold | drive:V,OMEGA,SECONDS | path:FILE")
     si.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     si.set_defaults(func=_cmd_simulate)
+
+    from .batch import add_arguments as add_batch_arguments
+
+    b = sub.add_parser("batch", help="plan many start/goal queries in parallel processes")
+    add_batch_arguments(b)
+    b.set_defaults(func=_cmd_batch)
 
     s = sub.add_parser("scenes", help="list the bundled scenes")
     s.set_defaults(func=_cmd_scenes)

@@ -68,6 +68,11 @@ class VehicleParams:
     joint_angular_damping: float = _f(
         20.0, 0.0, 1e5, "damping of rotation across each joint axis [N·m·s/rad]"
     )
+    suspension_stiffness: float = _f(
+        2.5e4, 1.0, 1e9, "vertical stiffness of each axle pivot point [N/m] (2 per axle)"
+    )
+    suspension_damping: float = _f(500.0, 0.0, 1e7, "vertical damping per pivot [N·s/m]")
+    suspension_travel: float = _f(0.06, 0.0, 1.0, "vertical travel each way [m]")
     max_speed: float = _f(1.2, 0.05, 20.0, "top speed [m/s]")
 
     @property

@@ -94,6 +94,7 @@ class Placer:
         self.wheel_radius = float(p.wheel_radius)
         self.half_width = 0.5 * float(p.wheel_width)
         self.roll_limit = math.radians(p.roll_limit_deg)
+        self.susp_travel = float(p.suspension_travel)
         self.map_margin = float(map_margin)
 
     def place(self, configs: np.ndarray) -> Placement:
@@ -125,6 +126,7 @@ class Placer:
                     self.wheel_radius,
                     self.half_width,
                     self.roll_limit,
+                    self.susp_travel,
                     self.map_margin,
                     cfg,
                 ],

@@ -343,7 +343,8 @@ class RolloutBatch:
                 inputs=[
                     st["body_mass"], st["body_inertia"], st["conn_a"], st["conn_b"],
                     st["conn_pa"], st["conn_pb"], v.joint_stiffness, v.joint_damping,
-                    v.joint_angular_damping,
+                    v.joint_angular_damping, v.suspension_stiffness, v.suspension_damping,
+                    self.vehicle.suspension_preload(GRAVITY), v.suspension_travel,
                     v.roll_stiffness, v.roll_damping, math.radians(v.roll_limit_deg),
                     v.roll_limit_stiffness, int(self.roll_locked), v.motor_kp, v.motor_kd, v.brake_kp,
                     v.motor_torque_limit, v.brake_torque_limit, GRAVITY, sim.dt,

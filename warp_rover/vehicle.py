@@ -4,6 +4,10 @@ Body order (used by every kernel and output): 0 chassis; 1..3 axles front, middl
 4..9 wheels FL, FR, ML, MR, RL, RR. The chassis frame has x forward, y left, z up; the
 axle line lies ``chassis_height`` below the chassis centre.
 
+Suspension: the two point pairs of each axle pivot are soft along the chassis z axis
+(``suspension_stiffness`` per point, ``suspension_travel`` each way, preloaded so the
+chassis sits at zero deflection at rest), stiff in the other directions.
+
 Connector gains and the time step: each rotoid joint is two point pairs ``pair_spacing``
 apart on its axis, tied by spring–dampers of stiffness k = ``joint_stiffness`` and damping
 c = ``joint_damping``. The stiffest mode is a wheel (8 kg) against its axle (15 kg):
@@ -101,6 +105,11 @@ class VehicleModel:
             (self.body_mass * (self.body_offset[:, 2] - self.body_offset[1, 2])).sum()
             / self.total_mass
         )
+
+    def suspension_preload(self, gravity: float) -> float:
+        """Force [N] each of the six axle pivot points carries at rest: the chassis
+        weight shared equally, so the suspension sits at zero deflection."""
+        return float(self.params.chassis_mass * gravity / 6.0)
 
     def static_tip_angle_deg(self) -> float:
         """Side-slope angle at which the rover tips over statically on rigid ground."""
