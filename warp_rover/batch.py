@@ -20,11 +20,14 @@ whole pool, losing every query in flight and every warm cache. Here a query past
 timeout, or a worker that dies (a segfault, the OOM killer), costs that query only: the
 worker is killed and replaced, the others carry on. An exception inside a worker is sent
 back and recorded as ``crashed``; the worker stays up but forgets that scene's World.
+With more than one worker each simulator runs on one host thread, so that the processes
+do not oversubscribe the cores.
 
-``timeout_s`` bounds each of a query's two phases separately: loading its scene's models
-(only in a worker that has not loaded that scene yet; process start-up included) and
-planning (``run_plan``, writes included). So the first query in a fresh worker gets the
-same planning time as the others.
+``timeout_s`` bounds a query's planning (``run_plan``, writes included). Loading its
+scene's models, which happens only in a worker that has not loaded that scene yet
+(process start-up and, with a cold Warp kernel cache, kernel compilation included), has
+its own, more generous bound ``load_timeout_s``. So the first query in a fresh worker
+gets the same planning time as the others, and a cold compile does not time out.
 
 Resume: a query is skipped when its folder holds a plan.json whose ``scene.sha256`` and
 ``query`` block (name, start, goal, physics) match; its row is read back from that file.
@@ -67,6 +70,7 @@ __all__ = [
     "run_batch",
     "run_from_args",
     "run_jobs",
+    "write_summary",
 ]
 
 #: Header of a CSV query file (any column order, no other columns).
@@ -84,6 +88,8 @@ FAILURE_REASONS = ("geometry", "slip", "tipover", "contact_lost", "diverged", "t
 #: Worlds a worker keeps loaded; each holds a whole terrain model, so keep this small.
 WORLD_CACHE_SIZE = 2
 DEFAULT_QUERY = "default"
+# A query's phases in a worker, each with its own time limit.
+LOADING, PLANNING = "loading the scene's models", "planning"
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 
@@ -144,8 +150,13 @@ def _qerr(path, where: str, expected: str, got: Any = ...) -> InputError:
 
 def _check_name(path, where: str, name: Any) -> str:
     if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise _qerr(path, where, "a query name of letters, digits, '.', '_' or '-' "
-                    "(at most 100, not starting with '.', '_' or '-')", name)
+        raise _qerr(
+            path,
+            where,
+            "a query name of letters, digits, '.', '_' or '-' "
+            "(at most 100, not starting with '.', '_' or '-')",
+            name,
+        )
     return name
 
 
@@ -188,8 +199,12 @@ def _read_csv(path: Path, text: str) -> list[tuple[str, str, tuple, tuple]]:
 
 
 def _pose(path, where: str, v: Any) -> tuple[float, float, float]:
-    ok = isinstance(v, list) and len(v) == 3 and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+    ok = (
+        isinstance(v, list)
+        and len(v) == 3
+        and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        )
     )
     if not ok:
         raise _qerr(path, where, "[x, y, heading_deg]: a list of 3 finite numbers", v)
@@ -202,8 +217,9 @@ def _read_json(path: Path, text: str) -> list[tuple[str, str, tuple, tuple]]:
     except json.JSONDecodeError as e:
         raise _qerr(path, f"line {e.lineno}, column {e.colno}", f"valid JSON ({e.msg})") from None
     if not isinstance(data, list):
-        raise _qerr(path, "<root>", 'a list of {"name", "start", "goal"} objects',
-                    type(data).__name__)
+        raise _qerr(
+            path, "<root>", 'a list of {"name", "start", "goal"} objects', type(data).__name__
+        )
     out = []
     for i, item in enumerate(data):
         if not isinstance(item, dict):
@@ -215,8 +231,14 @@ def _read_json(path: Path, text: str) -> list[tuple[str, str, tuple, tuple]]:
             if k not in item:
                 raise _qerr(path, f"[{i}].{k}", "this required key")
         name = _check_name(path, f"[{i}].name", item["name"])
-        out.append((f"[{i}]", name, _pose(path, f"[{i}].start", item["start"]),
-                    _pose(path, f"[{i}].goal", item["goal"])))
+        out.append(
+            (
+                f"[{i}]",
+                name,
+                _pose(path, f"[{i}].start", item["start"]),
+                _pose(path, f"[{i}].goal", item["goal"]),
+            )
+        )
     return out
 
 
@@ -294,20 +316,29 @@ def prepare_batch(inputs, *, queries: str | Path | None = None) -> list[BatchJob
     for scene in scenes:
         key = Path(scene.file).stem
         if key in keys:
-            raise InputError(f"{scene.file}: expected scene files with distinct names "
-                             f"(the output folder {key!r} is also that of {keys[key]})")
+            raise InputError(
+                f"{scene.file}: expected scene files with distinct names "
+                f"(the output folder {key!r} is also that of {keys[key]})"
+            )
         keys[key] = scene.file
         file = str(Path(scene.file).resolve())
         if qs is None:
-            jobs.append(BatchJob(key, DEFAULT_QUERY, file, scene.sha256, _deg(scene.start),
-                                 _deg(scene.goal)))
+            jobs.append(
+                BatchJob(
+                    key, DEFAULT_QUERY, file, scene.sha256, _deg(scene.start), _deg(scene.goal)
+                )
+            )
             continue
         size = _map_size(scene)
         for name, start, goal in qs:
             if size is not None and not (0 <= start[0] <= size[0] and 0 <= start[1] <= size[1]):
-                raise _qerr(queries, f"query {name!r}, start",
-                            f"a start inside the map of {scene.file} "
-                            f"(0 <= x <= {size[0]:g}, 0 <= y <= {size[1]:g})", list(start[:2]))
+                raise _qerr(
+                    queries,
+                    f"query {name!r}, start",
+                    f"a start inside the map of {scene.file} "
+                    f"(0 <= x <= {size[0]:g}, 0 <= y <= {size[1]:g})",
+                    list(start[:2]),
+                )
             jobs.append(BatchJob(key, name, file, scene.sha256, start, goal))
     return jobs
 
@@ -344,7 +375,9 @@ def _row_from_plan(job: BatchJob, doc: dict, physics: bool, out_dir: Path, **kw)
     stats = doc.get("stats", {})
     status = doc.get("status")
     return _row(
-        job, physics, out_dir,
+        job,
+        physics,
+        out_dir,
         status=status,
         validated=doc.get("validated"),
         cost=doc.get("cost"),
@@ -367,8 +400,10 @@ def _resumed_row(job: BatchJob, physics: bool, out_dir: Path) -> dict | None:
             doc["scene"]["sha256"] == job.scene_sha256
             and q["name"] == job.query
             and q["physics"] == physics
-            and all(math.isclose(a, b, rel_tol=0, abs_tol=1e-9)
-                    for a, b in zip([*q["start"], *q["goal"]], [*job.start, *job.goal]))
+            and all(
+                math.isclose(a, b, rel_tol=0, abs_tol=1e-9)
+                for a, b in zip([*q["start"], *q["goal"]], [*job.start, *job.goal])
+            )
             and len(q["start"]) == len(q["goal"]) == 3
         )
     except (OSError, ValueError, KeyError, TypeError):
@@ -398,13 +433,30 @@ def write_summary(rows: list[dict], out_dir: Path, wall_s: float) -> tuple[Path,
         "timeout": sum(r["exit_code"] == "timeout" for r in rows),
         "resumed": sum(bool(r["resumed"]) for r in rows),
     }
-    json_path = write_json(out_dir / "summary.json", {**counts, "wall_s": round(wall_s, 3),
-                                                      "rows": rows})
+    json_path = write_json(
+        out_dir / "summary.json", {**counts, "wall_s": round(wall_s, 3), "rows": rows}
+    )
     extra = sorted({k for r in rows for k in r["rollouts_failed"]} - set(FAILURE_REASONS))
     reasons = [*FAILURE_REASONS, *extra]
-    head = ["scene", "query", "status", "validated", "cost", "exit_code", "wall_s",
-            "expansions", "rollouts", "batches", *(f"failed_{k}" for k in reasons),
-            "resumed", "message", *CSV_COLUMNS[1:], "physics", "scene_sha256", "out"]
+    head = [
+        "scene",
+        "query",
+        "status",
+        "validated",
+        "cost",
+        "exit_code",
+        "wall_s",
+        "expansions",
+        "rollouts",
+        "batches",
+        *(f"failed_{k}" for k in reasons),
+        "resumed",
+        "message",
+        *CSV_COLUMNS[1:],
+        "physics",
+        "scene_sha256",
+        "out",
+    ]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
@@ -435,8 +487,10 @@ def _worker_world(job: BatchJob, device: str, threads: int | None):
         return _WORLDS[key]
     scene = load_scene(job.scene_file)
     if scene.sha256 != job.scene_sha256:
-        raise InputError(f"{job.scene_file}: expected the scene file as it was when the batch "
-                         "was prepared (it has changed since)")
+        raise InputError(
+            f"{job.scene_file}: expected the scene file as it was when the batch "
+            "was prepared (it has changed since)"
+        )
     world = World(scene, device=device, threads=threads)
     _WORLDS[key] = world
     while len(_WORLDS) > WORLD_CACHE_SIZE:
@@ -453,14 +507,17 @@ def _worker_plan(world, job: BatchJob, out_dir: Path, opts: dict) -> dict:
     x, y = job.start[:2]
     if not world.terrain.heightfield.contains(x, y):
         w, h = world.terrain.heightfield.size
-        raise InputError(f"{job.scene_file}: query {job.query!r}: start: expected a pose "
-                         f"inside the map (0 <= x <= {w:g}, 0 <= y <= {h:g}), got [{x}, {y}]")
+        raise InputError(
+            f"{job.scene_file}: query {job.query!r}: start: expected a pose "
+            f"inside the map (0 <= x <= {w:g}, 0 <= y <= {h:g}), got [{x}, {y}]"
+        )
     # The models do not depend on the start and goal: share them, swap the scene.
     query_world = copy.copy(world)
     query_world.scene = dataclasses.replace(world.scene, start=rad(job.start), goal=rad(job.goal))
     out = job.out(out_dir)
-    run_plan(query_world, out, physics=opts["physics"], usd=opts["usd"], plot=opts["plot"],
-             quiet=True)
+    run_plan(
+        query_world, out, physics=opts["physics"], usd=opts["usd"], plot=opts["plot"], quiet=True
+    )
     plan_path = out / "plan.json"
     doc = json.loads(plan_path.read_text(encoding="utf-8"))
     doc["query"] = job.identity(opts["physics"])  # last write: marks the query complete
@@ -520,7 +577,9 @@ class _Slot:
     def start(self) -> None:
         parent, child = self.ctx.Pipe()
         self.proc = self.ctx.Process(
-            target=_worker_main, args=(child, str(self.out_dir), self.opts), daemon=True,
+            target=_worker_main,
+            args=(child, str(self.out_dir), self.opts),
+            daemon=True,
             name="warp-rover-batch-worker",
         )
         self.proc.start()
@@ -528,15 +587,24 @@ class _Slot:
         self.conn = parent
         self.loaded.clear()
 
-    def send(self, index: int, job: BatchJob, timeout_s: float | None) -> None:
+    def send(self, index: int, job: BatchJob, limits: dict[str, float | None]) -> None:
         if self.proc is None or not self.proc.is_alive():
             self.start()
-        self.conn.send((index, job))
+        try:
+            self.conn.send((index, job))
+        except OSError:  # the idle worker died since the check: start a fresh one
+            self.kill()
+            self.start()
+            self.conn.send((index, job))
         self.job = (index, job)
         self.t_start = time.monotonic()
         key = (job.scene_sha256, job.scene_file)
-        self.phase = "planning" if key in self.loaded else "loading the scene's models"
-        self.deadline = None if timeout_s is None else self.t_start + timeout_s
+        self.phase = PLANNING if key in self.loaded else LOADING
+        self.set_deadline(limits)
+
+    def set_deadline(self, limits: dict[str, float | None]) -> None:
+        limit = limits[self.phase]
+        self.deadline = None if limit is None else self.t_start + limit
 
     def kill(self) -> None:
         if self.proc is not None:
@@ -571,7 +639,7 @@ def _pick(pending: list[tuple[int, BatchJob]], loaded) -> int:
 
 
 def _fmt_s(s: float) -> str:
-    s = int(round(s))
+    s = round(s)
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
@@ -597,11 +665,13 @@ class _Progress:
         eta = (time.monotonic() - self.t0) / self.new * left
         what = row["status"] if row["exit_code"] not in ("crashed", "timeout") else row["exit_code"]
         wall = f", {row['wall_s']:.1f} s" if row["wall_s"] is not None else ""
-        self.say(f"batch: {self.done}/{self.total} done, {self.failed} failed | "
-                 f"{row['scene']}/{row['query']}: {what}{wall} | ETA {_fmt_s(eta)}")
+        self.say(
+            f"batch: {self.done}/{self.total} done, {self.failed} failed | "
+            f"{row['scene']}/{row['query']}: {what}{wall} | ETA {_fmt_s(eta)}"
+        )
 
 
-def _dispatch(todo, rows, out_dir, opts, workers, timeout_s, progress, on_row):
+def _dispatch(todo, rows, out_dir, opts, workers, limits, progress, on_row):
     ctx = multiprocessing.get_context("spawn")
     slots = [_Slot(ctx, out_dir, opts) for _ in range(workers)]
     pending = list(todo)
@@ -614,15 +684,25 @@ def _dispatch(todo, rows, out_dir, opts, workers, timeout_s, progress, on_row):
 
     def failed(slot: _Slot, code: str, message: str) -> None:
         _, job = slot.job
-        finish(slot, _row(job, opts["physics"], out_dir, status=code, exit_code=code,
-                          wall_s=round(time.monotonic() - slot.t_start, 3), message=message))
+        finish(
+            slot,
+            _row(
+                job,
+                opts["physics"],
+                out_dir,
+                status=code,
+                exit_code=code,
+                wall_s=round(time.monotonic() - slot.t_start, 3),
+                message=message,
+            ),
+        )
 
     try:
         while pending or any(s.job for s in slots):
             for s in slots:
                 if s.job is None and pending:
                     index, job = pending.pop(_pick(pending, s.loaded))
-                    s.send(index, job, timeout_s)
+                    s.send(index, job, limits)
             busy = [s for s in slots if s.job is not None]
             deadlines = [s.deadline for s in busy if s.deadline is not None]
             wait = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
@@ -642,8 +722,8 @@ def _dispatch(todo, rows, out_dir, opts, workers, timeout_s, progress, on_row):
                         s.loaded.move_to_end(key)
                         while len(s.loaded) > WORLD_CACHE_SIZE:
                             s.loaded.popitem(last=False)
-                        s.phase, s.t_start = "planning", time.monotonic()
-                        s.deadline = None if timeout_s is None else s.t_start + timeout_s
+                        s.phase, s.t_start = PLANNING, time.monotonic()
+                        s.set_deadline(limits)
                     elif msg[0] == "done":
                         finish(s, msg[2])
                     else:
@@ -654,43 +734,66 @@ def _dispatch(todo, rows, out_dir, opts, workers, timeout_s, progress, on_row):
                 if not s.proc.is_alive():
                     code = s.proc.exitcode
                     s.kill()
-                    failed(s, "crashed", f"worker process died (exit code {code}) while "
-                           f"{s.phase}")
+                    failed(s, "crashed", f"worker process died (exit code {code}) while {s.phase}")
                 elif s.deadline is not None and time.monotonic() > s.deadline:
                     phase = s.phase
                     s.kill()
-                    failed(s, "timeout", f"{phase} took longer than {timeout_s:g} s; "
-                           "the worker was killed and replaced")
+                    failed(
+                        s,
+                        "timeout",
+                        f"{phase} took longer than {limits[phase]:g} s; "
+                        "the worker was killed and replaced",
+                    )
     finally:
         for s in slots:
             s.close()
 
 
-def _validate_options(workers, timeout_s, label=lambda k: k) -> None:
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
+def _validate_options(workers, timeout_s, load_timeout_s=None, label=lambda k: k) -> None:
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
         raise InputError(f"{label('workers')}: expected an integer >= 1, got {workers!r}")
-    if timeout_s is not None and not (isinstance(timeout_s, (int, float))
-                                      and math.isfinite(timeout_s) and timeout_s > 0):
-        raise InputError(f"{label('timeout')}: expected a number of seconds > 0, got "
-                         f"{timeout_s!r}")
+    if timeout_s is not None and not (
+        isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0
+    ):
+        raise InputError(f"{label('timeout')}: expected a number of seconds > 0, got {timeout_s!r}")
+    if load_timeout_s is not None and not (
+        isinstance(load_timeout_s, (int, float))
+        and math.isfinite(load_timeout_s)
+        and load_timeout_s > 0
+    ):
+        raise InputError(
+            f"{label('load_timeout')}: expected a number of seconds > 0, got {load_timeout_s!r}"
+        )
 
 
-def run_jobs(jobs: list[BatchJob], out_dir: str | Path, *, workers: int | None = None,
-             timeout_s: float | None = None, physics: bool = True, resume: bool = True,
-             usd: bool = True, plot: bool = True, device: str = "cpu",
-             progress: TextIO | str | None = "stderr") -> BatchResult:
+def run_jobs(
+    jobs: list[BatchJob],
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    timeout_s: float | None = None,
+    load_timeout_s: float | None = 600.0,
+    physics: bool = True,
+    resume: bool = True,
+    usd: bool = True,
+    plot: bool = True,
+    device: str = "cpu",
+    progress: TextIO | str | None = "stderr",
+) -> BatchResult:
     """Plan prepared jobs (see :func:`prepare_batch`) and write the summary.
 
     Args:
         workers: worker processes (default ``os.cpu_count()``, never more than the jobs
             to run). With more than one, each worker's simulator runs on 1 thread.
-        timeout_s: wall-clock limit [s] on each phase of a query (loading models,
-            planning); None: no limit.
+        timeout_s: wall-clock limit [s] on planning one query; None: no limit.
+        load_timeout_s: wall-clock limit [s] on loading a scene's models in a worker
+            (process start-up and kernel compilation included); None: no limit.
         resume: skip the queries whose plan.json is complete and matches.
         progress: a text stream for progress lines, "stderr" (the default), or None.
     """
-    _validate_options(workers, timeout_s)
+    _validate_options(workers, timeout_s, load_timeout_s)
     stream = sys.stderr if progress == "stderr" else progress
     out_dir = Path(out_dir)
     t0 = time.monotonic()
@@ -705,11 +808,18 @@ def run_jobs(jobs: list[BatchJob], out_dir: str | Path, *, workers: int | None =
     n = min(workers or os.cpu_count() or 1, len(todo))
     prog = _Progress(stream, len(jobs), len(todo), len(jobs) - len(todo))
     scene_count = len({j.scene for j in jobs})
-    prog.say(f"batch: {len(jobs)} queries over {scene_count} scene(s), "
-             f"{len(jobs) - len(todo)} resumed, {len(todo)} to plan on {n} worker(s) "
-             f"-> {out_dir}")
-    opts = {"physics": physics, "usd": usd, "plot": plot, "device": device,
-            "threads": 1 if n > 1 else None}
+    prog.say(
+        f"batch: {len(jobs)} queries over {scene_count} scene(s), "
+        f"{len(jobs) - len(todo)} resumed, {len(todo)} to plan on {n} worker(s) "
+        f"-> {out_dir}"
+    )
+    opts = {
+        "physics": physics,
+        "usd": usd,
+        "plot": plot,
+        "device": device,
+        "threads": 1 if n > 1 else None,
+    }
     last_write = [0.0]
 
     def on_row():  # keep a partial summary on disk, at most every 2 s
@@ -719,28 +829,57 @@ def run_jobs(jobs: list[BatchJob], out_dir: str | Path, *, workers: int | None =
 
     out_dir.mkdir(parents=True, exist_ok=True)
     if todo:
-        _dispatch(todo, rows, out_dir, opts, n, timeout_s, prog, on_row)
+        try:
+            limits = {LOADING: load_timeout_s, PLANNING: timeout_s}
+            _dispatch(todo, rows, out_dir, opts, n, limits, prog, on_row)
+        except BaseException:  # Ctrl-C: keep the summary of the queries that finished
+            write_summary([r for r in rows if r is not None], out_dir, time.monotonic() - t0)
+            raise
     done = [r for r in rows if r is not None]
     wall = time.monotonic() - t0
     csv_path, json_path = write_summary(done, out_dir, wall)
     bad = sum(r["exit_code"] != 0 for r in done)
-    prog.say(f"batch: {len(done) - bad}/{len(done)} found a plan, {bad} did not "
-             f"({wall:.1f} s) -> {csv_path}")
+    prog.say(
+        f"batch: {len(done) - bad}/{len(done)} found a plan, {bad} did not "
+        f"({wall:.1f} s) -> {csv_path}"
+    )
     return BatchResult(done, wall, csv_path, json_path)
 
 
-def run_batch(inputs, out_dir: str | Path, *, queries: str | Path | None = None,
-              workers: int | None = None, timeout_s: float | None = None,
-              physics: bool = True, resume: bool = True, usd: bool = True, plot: bool = True,
-              device: str = "cpu", progress: TextIO | str | None = "stderr") -> BatchResult:
+def run_batch(
+    inputs,
+    out_dir: str | Path,
+    *,
+    queries: str | Path | None = None,
+    workers: int | None = None,
+    timeout_s: float | None = None,
+    load_timeout_s: float | None = 600.0,
+    physics: bool = True,
+    resume: bool = True,
+    usd: bool = True,
+    plot: bool = True,
+    device: str = "cpu",
+    progress: TextIO | str | None = "stderr",
+) -> BatchResult:
     """Plan a batch: ``prepare_batch(inputs, queries=queries)``, then :func:`run_jobs`.
 
     Bad input raises :class:`~warp_rover.errors.InputError` before anything is written.
     """
-    _validate_options(workers, timeout_s)
+    _validate_options(workers, timeout_s, load_timeout_s)
     jobs = prepare_batch(inputs, queries=queries)
-    return run_jobs(jobs, out_dir, workers=workers, timeout_s=timeout_s, physics=physics,
-                    resume=resume, usd=usd, plot=plot, device=device, progress=progress)
+    return run_jobs(
+        jobs,
+        out_dir,
+        workers=workers,
+        timeout_s=timeout_s,
+        load_timeout_s=load_timeout_s,
+        physics=physics,
+        resume=resume,
+        usd=usd,
+        plot=plot,
+        device=device,
+        progress=progress,
+    )
 
 
 # --------------------------------------------------------------------------- command line
@@ -749,15 +888,34 @@ def run_batch(inputs, out_dir: str | Path, *, queries: str | Path | None = None,
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``warp-rover batch`` and ``tools/batch_plan.py``."""
     p.add_argument("input", help="a folder of scene files, or one scene file or bundled name")
-    p.add_argument("--queries", default=None,
-                   help="CSV or JSON file of start/goal queries (poses x, y, heading_deg)")
+    p.add_argument(
+        "--queries",
+        default=None,
+        help="CSV or JSON file of start/goal queries (poses x, y, heading_deg)",
+    )
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes (default: the CPU count)")
-    p.add_argument("--timeout", type=float, default=None,
-                   help="seconds per query phase (loading models, planning); default none")
-    p.add_argument("--physics", choices=("on", "off"), default="on",
-                   help="off: geometric-only ablation (still validated by simulation)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: the CPU count)"
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help="seconds to plan one query (default: no limit)",
+    )
+    p.add_argument(
+        "--load-timeout",
+        type=float,
+        default=600.0,
+        help="seconds for a worker to load a scene's models, kernel compilation included "
+        "(default: 600)",
+    )
+    p.add_argument(
+        "--physics",
+        choices=("on", "off"),
+        default="on",
+        help="off: geometric-only ablation (still validated by simulation)",
+    )
     p.add_argument("--device", default="cpu", help="Warp device: cpu or cuda")
     p.add_argument("--no-resume", action="store_true", help="plan every query again")
     p.add_argument("--no-usd", action="store_true", help="do not write the USD files")
@@ -768,17 +926,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run_from_args(args: argparse.Namespace) -> int:
     """Run a batch from parsed :func:`add_arguments` options: exit code 0 when every query
     found a plan, 1 otherwise; bad input raises InputError."""
-    _validate_options(args.workers, args.timeout, label=lambda k: f"--{k}")
+    _validate_options(
+        args.workers, args.timeout, args.load_timeout, label=lambda k: "--" + k.replace("_", "-")
+    )
     if args.device != "cpu":
         import warp as wp
 
         if not wp.is_cuda_available():
-            raise InputError(f"--device: expected cpu here, no CUDA device is available "
-                             f"({args.device!r})")
-    result = run_batch(
-        args.input, Path(args.out), queries=args.queries, workers=args.workers,
-        timeout_s=args.timeout, physics=args.physics == "on", resume=not args.no_resume,
-        usd=not args.no_usd, plot=not args.no_plot, device=args.device,
-        progress=None if args.quiet else "stderr",
-    )
+            raise InputError(
+                f"--device: expected cpu here, no CUDA device is available ({args.device!r})"
+            )
+    try:
+        result = run_batch(
+            args.input,
+            Path(args.out),
+            queries=args.queries,
+            workers=args.workers,
+            timeout_s=args.timeout,
+            load_timeout_s=args.load_timeout,
+            physics=args.physics == "on",
+            resume=not args.no_resume,
+            usd=not args.no_usd,
+            plot=not args.no_plot,
+            device=args.device,
+            progress=None if args.quiet else "stderr",
+        )
+    except KeyboardInterrupt:
+        print(
+            f"batch: interrupted; the finished queries are in {args.out}/summary.csv",
+            file=sys.stderr,
+        )
+        return 130
     return result.exit_code

@@ -1,0 +1,395 @@
+"""Batch planning (``warp_rover.batch``, ``warp-rover batch``, ``tools/batch_plan.py``):
+parallel workers, the summary, resume, crashes and timeouts recorded per query, and bad
+query files refused with exit code 2 before anything is written."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from warp_rover.batch import CSV_COLUMNS, prepare_batch, run_batch, run_jobs
+from warp_rover.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A 10 x 6 m plane; the goal 5 m ahead of the start in a straight line. The keep-out
+# square holds the goal of the unreachable query.
+SCENE = """\
+name = "batch-plane"
+description = "10 x 6 m plane for the batch tests"
+
+[terrain]
+source = "plane"
+size = [10.0, 6.0]
+spacing = 0.1
+
+[[keep_out]]
+shape = "rectangle"
+center = [8.5, 1.0]
+size = [1.0, 1.0]
+
+[start]
+pose = [2.5, 3.0, 0.0]
+[goal]
+pose = [7.5, 3.0, 0.0]
+tolerance = [0.6, 25.0]
+
+[planner]
+max_wall_s = 20.0
+max_expansions = 200
+primitive_length = 2.0
+
+[simulation]
+settle_s = 0.2
+"""
+
+HEADER = ",".join(CSV_COLUMNS)
+QUERIES = f"""\
+{HEADER}
+straight,2.5,3.0,0,7.5,3.0,0
+offset,2.5,3.0,0,7.0,4.0,15
+keep-out,2.5,3.0,0,8.5,1.0,0
+"""
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_batch_csv_physics_off_summary_and_resume(tmp_path, capsys):
+    """Three CSV queries on two workers, physics off: the two reachable goals are found
+    and validated by simulation, the goal inside the keep-out zone gets no plan (exit 1);
+    each query's folder holds its plan.json (with the query it answers), USD and PNG; the
+    summary CSV and JSON agree. A second run resumes every query without planning, and a
+    query whose plan.json lacks its completion mark is planned again, alone."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    queries = write(tmp_path, "queries.csv", QUERIES)
+    out = tmp_path / "out"
+    log = io.StringIO()
+    result = run_batch(scene, out, queries=queries, workers=2, physics=False, progress=log)
+
+    assert result.exit_code == 1
+    rows = {r["query"]: r for r in result.rows}
+    assert [r["query"] for r in result.rows] == ["straight", "offset", "keep-out"]
+    for name in ("straight", "offset"):
+        r = rows[name]
+        assert (r["status"], r["validated"], r["exit_code"]) == ("found", True, 0), r
+        assert r["cost"] > 5.0 / 1.2  # at least the distance over the top speed
+        assert r["expansions"] >= 1 and r["rollouts"] == 0  # physics off: no rollouts
+        assert not r["resumed"] and r["physics"] is False
+    ko = rows["keep-out"]
+    assert ko["status"] in ("no_path", "budget_exhausted") and ko["exit_code"] == 1
+    assert ko["validated"] is False
+
+    for name, r in rows.items():
+        folder = out / "plane" / name
+        doc = json.loads((folder / "plan.json").read_text())
+        assert doc["status"] == r["status"] and doc["cost"] == r["cost"]
+        assert doc["scene"]["sha256"] == r["scene_sha256"]
+        assert doc["query"] == {
+            "name": name,
+            "start": r["start"],
+            "goal": r["goal"],
+            "physics": False,
+        }
+        assert (folder / "trajectory.usd").is_file() and (folder / "plan.png").is_file()
+    assert rows["offset"]["goal"] == [7.0, 4.0, 15.0]
+
+    table = read_csv(out / "summary.csv")
+    assert [(t["query"], t["status"], t["exit_code"]) for t in table] == [
+        (q, rows[q]["status"], str(rows[q]["exit_code"])) for q in rows
+    ]
+    assert table[0]["validated"] == "true" and table[0]["goal_heading_deg"] == "0"
+    assert {"failed_geometry", "failed_slip", "wall_s", "message"} <= set(table[0])
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["queries"], summary["found"], summary["not_found"]) == (3, 2, 1)
+    assert summary["rows"] == json.loads(json.dumps(result.rows))
+    text = log.getvalue()
+    assert "batch: 3/3 done, 1 failed" in text and "ETA" in text
+
+    # Resume through the CLI: nothing to plan, no worker started.
+    t0 = time.perf_counter()
+    rc = main(
+        [
+            "batch",
+            str(scene),
+            "--queries",
+            str(queries),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--physics",
+            "off",
+        ]
+    )
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert rc == 1 and elapsed < 5.0, elapsed
+    assert "3 resumed, 0 to plan" in err
+    again = json.loads((out / "summary.json").read_text())["rows"]
+    assert all(r["resumed"] for r in again)
+    assert [(r["status"], r["cost"]) for r in again] == [
+        (r["status"], r["cost"]) for r in result.rows
+    ]
+
+    # A plan.json without its "query" block stands for an interrupted query.
+    plan = out / "plane" / "keep-out" / "plan.json"
+    doc = json.loads(plan.read_text())
+    del doc["query"]
+    plan.write_text(json.dumps(doc))
+    log = io.StringIO()
+    third = run_batch(
+        scene, out, queries=queries, workers=2, physics=False, usd=False, plot=False, progress=log
+    )
+    assert "2 resumed, 1 to plan on 1 worker(s)" in log.getvalue()
+    assert [r["resumed"] for r in third.rows] == [True, True, False]
+    assert "query" in json.loads(plan.read_text())
+
+
+def test_batch_physics_on_json_query(tmp_path):
+    """One JSON query planned with physics on: found, validated by the continuous
+    re-simulation, with physical rollouts counted in the summary row."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    queries = write(
+        tmp_path,
+        "q.json",
+        json.dumps([{"name": "straight", "start": [2.5, 3.0, 0.0], "goal": [7.5, 3.0, 0.0]}]),
+    )
+    t0 = time.perf_counter()
+    result = run_batch(
+        scene,
+        tmp_path / "out",
+        queries=queries,
+        workers=2,
+        physics=True,
+        usd=False,
+        plot=False,
+        progress=None,
+    )
+    elapsed = time.perf_counter() - t0
+    (row,) = result.rows
+    assert (row["status"], row["validated"], row["exit_code"]) == ("found", True, 0), row
+    assert row["rollouts"] > 0 and row["physics"] is True
+    doc = json.loads((tmp_path / "out" / "plane" / "straight" / "plan.json").read_text())
+    assert doc["physics"] is True and doc["stats"]["rollouts"] == row["rollouts"]
+    print(f"physics-on query: {row['wall_s']:.1f} s planning, {elapsed:.1f} s batch")
+
+
+def test_batch_crashed_query_does_not_stop_the_others(tmp_path):
+    """A scene file corrupted after the batch was prepared makes its query raise in the
+    worker: it is recorded as crashed, with the error and a traceback file, while the
+    query of the intact scene completes."""
+    folder = tmp_path / "scenes"
+    write(folder, "good.toml", SCENE)
+    bad = write(folder, "bad.toml", SCENE)
+    jobs = prepare_batch(folder)
+    assert [(j.scene, j.query) for j in jobs] == [("bad", "default"), ("good", "default")]
+    bad.write_text("this is [not toml", encoding="utf-8")
+
+    out = tmp_path / "out"
+    result = run_jobs(jobs, out, workers=2, physics=False, usd=False, plot=False, progress=None)
+    rows = {r["scene"]: r for r in result.rows}
+    assert rows["good"]["exit_code"] == 0 and rows["good"]["status"] == "found"
+    crashed = rows["bad"]
+    assert crashed["exit_code"] == crashed["status"] == "crashed"
+    assert "SceneError" in crashed["message"] and "valid TOML" in crashed["message"]
+    assert "Traceback" in (out / "bad" / "default" / "error.txt").read_text()
+    assert not (out / "bad" / "default" / "plan.json").exists()
+    assert result.exit_code == 1
+    table = read_csv(out / "summary.csv")
+    assert [t["exit_code"] for t in table] == ["crashed", "0"]
+
+
+def test_batch_timeout_kills_and_replaces_the_worker(tmp_path):
+    """On one worker, a physics-on query that plans for seconds exceeds a 1 s planning
+    timeout: it is recorded as a timeout, its worker is killed, and a fresh worker answers
+    the next query (an unreachable goal, decided before any rollout). A worker that takes
+    too long to load the scene's models times out in that phase."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    queries = write(
+        tmp_path, "q.csv", f"{HEADER}\nslow,2.5,3.0,0,7.5,3.0,0\nkeep-out,2.5,3.0,0,8.5,1.0,0\n"
+    )
+    result = run_batch(
+        scene,
+        tmp_path / "out",
+        queries=queries,
+        workers=1,
+        timeout_s=1.0,
+        physics=True,
+        usd=False,
+        plot=False,
+        progress=None,
+    )
+    slow, ko = result.rows
+    assert slow["exit_code"] == slow["status"] == "timeout", slow
+    assert "planning took longer than 1 s" in slow["message"]
+    assert 1.0 <= slow["wall_s"] < 3.0
+    assert ko["exit_code"] == 1 and ko["status"] in ("no_path", "budget_exhausted"), ko
+
+    # Loading the models has its own limit (a cold kernel compile must not eat the
+    # planning time); a tiny one stops the worker before it has imported Warp.
+    result = run_batch(
+        scene,
+        tmp_path / "out2",
+        queries=queries,
+        workers=1,
+        load_timeout_s=0.05,
+        physics=False,
+        progress=None,
+    )
+    assert [r["exit_code"] for r in result.rows] == ["timeout", "timeout"]
+    assert "loading the scene's models took longer than 0.05 s" in result.rows[0]["message"]
+
+
+def test_tool_script_plans_the_scene_own_query(tmp_path):
+    """`python tools/batch_plan.py SCENE` without a query file plans the scene's own start
+    and goal as query "default" and exits 0 when it is found."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "tools" / "batch_plan.py"),
+            str(scene),
+            "--out",
+            str(out),
+            "--physics",
+            "off",
+            "--no-usd",
+            "--no-plot",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    (row,) = read_csv(out / "summary.csv")
+    assert (row["scene"], row["query"], row["status"]) == ("plane", "default", "found")
+    assert sorted(p.name for p in (out / "plane" / "default").iterdir()) == ["plan.json"]
+
+
+# --------------------------------------------------------------------------- bad input
+
+ROW = "a,2.5,3.0,0,7.5,3.0,0"
+# (id, file name, text, fragments the error message must hold)
+BAD_QUERIES = [
+    (
+        "csv-missing-column",
+        "q.csv",
+        "name,start_x,start_y,start_heading_deg,goal_x,goal_y\na,1,1,0,2,2\n",
+        ["row 1", "goal_heading_deg"],
+    ),
+    ("csv-unknown-column", "q.csv", f"{HEADER},speed\n{ROW},1\n", ["row 1", "speed"]),
+    (
+        "csv-not-a-number",
+        "q.csv",
+        f"{HEADER}\n{ROW}\nb,2.5,three,0,7,3,0\n",
+        ["row 3", "start_y", "a number", "three"],
+    ),
+    ("csv-nan", "q.csv", f"{HEADER}\nb,2.5,3,0,nan,3,0\n", ["row 2", "goal_x", "finite"]),
+    ("csv-short-row", "q.csv", f"{HEADER}\nb,2.5,3,0\n", ["row 2", "7 fields"]),
+    ("csv-duplicate", "q.csv", f"{HEADER}\n{ROW}\n{ROW}\n", ["row 3", "unique", "row 2"]),
+    ("csv-bad-name", "q.csv", f"{HEADER}\n../up,2.5,3,0,7,3,0\n", ["row 2", "name"]),
+    ("csv-empty", "q.csv", f"{HEADER}\n", ["at least one query"]),
+    (
+        "csv-start-off-map",
+        "q.csv",
+        f"{HEADER}\nb,12.0,3,0,7,3,0\n",
+        ["'b'", "start", "inside the map", "x <= 10"],
+    ),
+    ("json-syntax", "q.json", '[{"name": "a",}]', ["line 1", "valid JSON"]),
+    ("json-not-a-list", "q.json", '{"name": "a"}', ["a list"]),
+    (
+        "json-missing-goal",
+        "q.json",
+        '[{"name": "a", "start": [1, 1, 0]}]',
+        ["[0].goal", "required"],
+    ),
+    (
+        "json-unknown-key",
+        "q.json",
+        '[{"name": "a", "start": [1, 1, 0], "goal": [2, 2, 0], "speed": 1}]',
+        ["[0].speed", "unknown key"],
+    ),
+    (
+        "json-short-pose",
+        "q.json",
+        '[{"name": "a", "start": [1, 1], "goal": [2, 2, 0]}]',
+        ["[0].start", "3 finite numbers"],
+    ),
+    (
+        "json-bool-in-pose",
+        "q.json",
+        '[{"name": "a", "start": [1, 1, true], "goal": [2, 2, 0]}]',
+        ["[0].start"],
+    ),
+    (
+        "json-nan",
+        "q.json",
+        '[{"name": "a", "start": [1, 1, 0], "goal": [NaN, 2, 0]}]',
+        ["[0].goal"],
+    ),
+    ("bad-suffix", "q.txt", ROW, [".csv or .json"]),
+]
+
+
+@pytest.mark.parametrize(
+    "name, text, fragments", [b[1:] for b in BAD_QUERIES], ids=[b[0] for b in BAD_QUERIES]
+)
+def test_bad_query_file_exit_2(tmp_path, capsys, name, text, fragments):
+    """A bad query file is refused with exit code 2, an error naming the file, the row or
+    key and what was expected, and nothing written."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    q = write(tmp_path, name, text)
+    out = tmp_path / "out"
+    rc = main(["batch", str(scene), "--queries", str(q), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert str(q) in err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["--workers", "0"], "--workers"),
+        (["--timeout", "-1"], "--timeout"),
+        (["--load-timeout", "0"], "--load-timeout"),
+        (["--physics", "maybe"], ""),
+        (["--queries", "missing.csv"], "missing.csv"),
+    ],
+)
+def test_bad_options_exit_2(tmp_path, capsys, args, fragment):
+    """Bad options, and a query file that does not exist, give exit code 2."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    out = tmp_path / "out"
+    rc = main(["batch", str(scene), "--out", str(out), "--quiet", *args])
+    assert rc == 2
+    assert fragment in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_empty_scene_folder_exit_2(tmp_path, capsys):
+    """A folder without scene files is bad input."""
+    (tmp_path / "empty").mkdir()
+    rc = main(["batch", str(tmp_path / "empty"), "--out", str(tmp_path / "out")])
+    assert rc == 2 and "scene .toml files" in capsys.readouterr().err

@@ -1,0 +1,156 @@
+"""The two-level planner: optimality on open ground, keep-out zones, unreachable goals,
+determinism, batched expansion, and physics in the loop against the geometric ablation."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import plane_scene
+
+from warp_rover.cli import main
+from warp_rover.planner import Planner
+from warp_rover.scene import parse_scene
+from warp_rover.shapes import friction_map, keep_out_mask
+from warp_rover.world import World
+
+
+def _plan(world, **kw):
+    start = world.settled_state(world.scene.start)
+    return Planner(world, quiet=True, **kw).run(start)
+
+
+@pytest.fixture(scope="module")
+def flat_world():
+    return World(plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(13.0, 5.0, 0.0)))
+
+
+def test_open_ground_cost_near_straight_line(flat_world):
+    """On flat open ground the plan's cost is within 1.15x the straight-line travel time
+    (distance / cruise speed), and the plan is validated by re-simulation."""
+    r = _plan(flat_world)
+    assert r.status == "found" and r.validated
+    straight = 11.0 / flat_world.scene.planner.cruise_speed
+    assert r.cost <= 1.15 * straight, (r.cost, straight)
+    assert r.goal_error[0] <= flat_world.scene.goal_tolerance[0]
+
+
+def test_keep_out_zone_is_avoided():
+    """A keep-out zone between start and goal is avoided: no sample of the re-simulated
+    trajectory, chassis centre or wheel, lies inside it."""
+    zone = {"shape": "rectangle", "center": [8.0, 5.0], "size": [2.0, 4.0]}
+    s = plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(14.0, 5.0, 0.0),
+                    keep_out=[zone], planner={"heuristic_weight": 2.0})
+    w = World(s)
+    r = _plan(w)
+    assert r.status == "found" and r.validated
+    pose = r.validation.trajectory.body_pose
+    pts = pose[:, [0, 4, 5, 8, 9], :2].reshape(-1, 2)  # chassis and corner wheels
+    assert not keep_out_mask(s.keep_out, pts[:, 0], pts[:, 1]).any()
+
+
+def test_unreachable_goal_gives_no_path_quickly(tmp_path):
+    """A goal ringed by keep-out zones gives ``no_path`` and exit code 1, in seconds."""
+    ring = [
+        {"shape": "rectangle", "center": [12.0, 7.5], "size": [4.0, 0.4]},
+        {"shape": "rectangle", "center": [12.0, 2.5], "size": [4.0, 0.4]},
+        {"shape": "rectangle", "center": [10.0, 5.0], "size": [0.4, 5.4]},
+        {"shape": "rectangle", "center": [14.0, 5.0], "size": [0.4, 5.4]},
+    ]
+    scene = tmp_path / "ring.toml"
+    lines = [
+        'name = "ring"', "[terrain]", 'source = "plane"', "size = [18.0, 10.0]",
+        "[start]", "pose = [2.0, 5.0, 0.0]", "[goal]", "pose = [12.0, 5.0, 0.0]",
+    ]
+    for z in ring:
+        lines += ["[[keep_out]]", 'shape = "rectangle"', f"center = {z['center']}", f"size = {z['size']}"]
+    scene.write_text("\n".join(lines) + "\n")
+    t0 = time.perf_counter()
+    code = main(["plan", str(scene), "--out", str(tmp_path / "out"), "--quiet", "--no-plot", "--no-usd"])
+    assert code == 1
+    assert time.perf_counter() - t0 < 30.0
+    doc = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert doc["status"] == "no_path" and doc["validated"] is False
+
+
+def test_same_scene_same_plan(tmp_path):
+    """The same scene and seed give the same plan.json, timings aside."""
+    docs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        assert main(["plan", "flat", "--out", str(out), "--quiet", "--no-plot", "--no-usd"]) == 0
+        d = json.loads((out / "plan.json").read_text())
+        d["stats"].pop("wall_s")
+        docs.append(d)
+    assert docs[0] == docs[1]
+
+
+def test_batched_expansion_k1_and_k8():
+    """K = 1 and K = 8 both find plans around an obstacle, and K = 8 needs fewer physics
+    batches than K = 1."""
+    zone = {"shape": "rectangle", "center": [7.0, 5.0], "size": [1.5, 5.0]}
+    batches = {}
+    for k in (1, 8):
+        s = plane_scene(size=(14.0, 10.0), start=(2.0, 5.0, 0.0), goal=(12.0, 5.0, 0.0),
+                        keep_out=[zone], planner={"batch_nodes": k, "heuristic_weight": 2.0})
+        r = _plan(World(s))
+        assert r.status == "found", k
+        batches[k] = r.stats["batches"]
+    assert batches[8] < batches[1], batches
+
+
+def _slippery_scene():
+    d = {
+        "name": "slippery-small",
+        "terrain": {
+            "source": "procedural", "size": [26.0, 16.0], "seed": 3, "default_mu": 0.8,
+            "procedural": {"hill_amplitude": 0.15, "hill_wavelength": 14.0, "octaves": 2,
+                           "slope_deg": 6.0, "slope_direction_deg": 90.0},
+        },
+        "friction": [{"shape": "circle", "center": [13.0, 8.0], "radius": 3.0, "mu": 0.05}],
+        "start": {"pose": [3.0, 8.0, 0.0]},
+        "goal": {"pose": [23.0, 8.0, 0.0], "tolerance": [0.6, 25.0]},
+        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
+    }
+    return parse_scene(d, "<slippery-small>", Path("."))
+
+
+@pytest.mark.slow
+def test_physics_in_the_loop_avoids_slippery_patch():
+    """The paper's Figure 8 in small: an ice patch (μ = 0.05) on a 6° side slope lies on
+    the direct route. With physics on the plan is found and validated and no trajectory
+    sample lies on the ice; with physics off (geometry only) the plan crosses the ice and
+    its validation by re-simulation fails."""
+    s = _slippery_scene()
+    w = World(s)
+    on = _plan(w, physics=True)
+    assert on.status == "found" and on.validated
+    p = on.validation.trajectory.body_pose[:, 0, :2]
+    assert (friction_map(s.terrain.default_mu, s.friction, p[:, 0], p[:, 1]) > 0.2).all()
+    off = _plan(w, physics=False)
+    assert off.status == "found"
+    nominal = np.array([seg.start[:2] for seg in off.segments])
+    mu = friction_map(s.terrain.default_mu, s.friction, nominal[:, 0], nominal[:, 1])
+    assert (mu < 0.2).any(), "the geometric plan should go straight over the ice"
+    assert not off.validated
+
+
+def test_hill_too_steep_is_skirted():
+    """A hill whose flanks exceed the tilt limits is skirted: the re-simulated plan's
+    chassis never tilts past the static limit and never climbs near the top."""
+    d = {
+        "name": "hill", "terrain": {"source": "plane", "size": [24.0, 16.0],
+        "features": [{"kind": "bump", "center": [12.0, 8.0], "radius": 4.0, "height": 2.5}]},
+        "start": {"pose": [2.5, 8.0, 0.0]}, "goal": {"pose": [21.5, 8.0, 0.0], "tolerance": [0.6, 25.0]},
+        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
+    }
+    w = World(parse_scene(d, "<hill>", Path(".")))
+    r = _plan(w)
+    assert r.status == "found" and r.validated
+    z = r.validation.trajectory.body_pose[:, 0, 2]
+    assert z.max() < 1.2, "the rover climbed the hill instead of skirting it"
+    assert math.degrees(max(r.validation.max_roll, r.validation.max_pitch)) < 30.0
