@@ -386,6 +386,8 @@ def control_step(
                     track_seg[b] = k + 1
                     replan_time[b] = -1.0
                     dub_s[b] = 0.0
+                    if seg_shape[b, k + 1][2] != dirn:
+                        v_ref[b] = 0.0  # a cusp: stop before driving the other way
                 else:
                     status = STATUS_OK
             else:
