@@ -31,9 +31,14 @@ SLEEP_SPEED = wp.constant(1.0e-3)
 ROVER_REACH = wp.constant(1.5)
 NEIGHBOR_NONE = wp.constant(-2)
 
+# Launch dim is (B, ceil(P / PARTICLES_PER_THREAD)).
+PARTICLES_PER_THREAD = wp.constant(4)
 
-@wp.kernel
-def terrain_step(
+
+@wp.func
+def _step_particle(
+    b: int,
+    p: int,
     # Model:
     rest_q: wp.array(dtype=wp.vec3),
     grid_nx: int,
@@ -61,7 +66,6 @@ def terrain_step(
     particle_q_out: wp.array2d(dtype=wp.vec3),
     particle_qd_out: wp.array2d(dtype=wp.vec3),
 ):
-    b, p = wp.tid()
     if p >= particle_count[b]:
         return
     x = particle_q_in[b, p]
@@ -121,3 +125,62 @@ def terrain_step(
     v = v + f * (dt / particle_mass)
     particle_qd_out[b, p] = v
     particle_q_out[b, p] = x + v * dt
+
+
+@wp.kernel
+def terrain_step(
+    # Model:
+    rest_q: wp.array(dtype=wp.vec3),
+    grid_nx: int,
+    particle_mass: float,
+    anchor_ke: float,
+    anchor_kd: float,
+    neighbor_ke: float,
+    neighbor_kd: float,
+    dt: float,
+    # Batch:
+    particle_gid: wp.array2d(dtype=wp.int32),
+    particle_neighbor: wp.array3d(dtype=wp.int32),
+    particle_rest_length: wp.array3d(dtype=float),
+    particle_count: wp.array(dtype=wp.int32),
+    rollout_active: wp.array(dtype=wp.int32),
+    # Sleeping (wake_radius <= 0 integrates every particle):
+    body_x: wp.array2d(dtype=wp.vec3),
+    wake_radius: float,
+    # State in:
+    particle_q_in: wp.array2d(dtype=wp.vec3),
+    particle_qd_in: wp.array2d(dtype=wp.vec3),
+    # In (contact reactions, cleared here after use):
+    particle_f: wp.array2d(dtype=wp.vec3),
+    # State out:
+    particle_q_out: wp.array2d(dtype=wp.vec3),
+    particle_qd_out: wp.array2d(dtype=wp.vec3),
+):
+    """One step for ``PARTICLES_PER_THREAD`` consecutive particles of rollout b: a
+    Warp CPU task has a fixed cost that one particle does not amortise."""
+    b, t = wp.tid()
+    for k in range(PARTICLES_PER_THREAD):
+        _step_particle(
+            b,
+            t * PARTICLES_PER_THREAD + k,
+            rest_q,
+            grid_nx,
+            particle_mass,
+            anchor_ke,
+            anchor_kd,
+            neighbor_ke,
+            neighbor_kd,
+            dt,
+            particle_gid,
+            particle_neighbor,
+            particle_rest_length,
+            particle_count,
+            rollout_active,
+            body_x,
+            wake_radius,
+            particle_q_in,
+            particle_qd_in,
+            particle_f,
+            particle_q_out,
+            particle_qd_out,
+        )

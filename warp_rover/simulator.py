@@ -325,7 +325,7 @@ class RolloutBatch:
             )
             terrain = wp.launch(
                 kt.terrain_step,
-                dim=(B, P),
+                dim=(B, -(-P // kt.PARTICLES_PER_THREAD)),
                 inputs=[
                     st["rest_q"], t.nx, float(t.particle_mass), float(t.anchor_ke),
                     float(t.anchor_kd), float(t.neighbor_ke), float(t.neighbor_kd), sim.dt,

@@ -227,7 +227,7 @@ class _Slice:
             self.cmds.append(
                 wp.launch(
                     kt.terrain_step,
-                    dim=(B, P),
+                    dim=(B, -(-P // kt.PARTICLES_PER_THREAD)),
                     inputs=[
                         rest_q, model.nx, float(model.particle_mass), float(model.anchor_ke),
                         float(model.anchor_kd), float(model.neighbor_ke),
