@@ -143,7 +143,9 @@ def segment_end(start: wp.vec3, shape: wp.vec3) -> wp.vec3:
         sinc = wp.sin(half) / half
     chord = travel * sinc
     mid = start[2] + half
-    return wp.vec3(start[0] + chord * wp.cos(mid), start[1] + chord * wp.sin(mid), start[2] + 2.0 * half)
+    return wp.vec3(
+        start[0] + chord * wp.cos(mid), start[1] + chord * wp.sin(mid), start[2] + 2.0 * half
+    )
 
 
 @wp.func
@@ -233,20 +235,20 @@ def control_step(
     yaw_rate = wp.dot(body_w[b, 0], zc)
 
     # Per-wheel slip ratio: (surface speed - ground speed) / the larger of the two.
-    slip_total = float(0.0)
-    contacts = int(0)
+    slip_total = 0.0
+    contacts = 0
     for w in range(6):
         iw = 4 + w
         ia = 1 + w / 2
         axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
         fwd = wp.cross(axis, wp.vec3(0.0, 0.0, 1.0))
         fl = wp.length(fwd)
-        ground = float(0.0)
+        ground = 0.0
         if fl > 1.0e-6:
             ground = wp.dot(body_v[b, iw], fwd / fl)
         surface = wp.dot(body_w[b, iw] - body_w[b, ia], axis) * cp.wheel_radius
         denom = wp.max(wp.abs(surface), wp.abs(ground))
-        slip = float(0.0)
+        slip = 0.0
         if denom > 0.02:
             slip = (surface - ground) / denom
         if wheel_load[b, w] > 0.0:
@@ -262,7 +264,7 @@ def control_step(
 
     status = STATUS_RUNNING
     # Divergence: NaN, or a body faster than physically plausible.
-    bad = int(0)
+    bad = 0
     for i in range(10):
         v = body_v[b, i]
         wv = body_w[b, i]
@@ -278,10 +280,10 @@ def control_step(
     t_prog = t - program_start[b]
     if t_prog < 0.0:
         mode = MODE_HOLD  # settling
-    v_cmd = float(0.0)
-    w_cmd = float(0.0)
-    brake = int(0)
-    free = int(0)
+    v_cmd = 0.0
+    w_cmd = 0.0
+    brake = 0
+    free = 0
     if mode == MODE_HOLD:
         brake = 1
     elif mode == MODE_FREE:
@@ -299,7 +301,7 @@ def control_step(
         shape = seg_shape[b, k]
         dirn = shape[2]
         goal = segment_end(start, shape)
-        flip = float(0.0)
+        flip = 0.0
         if dirn < 0.0:
             flip = PI
         p = wp.vec2(xc[0], xc[1])
@@ -423,7 +425,7 @@ def control_step(
     w_eff = cp.yaw_ff * w_cmd + cp.yaw_kp * err + yaw_int[b]
     half = 0.5 * cp.track
     for w in range(6):
-        side = float(1.0)  # left wheels (even index) are at +y
+        side = 1.0  # left wheels (even index) are at +y
         if w % 2 == 1:
             side = -1.0
         target = (v_cmd - side * w_eff * half) / cp.wheel_radius

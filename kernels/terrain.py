@@ -3,7 +3,8 @@
 Each rollout b owns up to ``P`` corridor particles. Particle p of rollout b is linked to
 its rest position (the soil below) and to each of its 8 grid neighbours by spring–dampers.
 A neighbour outside the corridor is held at its rest position; a neighbour outside the map
-does not exist. Rest lengths come from the rest positions (precomputed per connector), and the anchor
+does not exist. Rest lengths come from the rest positions (precomputed per connector), and
+the anchor
 carries the particle's weight, so the rest configuration is an equilibrium under gravity.
 
 Sleeping: with ``wake_radius`` > 0, a particle farther than that from every wheel centre
@@ -78,7 +79,7 @@ def _step_particle(
     x0 = rest_q[gid]
     if wake_radius > 0.0:
         # A particle far from every wheel and at rest stays asleep: it would not move.
-        awake = int(0)
+        awake = 0
         if wp.length_sq(v) > SLEEP_SPEED * SLEEP_SPEED:
             awake = 1
         if wp.length_sq(x - x0) > SLEEP_OFFSET * SLEEP_OFFSET:

@@ -9,13 +9,21 @@ from warp_rover.world import World
 
 
 def plane_scene(
-    *, size=(16.0, 10.0), slope=0.0, direction=90.0, mu=0.8, start=(2.0, 5.0, 0.0),
-    goal=(13.0, 5.0, 0.0), **tables,
+    *,
+    size=(16.0, 10.0),
+    slope=0.0,
+    direction=90.0,
+    mu=0.8,
+    start=(2.0, 5.0, 0.0),
+    goal=(13.0, 5.0, 0.0),
+    **tables,
 ):
     d = {
         "name": "test",
         "terrain": {
-            "source": "plane", "size": list(size), "default_mu": mu,
+            "source": "plane",
+            "size": list(size),
+            "default_mu": mu,
             "plane": {"slope_deg": slope, "slope_direction_deg": direction},
         },
         "start": {"pose": list(start)},

@@ -300,9 +300,7 @@ def test_unknown_scene_name_exit_code_2(tmp_path, capsys, monkeypatch):
 def test_usage_error_exit_code_2(capsys):
     """A missing SCENE argument or a mistyped option is a usage error with exit code 2."""
     for argv in (["terrain"], ["terrain", "x.toml", "--outt", "o"]):
-        with pytest.raises(SystemExit) as info:
-            main(argv)
-        assert info.value.code == 2
+        assert main(argv) == 2
     assert "usage:" in capsys.readouterr().err
 
 

@@ -43,8 +43,13 @@ def test_keep_out_zone_is_avoided():
     """A keep-out zone between start and goal is avoided: no sample of the re-simulated
     trajectory, chassis centre or wheel, lies inside it."""
     zone = {"shape": "rectangle", "center": [8.0, 5.0], "size": [2.0, 4.0]}
-    s = plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(14.0, 5.0, 0.0),
-                    keep_out=[zone], planner={"heuristic_weight": 2.0})
+    s = plane_scene(
+        size=(16.0, 10.0),
+        start=(2.0, 5.0, 0.0),
+        goal=(14.0, 5.0, 0.0),
+        keep_out=[zone],
+        planner={"heuristic_weight": 2.0},
+    )
     w = World(s)
     r = _plan(w)
     assert r.status == "found" and r.validated
@@ -63,14 +68,27 @@ def test_unreachable_goal_gives_no_path_quickly(tmp_path):
     ]
     scene = tmp_path / "ring.toml"
     lines = [
-        'name = "ring"', "[terrain]", 'source = "plane"', "size = [18.0, 10.0]",
-        "[start]", "pose = [2.0, 5.0, 0.0]", "[goal]", "pose = [12.0, 5.0, 0.0]",
+        'name = "ring"',
+        "[terrain]",
+        'source = "plane"',
+        "size = [18.0, 10.0]",
+        "[start]",
+        "pose = [2.0, 5.0, 0.0]",
+        "[goal]",
+        "pose = [12.0, 5.0, 0.0]",
     ]
     for z in ring:
-        lines += ["[[keep_out]]", 'shape = "rectangle"', f"center = {z['center']}", f"size = {z['size']}"]
+        lines += [
+            "[[keep_out]]",
+            'shape = "rectangle"',
+            f"center = {z['center']}",
+            f"size = {z['size']}",
+        ]
     scene.write_text("\n".join(lines) + "\n")
     t0 = time.perf_counter()
-    code = main(["plan", str(scene), "--out", str(tmp_path / "out"), "--quiet", "--no-plot", "--no-usd"])
+    code = main(
+        ["plan", str(scene), "--out", str(tmp_path / "out"), "--quiet", "--no-plot", "--no-usd"]
+    )
     assert code == 1
     assert time.perf_counter() - t0 < 30.0
     doc = json.loads((tmp_path / "out" / "plan.json").read_text())
@@ -95,8 +113,13 @@ def test_batched_expansion_k1_and_k8():
     zone = {"shape": "rectangle", "center": [7.0, 5.0], "size": [1.5, 5.0]}
     batches = {}
     for k in (1, 8):
-        s = plane_scene(size=(14.0, 10.0), start=(2.0, 5.0, 0.0), goal=(12.0, 5.0, 0.0),
-                        keep_out=[zone], planner={"batch_nodes": k, "heuristic_weight": 2.0})
+        s = plane_scene(
+            size=(14.0, 10.0),
+            start=(2.0, 5.0, 0.0),
+            goal=(12.0, 5.0, 0.0),
+            keep_out=[zone],
+            planner={"batch_nodes": k, "heuristic_weight": 2.0},
+        )
         r = _plan(World(s))
         assert r.status == "found", k
         batches[k] = r.stats["batches"]
@@ -107,9 +130,17 @@ def _slippery_scene():
     d = {
         "name": "slippery-small",
         "terrain": {
-            "source": "procedural", "size": [26.0, 16.0], "seed": 3, "default_mu": 0.8,
-            "procedural": {"hill_amplitude": 0.15, "hill_wavelength": 14.0, "octaves": 2,
-                           "slope_deg": 6.0, "slope_direction_deg": 90.0},
+            "source": "procedural",
+            "size": [26.0, 16.0],
+            "seed": 3,
+            "default_mu": 0.8,
+            "procedural": {
+                "hill_amplitude": 0.15,
+                "hill_wavelength": 14.0,
+                "octaves": 2,
+                "slope_deg": 6.0,
+                "slope_direction_deg": 90.0,
+            },
         },
         "friction": [{"shape": "circle", "center": [13.0, 8.0], "radius": 3.0, "mu": 0.05}],
         "start": {"pose": [3.0, 8.0, 0.0]},
@@ -143,9 +174,14 @@ def test_hill_too_steep_is_skirted():
     """A hill whose flanks exceed the tilt limits is skirted: the re-simulated plan's
     chassis never tilts past the static limit and never climbs near the top."""
     d = {
-        "name": "hill", "terrain": {"source": "plane", "size": [24.0, 16.0],
-        "features": [{"kind": "bump", "center": [12.0, 8.0], "radius": 4.0, "height": 2.5}]},
-        "start": {"pose": [2.5, 8.0, 0.0]}, "goal": {"pose": [21.5, 8.0, 0.0], "tolerance": [0.6, 25.0]},
+        "name": "hill",
+        "terrain": {
+            "source": "plane",
+            "size": [24.0, 16.0],
+            "features": [{"kind": "bump", "center": [12.0, 8.0], "radius": 4.0, "height": 2.5}],
+        },
+        "start": {"pose": [2.5, 8.0, 0.0]},
+        "goal": {"pose": [21.5, 8.0, 0.0], "tolerance": [0.6, 25.0]},
         "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
     }
     w = World(parse_scene(d, "<hill>", Path(".")))

@@ -75,7 +75,7 @@ def test_edge_from_moving_state_continues_smoothly(flat, flat_start):
     assert r2.outcome == "ok"
     jump = np.linalg.norm(r2.trajectory.velocity[0] - r1.end_state.body_v[0])
     assert jump < 0.05
-    assert r2.trajectory.velocity[: 25, 0].min() > 0.5 * r1.end_state.speed
+    assert r2.trajectory.velocity[:25, 0].min() > 0.5 * r1.end_state.speed
 
 
 def test_batched_equals_serial_and_threads_agree(flat, flat_start):

@@ -39,7 +39,9 @@ def _check_device(args):
     import warp as wp
 
     if args.device != "cpu" and not wp.is_cuda_available():
-        raise InputError(f"--device: expected cpu here, no CUDA device is available ({args.device!r})")
+        raise InputError(
+            f"--device: expected cpu here, no CUDA device is available ({args.device!r})"
+        )
 
 
 def _cmd_simulate(args) -> int:
@@ -50,9 +52,16 @@ def _cmd_simulate(args) -> int:
         raise InputError(f"--duration: expected 0 < S <= 3600, got {args.duration}")
     _check_device(args)
     world = _world(args)
-    return run_simulate(world, program, Path(args.out), duration=args.duration,
-                        usda=args.usda, usd=not args.no_usd, plot=not args.no_plot,
-                        quiet=args.quiet)
+    return run_simulate(
+        world,
+        program,
+        Path(args.out),
+        duration=args.duration,
+        usda=args.usda,
+        usd=not args.no_usd,
+        plot=not args.no_plot,
+        quiet=args.quiet,
+    )
 
 
 def _cmd_plan(args) -> int:
@@ -60,8 +69,15 @@ def _cmd_plan(args) -> int:
 
     _check_device(args)
     world = _world(args)
-    return run_plan(world, Path(args.out), physics=args.physics == "on", usda=args.usda,
-                    usd=not args.no_usd, plot=not args.no_plot, quiet=args.quiet)
+    return run_plan(
+        world,
+        Path(args.out),
+        physics=args.physics == "on",
+        usda=args.usda,
+        usd=not args.no_usd,
+        plot=not args.no_plot,
+        quiet=args.quiet,
+    )
 
 
 def _cmd_batch(args) -> int:
@@ -104,8 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plan", help="plan a physically executable motion to the goal")
     common(pl)
-    pl.add_argument("--physics", choices=("on", "off"), default="on",
-                    help="off: geometric-only ablation (still validated by simulation)")
+    pl.add_argument(
+        "--physics",
+        choices=("on", "off"),
+        default="on",
+        help="off: geometric-only ablation (still validated by simulation)",
+    )
     pl.set_defaults(func=_cmd_plan)
 
     si = sub.add_parser("simulate", help="simulate a program from the start pose")

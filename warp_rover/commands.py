@@ -46,7 +46,12 @@ def parse_program(text: str) -> Program:
             raise InputError(
                 f"--program: expected drive:V,OMEGA,SECONDS (three numbers), got {text!r}"
             ) from None
-        if not all(math.isfinite(x) for x in (v, om, sec)) or sec <= 0 or abs(v) > 10 or abs(om) > 5:
+        if (
+            not all(math.isfinite(x) for x in (v, om, sec))
+            or sec <= 0
+            or abs(v) > 10
+            or abs(om) > 5
+        ):
             raise InputError(
                 f"--program: expected |V| <= 10 m/s, |OMEGA| <= 5 rad/s, SECONDS > 0, got {text!r}"
             )
@@ -56,11 +61,19 @@ def parse_program(text: str) -> Program:
         try:
             data = json.loads(f.read_text())
         except (OSError, json.JSONDecodeError) as e:
-            raise InputError(f"{f}: expected a readable JSON list of [x, y, heading_deg]: {e}") from None
+            raise InputError(
+                f"{f}: expected a readable JSON list of [x, y, heading_deg]: {e}"
+            ) from None
         pts = data.get("waypoints") if isinstance(data, dict) else data
-        ok = isinstance(pts, list) and pts and all(
-            isinstance(p, list) and len(p) == 3 and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p)
-            for p in pts
+        ok = (
+            isinstance(pts, list)
+            and pts
+            and all(
+                isinstance(p, list)
+                and len(p) == 3
+                and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p)
+                for p in pts
+            )
         )
         if not ok:
             raise InputError(f"{f}: waypoints: expected a non-empty list of [x, y, heading_deg]")
@@ -90,8 +103,17 @@ def _check_inside(world, poses, what: str):
         raise InputError(f"{world.scene.file}: {what}: expected a motion that stays inside the map")
 
 
-def run_simulate(world, program: Program, out: Path, *, duration: float | None,
-                 usda: bool = False, usd: bool = True, plot: bool = True, quiet=False) -> int:
+def run_simulate(
+    world,
+    program: Program,
+    out: Path,
+    *,
+    duration: float | None,
+    usda: bool = False,
+    usd: bool = True,
+    plot: bool = True,
+    quiet=False,
+) -> int:
     """Settle the rover at the start pose, run the program, write the outputs."""
     scene = world.scene
     start = world.settled_state(scene.start)
@@ -99,27 +121,46 @@ def run_simulate(world, program: Program, out: Path, *, duration: float | None,
     segments: list[Segment] = []
     if program.kind == "hold":
         dur = duration if duration is not None else 5.0
-        spec = RolloutSpec(start, "hold", dur, world.footprint_corridor(scene.start, 1.0),
-                           tilt_limit_deg=tip)
+        spec = RolloutSpec(
+            start, "hold", dur, world.footprint_corridor(scene.start, 1.0), tilt_limit_deg=tip
+        )
     elif program.kind == "drive":
         v, om, sec = program.drive
         dur = duration if duration is not None else sec + 2.0
         corr = world.drive_corridor(start.pose, v, om, min(sec, dur))
         spec = RolloutSpec(start, "drive", dur, corr, drive=(v, om, sec), tilt_limit_deg=tip)
         cruise = np.linspace(0, min(sec, dur), 20)
-        _check_inside(world, np.stack([start.pose[0] + v * cruise * np.cos(start.pose[2] + om * cruise),
-                                       start.pose[1] + v * cruise * np.sin(start.pose[2] + om * cruise)], -1),
-                      "--program")
+        _check_inside(
+            world,
+            np.stack(
+                [
+                    start.pose[0] + v * cruise * np.cos(start.pose[2] + om * cruise),
+                    start.pose[1] + v * cruise * np.sin(start.pose[2] + om * cruise),
+                ],
+                -1,
+            ),
+            "--program",
+        )
     else:
         segments = _path_segments(world, start.pose, program.waypoints)
         if not segments:
             raise InputError("--program: the path has no length")
         _check_inside(world, sample_segments(segments, 0.5), "--program path")
         cruise = min(scene.planner.cruise_speed, world.vehicle.params.max_speed)
-        dur = duration if duration is not None else scene.planner.timeout_factor * nominal_duration(segments, cruise) + 2.0
-        spec = RolloutSpec(start, "track", dur, edge_corridor(world, segments),
-                           segments=[s.as_tuple() for s in segments],
-                           tilt_limit_deg=tip, check_contact=False)
+        dur = (
+            duration
+            if duration is not None
+            else scene.planner.timeout_factor * nominal_duration(segments, cruise) + 2.0
+        )
+        spec = RolloutSpec(
+            start,
+            "track",
+            dur,
+            edge_corridor(world, segments),
+            segments=[s.as_tuple() for s in segments],
+            tilt_limit_deg=tip,
+            check_contact=False,
+        )
     if not math.isfinite(dur) or dur <= 0 or dur > 3600:
         raise InputError(f"--duration: expected 0 < S <= 3600, got {dur}")
     res = world.simulator.run([spec])[0]
@@ -139,12 +180,18 @@ def run_simulate(world, program: Program, out: Path, *, duration: float | None,
     write_json(out / "trajectory.json", doc)
     write_visuals(world, out, res.trajectory, nominal, usda=usda, usd=usd, plot=False, quiet=quiet)
     if plot:
-        _plot_simulation(out / "simulate.png", res.trajectory, f"{scene.name}: {program.text} ({res.outcome})", quiet)
+        _plot_simulation(
+            out / "simulate.png",
+            res.trajectory,
+            f"{scene.name}: {program.text} ({res.outcome})",
+            quiet,
+        )
     if not quiet:
         p = res.trajectory.body_pose[-1, 0, :3] if len(res.trajectory) else start.body_x[0]
         print(
             f"{scene.name}: {program.text} -> {res.outcome} after {res.duration:.2f} s; "
-            f"chassis at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m, mean slip {res.mean_slip:.3f} -> {out}",
+            f"chassis at ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f}) m, "
+            f"mean slip {res.mean_slip:.3f} -> {out}",
             file=sys.stderr,
         )
     return 0 if res.outcome == "ok" else 1
@@ -158,8 +205,15 @@ def _plot_simulation(path, traj: Trajectory, title, quiet):
         return
     try:
         roll, pitch = roll_pitch(traj.body_pose[:, 0, 3:])
-        plot_simulation(path, t=traj.t, speed=np.linalg.norm(traj.velocity, axis=1),
-                        wheel_slip=traj.wheel_slip, roll=roll, pitch=pitch, title=title)
+        plot_simulation(
+            path,
+            t=traj.t,
+            speed=np.linalg.norm(traj.velocity, axis=1),
+            wheel_slip=traj.wheel_slip,
+            roll=roll,
+            pitch=pitch,
+            title=title,
+        )
     except ImportError as e:
         print(f"warp-rover: {e}; skipping {path.name}", file=sys.stderr)
 
@@ -169,24 +223,43 @@ def _lift(world, xy: np.ndarray, dz: float) -> np.ndarray:
     return np.column_stack([xy[:, 0], xy[:, 1], z + dz])
 
 
-def write_visuals(world, out: Path, traj: Trajectory, nominal, *, usda=False, usd=True,
-                  plot=True, edges=None, title="", quiet=False):
+def write_visuals(
+    world,
+    out: Path,
+    traj: Trajectory,
+    nominal,
+    *,
+    usda=False,
+    usd=True,
+    plot=True,
+    edges=None,
+    title="",
+    quiet=False,
+):
     """trajectory.usd(a) (always possible: usd-core is a dependency) and plan.png."""
     t = world.terrain
     if usd and len(traj) >= 1:
         from .usd_export import write_usd
 
-        nominal_xyz = _lift(world, nominal[:, :2], 0.05) if nominal is not None and len(nominal) > 1 else None
+        nominal_xyz = (
+            _lift(world, nominal[:, :2], 0.05) if nominal is not None and len(nominal) > 1 else None
+        )
         executed = traj.body_pose[:, 0, :3] if len(traj) > 1 else None
         explored = None
         if edges:
             explored = [(_lift(world, e.path, 0.08), e.outcome) for e in edges if len(e.path) > 1]
         write_usd(
             out / ("trajectory.usda" if usda else "trajectory.usd"),
-            heights=t.heightfield.heights, spacing=t.spacing, mu=t.mu_grid(),
-            rate_hz=world.scene.simulation.record_hz, body_names=list(BODY_NAMES),
-            body_shapes=world.vehicle.body_shapes(), body_pose=traj.body_pose,
-            nominal_path=nominal_xyz, executed_path=executed, explored_edges=explored,
+            heights=t.heightfield.heights,
+            spacing=t.spacing,
+            mu=t.mu_grid(),
+            rate_hz=world.scene.simulation.record_hz,
+            body_names=list(BODY_NAMES),
+            body_shapes=world.vehicle.body_shapes(),
+            body_pose=traj.body_pose,
+            nominal_path=nominal_xyz,
+            executed_path=executed,
+            explored_edges=explored,
             usda=usda,
         )
     if plot:
@@ -195,18 +268,25 @@ def write_visuals(world, out: Path, traj: Trajectory, nominal, *, usda=False, us
 
             s = world.scene
             plot_plan(
-                out / "plan.png", heights=t.heightfield.heights, spacing=t.spacing,
-                mu=t.mu_grid(), keep_out_mask=t.keep_out,
+                out / "plan.png",
+                heights=t.heightfield.heights,
+                spacing=t.spacing,
+                mu=t.mu_grid(),
+                keep_out_mask=t.keep_out,
                 edges=[(e.path, e.outcome) for e in (edges or [])],
                 executed_xy=traj.body_pose[:, 0, :2] if len(traj) else None,
-                start=s.start, goal=s.goal, goal_tolerance_m=s.goal_tolerance[0], title=title,
+                start=s.start,
+                goal=s.goal,
+                goal_tolerance_m=s.goal_tolerance[0],
+                title=title,
             )
         except ImportError as e:
             print(f"warp-rover: {e}; plan.json and the USD are still written", file=sys.stderr)
 
 
-def run_plan(world, out: Path, *, physics: bool = True, usda=False, usd=True, plot=True,
-             quiet=False) -> int:
+def run_plan(
+    world, out: Path, *, physics: bool = True, usda=False, usd=True, plot=True, quiet=False
+) -> int:
     from .outputs import plan_doc
     from .planner import Planner
 
@@ -219,21 +299,39 @@ def run_plan(world, out: Path, *, physics: bool = True, usda=False, usd=True, pl
     traj = result.validation.trajectory if result.validation is not None else None
     nominal = sample_segments(result.segments, 0.1) if result.segments else None
     title = (
-        f"{world.scene.name}: {result.status}, {'validated' if result.validated else 'not validated'}, "
+        f"{world.scene.name}: {result.status}, "
+        f"{'validated' if result.validated else 'not validated'}, "
         f"cost {doc['cost'] if doc['cost'] is not None else float('nan'):.1f} s, "
         f"{result.stats['wall_s']['total']:.0f} s wall, physics {'on' if physics else 'off'}"
     )
     if traj is None:
         traj = Trajectory(
-            np.zeros(1), np.concatenate([start.body_x, start.body_q], axis=1)[None], np.zeros((1, 3)),
-            np.zeros((1, 6), int), np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6)), np.zeros(1, int),
+            np.zeros(1),
+            np.concatenate([start.body_x, start.body_q], axis=1)[None],
+            np.zeros((1, 3)),
+            np.zeros((1, 6), int),
+            np.zeros((1, 6)),
+            np.zeros((1, 6)),
+            np.zeros((1, 6)),
+            np.zeros(1, int),
         )
-    write_visuals(world, out, traj, nominal, usda=usda, usd=usd, plot=plot, edges=result.edges,
-                  title=title, quiet=quiet)
+    write_visuals(
+        world,
+        out,
+        traj,
+        nominal,
+        usda=usda,
+        usd=usd,
+        plot=plot,
+        edges=result.edges,
+        title=title,
+        quiet=quiet,
+    )
     if not quiet:
         s = result.stats
         print(
-            f"{world.scene.name}: {result.status}, validated {result.validated}, cost {doc['cost']}, "
+            f"{world.scene.name}: {result.status}, validated {result.validated}, "
+            f"cost {doc['cost']}, "
             f"goal error {doc['goal_error']['position_m']} m; {s['expansions']} expansions, "
             f"{s['rollouts']} rollouts in {s['batches']} batches, {s['wall_s']['total']:.1f} s "
             f"({s['wall_s']['physics']:.1f} s physics) -> {out}",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["SceneError", "InputError"]
+__all__ = ["InputError", "SceneError"]
 
 
 class InputError(ValueError):

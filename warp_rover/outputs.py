@@ -51,8 +51,14 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
         ctrl = controls_doc(result.validation.trajectory, rate_hz)
     else:
         empty = Trajectory(
-            np.zeros(0), np.zeros((0, 10, 7)), np.zeros((0, 3)), np.zeros((0, 6), int),
-            np.zeros((0, 6)), np.zeros((0, 6)), np.zeros((0, 6)), np.zeros(0, int),
+            np.zeros(0),
+            np.zeros((0, 10, 7)),
+            np.zeros((0, 3)),
+            np.zeros((0, 6), int),
+            np.zeros((0, 6)),
+            np.zeros((0, 6)),
+            np.zeros((0, 6)),
+            np.zeros(0, int),
         )
         traj = trajectory_doc(empty, rate_hz)
         ctrl = controls_doc(empty, rate_hz)
@@ -66,7 +72,7 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
             "max_tilt_deg": round(e.max_tilt_deg, 3),
             "duration_s": round(e.duration_s, 4),
             "detail": e.detail,
-            "path": _round(e.path[:: max(1, len(e.path) // 6)].tolist() + [e.path[-1].tolist()], 3),
+            "path": _round([*e.path[:: max(1, len(e.path) // 6)].tolist(), e.path[-1].tolist()], 3),
         }
         for e in result.edges
     ]

@@ -142,8 +142,7 @@ class Planner:
         gx, gy, gth = self.scene.goal
         tol_p, tol_h = self.scene.goal_tolerance
         return (
-            math.hypot(gx - pose[0], gy - pose[1]) <= tol_p
-            and abs(_wrap(pose[2] - gth)) <= tol_h
+            math.hypot(gx - pose[0], gy - pose[1]) <= tol_p and abs(_wrap(pose[2] - gth)) <= tol_h
         )
 
     def goal_error(self, pose) -> tuple[float, float]:
@@ -252,8 +251,10 @@ class Planner:
         ny, nx = blocked.shape
 
         def idx(pose):
-            return (min(max(int(round(pose[1] / cell)), 0), ny - 1),
-                    min(max(int(round(pose[0] / cell)), 0), nx - 1))
+            return (
+                min(max(int(round(pose[1] / cell)), 0), ny - 1),
+                min(max(int(round(pose[0] / cell)), 0), nx - 1),
+            )
 
         a, g = idx(start_pose), idx(self.scene.goal)
         if blocked[g]:
@@ -282,14 +283,30 @@ class Planner:
             if not self.quiet:
                 self.log("the goal is not connected to the start in the free space: no path")
             return PlanResult(
-                status="no_path", nodes=[Node(0, start_state.pose, start_state, 0.0, None)],
-                path_nodes=[], edges=[],
-                stats={"expansions": 0, "rollouts": 0, "batches": 0, "pruned": 0,
-                       "rollouts_failed": {}, "reason": "goal not connected to the start",
-                       "wall_s": {"total": time.perf_counter() - t_start, "physics": 0.0,
-                                  "search": time.perf_counter() - t_start, "validation": 0.0}},
-                cost=math.nan, validation=None, validated=False, goal_error=(math.nan, math.nan),
-                start_state=start_state, segments=[],
+                status="no_path",
+                nodes=[Node(0, start_state.pose, start_state, 0.0, None)],
+                path_nodes=[],
+                edges=[],
+                stats={
+                    "expansions": 0,
+                    "rollouts": 0,
+                    "batches": 0,
+                    "pruned": 0,
+                    "rollouts_failed": {},
+                    "reason": "goal not connected to the start",
+                    "wall_s": {
+                        "total": time.perf_counter() - t_start,
+                        "physics": 0.0,
+                        "search": time.perf_counter() - t_start,
+                        "validation": 0.0,
+                    },
+                },
+                cost=math.nan,
+                validation=None,
+                validated=False,
+                goal_error=(math.nan, math.nan),
+                start_state=start_state,
+                segments=[],
             )
         t_physics = 0.0
         nodes: list[Node] = [Node(0, start_state.pose, start_state, 0.0, None)]
@@ -349,7 +366,10 @@ class Planner:
                     cands.append((n, segs, name, rev))
             if p.analytic_shot_every and stats["batches"] % p.analytic_shot_every == 0:
                 n = min((b for b, _ in batch), key=lambda b: self.heuristic(b.pose))
-                if math.hypot(self.scene.goal[0] - n.pose[0], self.scene.goal[1] - n.pose[1]) <= p.analytic_shot_range:
+                if (
+                    math.hypot(self.scene.goal[0] - n.pose[0], self.scene.goal[1] - n.pose[1])
+                    <= p.analytic_shot_range
+                ):
                     shot = self.analytic_shot(n.pose)
                     if shot:
                         cands.append((n, shot, "shot:dubins", False))
@@ -455,9 +475,17 @@ class Planner:
             "validation": t_val,
         }
         return PlanResult(
-            status=status, nodes=nodes, path_nodes=path_nodes, edges=edges, stats=stats,
-            cost=cost, validation=validation, validated=validated, goal_error=goal_err,
-            start_state=start_state, segments=segments,
+            status=status,
+            nodes=nodes,
+            path_nodes=path_nodes,
+            edges=edges,
+            stats=stats,
+            cost=cost,
+            validation=validation,
+            validated=validated,
+            goal_error=goal_err,
+            start_state=start_state,
+            segments=segments,
         )
 
     def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
@@ -486,7 +514,9 @@ class Planner:
             primitive=name,
             outcome=outcome,
             max_deviation_m=float(res.max_deviation) if res is not None else 0.0,
-            max_tilt_deg=float(math.degrees(max(res.max_roll, res.max_pitch))) if res is not None else 0.0,
+            max_tilt_deg=float(math.degrees(max(res.max_roll, res.max_pitch)))
+            if res is not None
+            else 0.0,
             duration_s=float(res.duration) if res is not None else 0.0,
             path=xy,
             detail=detail,

@@ -106,7 +106,9 @@ def edge_spec(world, edge: Edge, *, record: bool = True) -> RolloutSpec:
     )
 
 
-def rollout_edges(world, edges: list[Edge], *, batch_size: int | None = None) -> list[RolloutResult]:
+def rollout_edges(
+    world, edges: list[Edge], *, batch_size: int | None = None
+) -> list[RolloutResult]:
     """Simulate every edge; results in order. See the module docstring."""
     specs = [edge_spec(world, e) for e in edges]
     return world.simulator.run(specs, batch_size=batch_size)

@@ -43,7 +43,15 @@ __all__ = [
 GRAVITY = 9.81
 
 MODE = {"hold": 0, "drive": 1, "track": 2, "free": 3, "torque": 4}
-OUTCOMES = {0: "running", 1: "ok", 2: "slip", 3: "tipover", 4: "contact_lost", 5: "diverged", 6: "timeout"}
+OUTCOMES = {
+    0: "running",
+    1: "ok",
+    2: "slip",
+    3: "tipover",
+    4: "contact_lost",
+    5: "diverged",
+    6: "timeout",
+}
 
 
 @dataclass
@@ -170,7 +178,11 @@ class RolloutBatch:
         self.wake_radius = (
             wake_radius
             if wake_radius is not None
-            else float(0.6 * (vehicle.params.wheel_radius + terrain.sphere_radius) + 0.5 * vehicle.params.wheel_width + 0.2)
+            else float(
+                0.6 * (vehicle.params.wheel_radius + terrain.sphere_radius)
+                + 0.5 * vehicle.params.wheel_width
+                + 0.2
+            )
         )
         self.static = static if static is not None else static_arrays(terrain, vehicle, device)
         self._alloc()
@@ -178,7 +190,12 @@ class RolloutBatch:
 
     # ------------------------------------------------------------------ allocation
     def _alloc(self):
-        B, P, S, F = self.capacity, self.particle_capacity, self.segment_capacity, self.frame_capacity
+        B, P, S, F = (
+            self.capacity,
+            self.particle_capacity,
+            self.segment_capacity,
+            self.frame_capacity,
+        )
         wy, wx = self.window
         d = self.device
         z = lambda shape, dt: wp.zeros(shape, dtype=dt, device=d)  # noqa: E731
@@ -287,21 +304,55 @@ class RolloutBatch:
                 kctl.control_step,
                 dim=B,
                 inputs=[
-                    cp, r_min, self.ctrl_mode, self.program_start, self.drive_cmd,
-                    self.seg_start, self.seg_shape, self.seg_count, self.time_limit,
-                    self.tilt_limit, self.contact_check,
-                    self.body_x, self.body_r, self.body_v, self.body_w,
-                    self.wheel_load, self.wheel_state, self.wheel_torque,
-                    self.sim_time, self.sim_step, self.track_seg, self.dub_origin,
-                    self.dub_path, self.dub_radius, self.dub_s, self.replan_time,
-                    self.v_ref, self.yaw_int, self.low_contact_time,
-                    self.rollout_active, self.rollout_status, self.wheel_target,
-                    self.wheel_mode, self.metric["dev"], self.metric["hdev"],
-                    self.metric["roll"], self.metric["pitch"], self.metric["slip"],
-                    self.metric["slip_n"], self.frame_count, self.frame_time,
-                    self.frame_body_x, self.frame_body_r, self.frame_velocity,
-                    self.frame_wheel_state, self.frame_wheel_slip,
-                    self.frame_wheel_torque, self.frame_wheel_load, self.frame_segment,
+                    cp,
+                    r_min,
+                    self.ctrl_mode,
+                    self.program_start,
+                    self.drive_cmd,
+                    self.seg_start,
+                    self.seg_shape,
+                    self.seg_count,
+                    self.time_limit,
+                    self.tilt_limit,
+                    self.contact_check,
+                    self.body_x,
+                    self.body_r,
+                    self.body_v,
+                    self.body_w,
+                    self.wheel_load,
+                    self.wheel_state,
+                    self.wheel_torque,
+                    self.sim_time,
+                    self.sim_step,
+                    self.track_seg,
+                    self.dub_origin,
+                    self.dub_path,
+                    self.dub_radius,
+                    self.dub_s,
+                    self.replan_time,
+                    self.v_ref,
+                    self.yaw_int,
+                    self.low_contact_time,
+                    self.rollout_active,
+                    self.rollout_status,
+                    self.wheel_target,
+                    self.wheel_mode,
+                    self.metric["dev"],
+                    self.metric["hdev"],
+                    self.metric["roll"],
+                    self.metric["pitch"],
+                    self.metric["slip"],
+                    self.metric["slip_n"],
+                    self.frame_count,
+                    self.frame_time,
+                    self.frame_body_x,
+                    self.frame_body_r,
+                    self.frame_velocity,
+                    self.frame_wheel_state,
+                    self.frame_wheel_slip,
+                    self.frame_wheel_torque,
+                    self.frame_wheel_load,
+                    self.frame_segment,
                 ],
                 device=d,
                 record_cmd=True,
@@ -310,15 +361,36 @@ class RolloutBatch:
                 kc.wheel_contact,
                 dim=(B, 6),
                 inputs=[
-                    st["mu"], t.nx, t.ny, float(t.spacing), float(t.sphere_radius),
-                    float(v.wheel_radius), 0.5 * float(v.wheel_width),
-                    sim.contact_stiffness, sim.contact_damping,
-                    sim.tangential_stiffness, sim.tangential_damping, sim.regrip_speed,
-                    sim.dt, self.rollout_active, self.window_origin, self.window_slot,
-                    self.particle_gid, self.body_x, self.body_r, self.body_v, self.body_w,
-                    self.particle_q[cur], self.particle_qd[cur], self.contact_state,
-                    self.contact_delta, self.particle_f, self.wheel_f, self.wheel_t,
-                    self.wheel_load, self.wheel_state,
+                    st["mu"],
+                    t.nx,
+                    t.ny,
+                    float(t.spacing),
+                    float(t.sphere_radius),
+                    float(v.wheel_radius),
+                    0.5 * float(v.wheel_width),
+                    sim.contact_stiffness,
+                    sim.contact_damping,
+                    sim.tangential_stiffness,
+                    sim.tangential_damping,
+                    sim.regrip_speed,
+                    sim.dt,
+                    self.rollout_active,
+                    self.window_origin,
+                    self.window_slot,
+                    self.particle_gid,
+                    self.body_x,
+                    self.body_r,
+                    self.body_v,
+                    self.body_w,
+                    self.particle_q[cur],
+                    self.particle_qd[cur],
+                    self.contact_state,
+                    self.contact_delta,
+                    self.particle_f,
+                    self.wheel_f,
+                    self.wheel_t,
+                    self.wheel_load,
+                    self.wheel_state,
                 ],
                 device=d,
                 record_cmd=True,
@@ -327,12 +399,26 @@ class RolloutBatch:
                 kt.terrain_step,
                 dim=(B, -(-P // kt.PARTICLES_PER_THREAD)),
                 inputs=[
-                    st["rest_q"], t.nx, float(t.particle_mass), float(t.anchor_ke),
-                    float(t.anchor_kd), float(t.neighbor_ke), float(t.neighbor_kd), sim.dt,
-                    self.particle_gid, self.particle_neighbor, self.particle_rest_length,
-                    self.particle_count, self.rollout_active, self.body_x, self.wake_radius,
-                    self.particle_q[cur], self.particle_qd[cur],
-                    self.particle_f, self.particle_q[nxt], self.particle_qd[nxt],
+                    st["rest_q"],
+                    t.nx,
+                    float(t.particle_mass),
+                    float(t.anchor_ke),
+                    float(t.anchor_kd),
+                    float(t.neighbor_ke),
+                    float(t.neighbor_kd),
+                    sim.dt,
+                    self.particle_gid,
+                    self.particle_neighbor,
+                    self.particle_rest_length,
+                    self.particle_count,
+                    self.rollout_active,
+                    self.body_x,
+                    self.wake_radius,
+                    self.particle_q[cur],
+                    self.particle_qd[cur],
+                    self.particle_f,
+                    self.particle_q[nxt],
+                    self.particle_qd[nxt],
                 ],
                 device=d,
                 record_cmd=True,
@@ -341,16 +427,44 @@ class RolloutBatch:
                 kb.vehicle_step,
                 dim=B,
                 inputs=[
-                    st["body_mass"], st["body_inertia"], st["conn_a"], st["conn_b"],
-                    st["conn_pa"], st["conn_pb"], v.joint_stiffness, v.joint_damping,
-                    v.joint_angular_damping, v.suspension_stiffness, v.suspension_damping,
-                    self.vehicle.suspension_preload(GRAVITY), v.suspension_travel,
-                    v.roll_stiffness, v.roll_damping, math.radians(v.roll_limit_deg),
-                    v.roll_limit_stiffness, int(self.roll_locked), v.motor_kp, v.motor_kd, v.brake_kp,
-                    v.motor_torque_limit, v.brake_torque_limit, GRAVITY, sim.dt,
-                    self.rollout_active, self.wheel_f, self.wheel_t, self.wheel_target,
-                    self.wheel_mode, self.body_x, self.body_r, self.body_v, self.body_w,
-                    self.wheel_angle_error, self.body_f, self.body_t, self.wheel_torque,
+                    st["body_mass"],
+                    st["body_inertia"],
+                    st["conn_a"],
+                    st["conn_b"],
+                    st["conn_pa"],
+                    st["conn_pb"],
+                    v.joint_stiffness,
+                    v.joint_damping,
+                    v.joint_angular_damping,
+                    v.suspension_stiffness,
+                    v.suspension_damping,
+                    self.vehicle.suspension_preload(GRAVITY),
+                    v.suspension_travel,
+                    v.roll_stiffness,
+                    v.roll_damping,
+                    math.radians(v.roll_limit_deg),
+                    v.roll_limit_stiffness,
+                    int(self.roll_locked),
+                    v.motor_kp,
+                    v.motor_kd,
+                    v.brake_kp,
+                    v.motor_torque_limit,
+                    v.brake_torque_limit,
+                    GRAVITY,
+                    sim.dt,
+                    self.rollout_active,
+                    self.wheel_f,
+                    self.wheel_t,
+                    self.wheel_target,
+                    self.wheel_mode,
+                    self.body_x,
+                    self.body_r,
+                    self.body_v,
+                    self.body_w,
+                    self.wheel_angle_error,
+                    self.body_f,
+                    self.body_t,
+                    self.wheel_torque,
                     self.work,
                 ],
                 device=d,
@@ -371,7 +485,7 @@ class RolloutBatch:
 
     def load(self, specs: list[RolloutSpec]) -> None:
         """Write the rollouts' initial states, corridors and programs to the device."""
-        B, P, S, F = self.capacity, self.particle_capacity, self.segment_capacity, self.frame_capacity
+        B, P, S = self.capacity, self.particle_capacity, self.segment_capacity
         wy, wx = self.window
         t = self.terrain
         n = len(specs)
@@ -435,7 +549,9 @@ class RolloutBatch:
             # A change of direction (forward to reverse) starts the reference from rest.
             fwd = float(np.dot(st.body_v[0], _quat_x_axis(st.body_q[0])))
             dirn = s.segments[0][3] if s.segments else 1
-            vref[b] = 0.0 if dirn * fwd < -0.05 else max(min(st.speed_ref, abs(fwd) + 0.1), abs(fwd))
+            vref[b] = (
+                0.0 if dirn * fwd < -0.05 else max(min(st.speed_ref, abs(fwd) + 0.1), abs(fwd))
+            )
             active[b] = 1
             mode[b] = MODE[s.mode]
             start[b] = s.settle
@@ -482,8 +598,16 @@ class RolloutBatch:
         a(self.v_ref, vref)
         a(self.wheel_target, target)
         for arr in (
-            self.sim_time, self.sim_step, self.track_seg, self.dub_s, self.low_contact_time,
-            self.work, self.frame_count, self.wheel_load, self.wheel_state, self.wheel_torque,
+            self.sim_time,
+            self.sim_step,
+            self.track_seg,
+            self.dub_s,
+            self.low_contact_time,
+            self.work,
+            self.frame_count,
+            self.wheel_load,
+            self.wheel_state,
+            self.wheel_torque,
             self.dub_radius,
         ):
             arr.zero_()
@@ -665,7 +789,10 @@ class Simulator:
                 if rb.fits(specs, P, window, S, F):
                     return rb
             rb = RolloutBatch(
-                self.terrain, self.vehicle, self.sim, self.planner,
+                self.terrain,
+                self.vehicle,
+                self.sim,
+                self.planner,
                 capacity=_round_up(len(specs), 4),
                 particle_capacity=_round_up(P, 256),
                 window=(_round_up(window[0], 16), _round_up(window[1], 16)),
@@ -687,7 +814,9 @@ class Simulator:
         rb.run(int(math.ceil(dur / self.sim.dt)) + 10)
         return rb.results()
 
-    def run(self, specs: list[RolloutSpec], *, batch_size: int | None = None) -> list[RolloutResult]:
+    def run(
+        self, specs: list[RolloutSpec], *, batch_size: int | None = None
+    ) -> list[RolloutResult]:
         """Simulate every rollout; results in the order of ``specs``.
 
         ``batch_size`` caps how many rollouts one thread steps together (default: all of

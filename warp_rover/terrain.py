@@ -141,7 +141,7 @@ class TerrainModel:
         return out.astype(np.int32)
 
 
-def rest_lengths(model: "TerrainModel", gids: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+def rest_lengths(model: TerrainModel, gids: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
     """Rest length [m] of each of the 8 neighbour connectors, shape (len(gids), 8); 0
     where the neighbour lies outside the map."""
     gids = np.asarray(gids, dtype=np.int64)

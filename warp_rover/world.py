@@ -25,16 +25,27 @@ class World:
         simulator: batched simulator (threads from ``scene.simulation.threads``).
     """
 
-    def __init__(self, scene: Scene, *, device: str = "cpu", threads: int | None = None,
-                 roll_locked: bool = False):
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        device: str = "cpu",
+        threads: int | None = None,
+        roll_locked: bool = False,
+    ):
         self.scene = scene
         self.device = device
         self.terrain: TerrainModel = build_terrain(scene, device=device)
         self.vehicle: VehicleModel = build_vehicle(scene.vehicle)
         self.placer = Placer(self.terrain, self.vehicle, device=device)
         self.simulator = Simulator(
-            self.terrain, self.vehicle, scene.simulation, scene.planner,
-            device=device, threads=threads, roll_locked=roll_locked,
+            self.terrain,
+            self.vehicle,
+            scene.simulation,
+            scene.planner,
+            device=device,
+            threads=threads,
+            roll_locked=roll_locked,
         )
 
     def rest_state(self, pose, *, lift: float = 0.0) -> VehicleState:

@@ -156,7 +156,9 @@ def _read_png(path: Path, scene_file: str, key: str) -> np.ndarray:
         from PIL import Image  # optional: imported only when a PNG is read
     except ImportError:
         raise SceneError(
-            scene_file, f"{key}.path", f"Pillow to read the PNG {path}: pip install 'warp_rover[png]'"
+            scene_file,
+            f"{key}.path",
+            f"Pillow to read the PNG {path}: pip install 'warp_rover[png]'",
         ) from None
     try:
         with Image.open(path) as img:

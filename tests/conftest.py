@@ -1,0 +1,69 @@
+"""Shared fixtures of the rover physics tests: small plane or procedural scenes and their
+:class:`~warp_rover.world.World`, each built once per session.
+
+Warp compiles the kernels once and caches them on disk; a World keeps its simulator's
+batches (allocations and recorded launches) per shape, so repeated rollouts on the same
+World cost only the stepping.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from warp_rover.scene import parse_scene
+from warp_rover.world import World
+
+
+def scene_dict(
+    source: str = "plane",
+    *,
+    size=(8.0, 6.0),
+    mu: float = 0.8,
+    slope_deg: float = 0.0,
+    slope_direction_deg: float = 0.0,
+    start=(3.0, 3.0, 0.0),
+    features=(),
+    procedural=None,
+    seed: int = 0,
+    **tables,
+) -> dict:
+    """A scene document: ``source`` "plane" (rising by ``slope_deg`` toward the compass
+    direction ``slope_direction_deg``) or "procedural" (``procedural`` table), ``size``
+    [m], default friction ``mu``, start pose (x [m], y [m], heading [deg]), terrain
+    ``features``, and any extra top-level tables (``vehicle``, ``simulation``, ...)."""
+    terrain = {
+        "source": source,
+        "size": list(size),
+        "seed": seed,
+        "default_mu": mu,
+        "features": [dict(f) for f in features],
+    }
+    if source == "plane":
+        terrain["plane"] = {"slope_deg": slope_deg, "slope_direction_deg": slope_direction_deg}
+    else:
+        terrain["procedural"] = dict(procedural or {})
+    return {
+        "name": "test-vehicle",
+        "terrain": terrain,
+        "start": {"pose": list(start)},
+        "goal": {"pose": [start[0] + 1.0, start[1], start[2]]},
+        **tables,
+    }
+
+
+@pytest.fixture(scope="session")
+def make_world():
+    """Factory ``make_world(*, threads=1, roll_locked=False, **scene_kw) -> World``; the
+    keywords are those of :func:`scene_dict`. Equal arguments return the same World."""
+    cache: dict[str, World] = {}
+
+    def make(*, threads: int = 1, roll_locked: bool = False, **scene_kw) -> World:
+        key = repr((threads, roll_locked, sorted(scene_kw.items())))
+        if key not in cache:
+            scene = parse_scene(scene_dict(**scene_kw), "<test>", Path("."))
+            cache[key] = World(scene, threads=threads, roll_locked=roll_locked)
+        return cache[key]
+
+    return make
