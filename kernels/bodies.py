@@ -133,8 +133,8 @@ def vehicle_step(
             # travel; the differential part stays stiff so the axle cannot pitch.
             zc = wp.quat_rotate(body_r[b, 0], wp.vec3(0.0, 0.0, 1.0))
             c0 = c - c % 2
-            dz_mean = 0.0
-            vz_mean = 0.0
+            dz_mean = float(0.0)
+            vz_mean = float(0.0)
             for side in range(2):
                 cm = c0 + side
                 ram = wp.quat_rotate(body_r[b, 0], connector_pa[cm])
@@ -173,14 +173,14 @@ def vehicle_step(
         body_t[b, ax] = body_t[b, ax] + tau * xc + damp
         body_t[b, 0] = body_t[b, 0] - tau * xc - damp
     # Motors: wheel about the axle's y axis; the reaction goes to the axle.
-    work = 0.0
+    work = float(0.0)
     for w in range(WHEEL_COUNT):
         iw = FIRST_WHEEL + w
         ia = 1 + w / 2
         axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
         rel = wp.dot(body_w[b, iw] - body_w[b, ia], axis)
         mode = wheel_mode[b, w]
-        tau = 0.0
+        tau = float(0.0)
         if mode == 0 or mode == 1:
             target = wheel_target[b, w]
             limit = motor_limit

@@ -87,9 +87,9 @@ def wheel_contact(
     wx = window_slot.shape[2]
     f_sum = wp.vec3(0.0)
     t_sum = wp.vec3(0.0)
-    load = 0.0
-    load_grip = 0.0
-    load_slide = 0.0
+    load = float(0.0)
+    load_grip = float(0.0)
+    load_slide = float(0.0)
     for j in range(j0, j1 + 1):
         lj = j - org[1]
         if lj < 0 or lj >= wy:
@@ -115,7 +115,7 @@ def wheel_contact(
             rdir = wp.vec3(0.0, 0.0, -1.0)
             if rho > 1.0e-9:
                 rdir = radial / rho
-            pen = 0.0
+            pen = float(0.0)
             n = rdir  # from the wheel toward the particle
             qpt = xw + ac * axis + wp.min(rho, wheel_radius) * rdir
             if rho <= wheel_radius and wp.abs(a) <= wheel_half_width:

@@ -235,20 +235,20 @@ def control_step(
     yaw_rate = wp.dot(body_w[b, 0], zc)
 
     # Per-wheel slip ratio: (surface speed - ground speed) / the larger of the two.
-    slip_total = 0.0
-    contacts = 0
+    slip_total = float(0.0)
+    contacts = int(0)
     for w in range(6):
         iw = 4 + w
         ia = 1 + w / 2
         axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
         fwd = wp.cross(axis, wp.vec3(0.0, 0.0, 1.0))
         fl = wp.length(fwd)
-        ground = 0.0
+        ground = float(0.0)
         if fl > 1.0e-6:
             ground = wp.dot(body_v[b, iw], fwd / fl)
         surface = wp.dot(body_w[b, iw] - body_w[b, ia], axis) * cp.wheel_radius
         denom = wp.max(wp.abs(surface), wp.abs(ground))
-        slip = 0.0
+        slip = float(0.0)
         if denom > 0.02:
             slip = (surface - ground) / denom
         if wheel_load[b, w] > 0.0:
@@ -264,7 +264,7 @@ def control_step(
 
     status = STATUS_RUNNING
     # Divergence: NaN, or a body faster than physically plausible.
-    bad = 0
+    bad = int(0)
     for i in range(10):
         v = body_v[b, i]
         wv = body_w[b, i]
@@ -280,10 +280,10 @@ def control_step(
     t_prog = t - program_start[b]
     if t_prog < 0.0:
         mode = MODE_HOLD  # settling
-    v_cmd = 0.0
-    w_cmd = 0.0
-    brake = 0
-    free = 0
+    v_cmd = float(0.0)
+    w_cmd = float(0.0)
+    brake = int(0)
+    free = int(0)
     if mode == MODE_HOLD:
         brake = 1
     elif mode == MODE_FREE:
@@ -301,7 +301,7 @@ def control_step(
         shape = seg_shape[b, k]
         dirn = shape[2]
         goal = segment_end(start, shape)
-        flip = 0.0
+        flip = float(0.0)
         if dirn < 0.0:
             flip = PI
         p = wp.vec2(xc[0], xc[1])
@@ -330,7 +330,16 @@ def control_step(
                 path = wp.vec4(0.0, shape[1], 0.0, 0.0)
             elif kv < -1.0e-6:
                 path = wp.vec4(1.0, shape[1], 0.0, 0.0)
-            dub_origin[b] = wp.vec3(start[0], start[1], start[2] + flip)
+            origin = wp.vec3(start[0], start[1], start[2] + flip)
+            if k > 0:
+                # Later segments of a continuous run: hypothesise the sub-path from where
+                # the rover really is, unless that needs a loop.
+                th_v = theta + flip
+                alt = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r)
+                if alt[1] + alt[2] + alt[3] < shape[1] + 0.5:
+                    path = alt
+                    origin = wp.vec3(xc[0], xc[1], th_v)
+            dub_origin[b] = origin
             dub_path[b] = path
             dub_radius[b] = r
             dub_s[b] = 0.0
@@ -425,7 +434,7 @@ def control_step(
     w_eff = cp.yaw_ff * w_cmd + cp.yaw_kp * err + yaw_int[b]
     half = 0.5 * cp.track
     for w in range(6):
-        side = 1.0  # left wheels (even index) are at +y
+        side = float(1.0)  # left wheels (even index) are at +y
         if w % 2 == 1:
             side = -1.0
         target = (v_cmd - side * w_eff * half) / cp.wheel_radius

@@ -48,13 +48,13 @@ def height_normal(heights: wp.array2d(dtype=float), spacing: float, x: float, y:
     j0 = wp.min(int(wp.floor(gy)), wp.max(ny - 2, 0))
     tx = gx - float(i0)
     ty = gy - float(j0)
-    z = 0.0
-    dzx = 0.0
-    dzy = 0.0
+    z = float(0.0)
+    dzx = float(0.0)
+    dzy = float(0.0)
     for r in range(4):
         jj = wp.clamp(j0 + r - 1, 0, ny - 1)
-        row = 0.0
-        drow = 0.0
+        row = float(0.0)
+        drow = float(0.0)
         for c in range(4):
             ii = wp.clamp(i0 + c - 1, 0, nx - 1)
             h = heights[jj, ii]

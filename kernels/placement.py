@@ -28,7 +28,7 @@ def wheel_rest_height(
     half_width: float,
 ) -> float:
     """Lowest wheel-centre height [m] at which the wheel disc clears the surface."""
-    best = -1.0e30
+    best = float(-1.0e30)
     for iu in range(9):
         u = (float(iu) / 4.0 - 1.0) * 0.85 * radius
         lift = wp.sqrt(radius * radius - u * u)
@@ -103,7 +103,7 @@ def place_configurations(
     x = wp.vec3(q[0], q[1], 0.0)
     zw = wp.vector(length=6, dtype=float)
     rel = wp.vec3(0.0)
-    max_gap = 0.0
+    max_gap = float(0.0)
     # Two passes: the wheels sit under the *tilted* chassis, so their horizontal
     # positions depend on the tilt found in the first pass (14 cm on a 35° slope).
     for it in range(2):
@@ -164,13 +164,13 @@ def place_configurations(
     wheel_gap_out[n] = max_gap
     # Centre of mass and the support polygon of the corner wheels (FL, RL, RR, FR: CCW).
     com = wp.vec3(0.0)
-    mass = 0.0
+    mass = float(0.0)
     for i in range(10):
         com += body_mass[i] * (x + wp.quat_rotate(rot, body_offset[i]))
         mass += body_mass[i]
     com = com / mass
     corner = wp.vec4i(0, 4, 5, 1)  # wheel indices FL, RL, RR, FR
-    margin = 1.0e9
+    margin = float(1.0e9)
     for e in range(4):
         wa = corner[e]
         wb = corner[(e + 1) % 4]
@@ -181,7 +181,7 @@ def place_configurations(
         margin = wp.min(margin, edge_stability(pa, pb, com))
     stability_out[n] = wp.degrees(margin)
     # Ground clearance under the chassis bottom face.
-    clear = 1.0e9
+    clear = float(1.0e9)
     for ix in range(5):
         for iy in range(3):
             local = wp.vec3(
@@ -197,8 +197,8 @@ def place_configurations(
     nx = heights.shape[1]
     w_map = float(nx - 1) * spacing
     h_map = float(ny - 1) * spacing
-    inside = 1
-    hit = 0
+    inside = int(1)
+    hit = int(0)
     half_l = 0.5 * chassis_size[0]
     half_w = 0.5 * track + wheel_half_width
     for k in range(15):

@@ -79,7 +79,7 @@ def _step_particle(
     x0 = rest_q[gid]
     if wake_radius > 0.0:
         # A particle far from every wheel and at rest stays asleep: it would not move.
-        awake = 0
+        awake = int(0)
         if wp.length_sq(v) > SLEEP_SPEED * SLEEP_SPEED:
             awake = 1
         if wp.length_sq(x - x0) > SLEEP_OFFSET * SLEEP_OFFSET:
