@@ -69,7 +69,7 @@ def flat_rest(make_world):
 def test_rest_loads_sum_to_weight_and_rover_stays_put(flat_rest):
     """At rest on flat ground the six normal loads add up to m·g = 273 kg x 9.81 within
     2% in every recorded frame, and the chassis drifts less than 1 cm in 5 s (hold mode,
-    from the settled state). Measured: 0.998 to 1.002 m·g, 446 N on each wheel, drift
+    from the settled state). Measured: 0.998 to 1.001 m·g, 446 N on each wheel, drift
     below 0.1 mm."""
     world, state, res = flat_rest
     assert world.vehicle.total_mass == pytest.approx(TOTAL_MASS)
@@ -320,8 +320,9 @@ def test_free_drop_never_gains_energy(make_world):
     """Dropped from 0.3 m onto flat terrain with the motors off (mode "free"), the total
     mechanical energy (see mechanical_energy; potential measured from the rover resting
     on the surface, so E0 = m·g·0.3 = 803 J) never rises more than 1% of E0 above E0,
-    sampled every 10 steps over 1.5 s. Measured: E(t) never exceeds E0 (10 J below after
-    10 ms, as the preloaded suspension extends against its damper), about -5 J at rest."""
+    sampled every 10 steps over 1.5 s. Measured: E(t) never exceeds E0 (0.9 J below after
+    10 ms, 10 J below after 50 ms as the preloaded suspension extends against its
+    damper), about -5 J at rest."""
     world = make_world(size=(6.0, 5.0), start=(3.0, 2.5, 0.0))
     pose = world.scene.start
     z_ref = world.rest_state(pose).body_x[:, 2]

@@ -125,7 +125,7 @@ def test_climbing_15deg_slope(make_world, mu, seconds):
     cannot: over 0.5 to 2 s the mean |slip ratio| of the touching wheels is above 0.5
     and its progress is below 20% of v·t (it slides back down; 2 s keeps it on the map).
     Measured: μ = 0.8: 0.81·v·t, climbing at 0.40 m/s with mean |slip| 0.19; μ = 0.1:
-    MEAS_LOW."""
+    mean |slip| 1.32, progress −2.9 m."""
     v = 0.5
     world = make_world(size=(9.0, 4.0), mu=mu, slope_deg=15.0, start=(5.0, 2.0, 0.0))
     pose = world.scene.start
@@ -196,7 +196,8 @@ def test_side_slope_below_the_tip_angle_stays_upright(make_world):
     reason=(
         "62° side slope, μ = 2.5: the braked rover slides sideways instead of tipping: "
         "3.8 m down the slope by the time its roll passes 67° (1.75 s), and with an 85° "
-        "limit it is still at 71.6° after 3 s and 8.2 m. The two wheels of an axle lie "
+        "limit it never rolls over (at most 68.7° in 3 s, 8.4 m: off the map). The two "
+        "wheels of an axle lie "
         "1.1·cos 62° = 0.52 m apart horizontally, so each falls in the other's contact "
         "grid box and kernels/contact.py resets the uphill wheel's GRIP anchors every "
         "step (see the hold/slide sweep); with track 1.6 m a 50° side slope holds"
