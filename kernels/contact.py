@@ -9,7 +9,9 @@ The tangential force follows one automaton state per (rollout, particle):
 - NONE: no contact.
 - GRIP: a visco-elastic spring on the tangential displacement accumulated since grip
   began (the anchor); it is the displacement of the wheel's contact point relative to
-  the particle, so a wheel that rolls without slipping does not stretch it.
+  the particle, so a wheel that rolls without slipping does not stretch it. Its
+  stiffness is F_n / ``grip_length`` (at least ``tangent_ke``), so all contacts of a
+  patch reach the friction limit together.
 - SLIDE: Coulomb friction μ·F_n against the sliding velocity. Entered when the grip
   force exceeds μ·F_n; left for GRIP, with the anchor placed so the spring carries the
   current friction force, when the sliding speed falls below ``regrip_speed`` or the
@@ -42,6 +44,7 @@ def wheel_contact(
     contact_ke: float,
     contact_kd: float,
     tangent_ke: float,
+    grip_length: float,
     tangent_kd: float,
     regrip_speed: float,
     dt: float,
@@ -60,6 +63,7 @@ def wheel_contact(
     # State in/out:
     contact_state: wp.array2d(dtype=wp.int32),
     contact_delta: wp.array2d(dtype=wp.vec3),
+    contact_owner: wp.array2d(dtype=wp.int32),
     # Out:
     particle_f: wp.array2d(dtype=wp.vec3),
     wheel_f_out: wp.array2d(dtype=wp.vec3),
@@ -103,9 +107,15 @@ def wheel_contact(
                 continue
             c = particle_q[b, slot]
             d = c - xw
+            owner = contact_owner[b, slot]
             # Level 1: bounding sphere of the wheel against the particle's shell.
             if wp.length_sq(d) > reach * reach:
-                contact_state[b, slot] = STATE_NONE
+                # Out of this wheel's reach: clear only a contact this wheel owns (its
+                # neighbours' boxes overlap on slopes; clearing theirs would reset
+                # their anchors every step).
+                if owner == w or owner < 0:
+                    contact_state[b, slot] = STATE_NONE
+                    contact_owner[b, slot] = -1
                 continue
             # Level 2: exact cylinder. Closest point q of the solid cylinder to c.
             a = wp.dot(d, axis)
@@ -129,7 +139,9 @@ def wheel_contact(
                 if dist > 1.0e-9:
                     n = gap / dist
             if pen <= 0.0:
-                contact_state[b, slot] = STATE_NONE
+                if owner == w or owner < 0:
+                    contact_state[b, slot] = STATE_NONE
+                    contact_owner[b, slot] = -1
                 continue
             ng = -n  # ground normal, pushing the wheel away from the particle
             vrel = vw + wp.cross(ww, qpt - xw) - particle_qd[b, slot]
@@ -140,9 +152,28 @@ def wheel_contact(
             state = contact_state[b, slot]
             delta = contact_delta[b, slot]
             ft = wp.vec3(0.0)
+            foreign = state != STATE_NONE and owner >= 0 and owner != w
+            if foreign:
+                # Another wheel holds this particle's automaton (two wheels touching one
+                # particle is rare): slide against it without touching that state.
+                speed = wp.length(vt)
+                if speed > 1.0e-9:
+                    ft = -(wp.min(mu * fn, tangent_kd * speed) / speed) * vt
+                f = fn * ng + ft
+                f_sum += f
+                t_sum += wp.cross(qpt - xw, f)
+                wp.atomic_add(particle_f, b, slot, -f)
+                load += fn
+                load_slide += fn
+                continue
+            contact_owner[b, slot] = w
             if state == STATE_NONE:
                 state = STATE_GRIP
                 delta = wp.vec3(0.0)
+            # GRIP stiffness proportional to the normal force: every contact of a patch
+            # then reaches mu*F_n at the same displacement (mu * grip_length), so a wheel
+            # holds up to the friction limit and slides as a whole past it.
+            kt = wp.max(tangent_ke, fn / grip_length)
             if state == STATE_SLIDE:
                 speed = wp.length(vt)
                 # delta holds friction / tangent_ke, so it points along the last sliding
@@ -153,11 +184,11 @@ def wheel_contact(
                     state = STATE_GRIP
                 else:
                     ft = -(mu * fn / speed) * vt
-                    delta = -ft / tangent_ke
+                    delta = -ft / kt
             if state == STATE_GRIP:
                 # Keep the anchor in the current tangent plane, then stretch it.
                 delta = delta - wp.dot(delta, ng) * ng + vt * dt
-                ft = -tangent_ke * delta - tangent_kd * vt
+                ft = -kt * delta - tangent_kd * vt
                 limit = mu * fn
                 mag = wp.length(ft)
                 if mag > limit:
@@ -167,7 +198,7 @@ def wheel_contact(
                         ft = -(limit / speed) * vt
                     else:
                         ft = ft * (limit / mag)
-                    delta = -ft / tangent_ke
+                    delta = -ft / kt
             contact_state[b, slot] = state
             contact_delta[b, slot] = delta
             f = fn * ng + ft

@@ -95,6 +95,17 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .benchmarks import format_table, run_bench
+
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    report = run_bench(args.quick, Path(args.out), args.scenes, log=log)
+    print(format_table(report))
+    if not args.quiet:
+        print(f"bench: wrote {args.out}", file=sys.stderr)
+    return 0 if report["cross_checks_agree"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="warp-rover",
@@ -139,6 +150,25 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("batch", help="plan many start/goal queries in parallel processes")
     add_batch_arguments(b)
     b.set_defaults(func=_cmd_batch)
+
+    be = sub.add_parser("bench", help="performance figures: print a table, write JSON")
+    be.add_argument(
+        "--quick",
+        action="store_true",
+        help="small sizes and the flat scene only (CI smoke test, < 2 min)",
+    )
+    be.add_argument(
+        "--out", default="out/bench.json", help="JSON report file (default: out/bench.json)"
+    )
+    be.add_argument(
+        "--scenes",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="scenes to plan (default: all bundled; --quick: flat)",
+    )
+    be.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    be.set_defaults(func=_cmd_bench)
 
     s = sub.add_parser("scenes", help="list the bundled scenes")
     s.set_defaults(func=_cmd_scenes)

@@ -114,7 +114,10 @@ class SimulationParams:
     settle_s: float = _f(0.6, 0.0, 10.0, "settling time before a program starts [s]")
     contact_stiffness: float = _f(2.0e5, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
     contact_damping: float = _f(700.0, 0.0, 1e7, "normal damping [N·s/m]")
-    tangential_stiffness: float = _f(4.0e4, 1.0, 1e9, "GRIP spring stiffness [N/m]")
+    tangential_stiffness: float = _f(1.0e4, 1.0, 1e9, "least GRIP spring stiffness [N/m]")
+    grip_length: float = _f(
+        2.0e-3, 1e-5, 0.1, "GRIP stiffness is F_n / grip_length [m]: slide at mu*grip_length"
+    )
     tangential_damping: float = _f(80.0, 0.0, 1e7, "GRIP damping [N·s/m]")
     regrip_speed: float = _f(0.01, 0.0, 10.0, "SLIDE → GRIP below this sliding speed [m/s]")
     record_hz: float = _f(50.0, 1.0, 1000.0, "trajectory sampling rate [Hz]")

@@ -210,6 +210,7 @@ class RolloutBatch:
         self.window_slot = z((B, wy, wx), wp.int32)
         self.contact_state = z((B, P), wp.int32)
         self.contact_delta = z((B, P), wp.vec3)
+        self.contact_owner = z((B, P), wp.int32)
         self.rollout_active = z(B, wp.int32)
         self.rollout_status = z(B, wp.int32)
         self.body_x = z((B, 10), wp.vec3)
@@ -371,6 +372,7 @@ class RolloutBatch:
                     sim.contact_stiffness,
                     sim.contact_damping,
                     sim.tangential_stiffness,
+                    sim.grip_length,
                     sim.tangential_damping,
                     sim.regrip_speed,
                     sim.dt,
@@ -386,6 +388,7 @@ class RolloutBatch:
                     self.particle_qd[cur],
                     self.contact_state,
                     self.contact_delta,
+                    self.contact_owner,
                     self.particle_f,
                     self.wheel_f,
                     self.wheel_t,
@@ -497,6 +500,7 @@ class RolloutBatch:
         qd = np.zeros((B, P, 3), np.float32)
         cstate = np.zeros((B, P), np.int32)
         cdelta = np.zeros((B, P, 3), np.float32)
+        cowner = np.full((B, P), -1, np.int32)
         origin = np.zeros((B, 2), np.int32)
         slot = np.full((B, wy, wx), -1, np.int32)
         bx = np.zeros((B, 10, 3), np.float32)
@@ -533,6 +537,7 @@ class RolloutBatch:
                 qd[b, pos[ok]] = s.state.particle_qd[ok]
                 cstate[b, pos[ok]] = s.state.contact_state[ok]
                 cdelta[b, pos[ok]] = s.state.contact_delta[ok]
+                cowner[b, pos[ok]] = s.state.contact_owner[ok]
             if m:
                 i = ids % t.nx
                 j = ids // t.nx
@@ -576,6 +581,7 @@ class RolloutBatch:
         self.particle_f.zero_()
         a(self.contact_state, cstate)
         a(self.contact_delta, cdelta)
+        a(self.contact_owner, cowner)
         a(self.window_origin, origin)
         a(self.window_slot, slot)
         a(self.body_x, bx)
@@ -662,6 +668,7 @@ class RolloutBatch:
         count = self.particle_count.numpy()
         cs = self.contact_state.numpy()
         cd = self.contact_delta.numpy()
+        co = self.contact_owner.numpy()
         out = []
         for b in range(n):
             k = int(fc[b])
@@ -699,6 +706,7 @@ class RolloutBatch:
                 particle_qd=pqd[b, :c][moved].astype(np.float64),
                 contact_state=cs[b, :c][moved].copy(),
                 contact_delta=cd[b, :c][moved].astype(np.float64),
+                contact_owner=co[b, :c][moved].copy(),
             )
             out.append(
                 RolloutResult(

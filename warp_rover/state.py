@@ -28,8 +28,8 @@ class VehicleState:
     speed_ref: reference speed of the tracking controller [m/s].
     particle_gid, particle_q, particle_qd: soil particles near the wheels (ids, positions
         [m] (n, 3), velocities [m/s] (n, 3)); others are at rest.
-    contact_state, contact_delta: automaton state (n,) and grip displacement [m] (n, 3)
-        of those particles.
+    contact_state, contact_delta, contact_owner: automaton state (n,), grip
+        displacement [m] (n, 3) and the wheel (0..5) that holds each of those contacts.
     """
 
     body_x: np.ndarray
@@ -44,6 +44,7 @@ class VehicleState:
     particle_qd: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     contact_state: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
     contact_delta: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    contact_owner: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
 
     @property
     def pose(self) -> tuple[float, float, float]:

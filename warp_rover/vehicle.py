@@ -113,8 +113,9 @@ class VehicleModel:
 
     def static_tip_angle_deg(self) -> float:
         """Side-slope angle at which the rover tips over statically on rigid ground."""
+        # The rover pivots on the outer rims of its downhill wheels.
         h = self.params.wheel_radius + self.com_height_above_axles()
-        return math.degrees(math.atan2(0.5 * self.params.track, h))
+        return math.degrees(math.atan2(0.5 * (self.params.track + self.params.wheel_width), h))
 
 
 def _box_inertia(m, sx, sy, sz):
