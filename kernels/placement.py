@@ -16,6 +16,9 @@ from .heightfield import height_normal
 
 wp.set_module_options({"enable_backward": False})
 
+# A wheel farther than this above the ground does not count as touching it [m].
+WHEEL_CONTACT_GAP = wp.constant(0.05)
+
 
 @wp.func
 def wheel_rest_height(
@@ -87,6 +90,7 @@ def place_configurations(
     stability_out: wp.array(dtype=float),
     clearance_out: wp.array(dtype=float),
     wheel_gap_out: wp.array(dtype=float),
+    wheels_on_out: wp.array(dtype=wp.int32),
     inside_out: wp.array(dtype=wp.int32),
     keep_out_hit_out: wp.array(dtype=wp.int32),
 ):
@@ -145,12 +149,18 @@ def place_configurations(
         roll_c = (phi[0] + phi[1] + phi[2]) / 3.0
         rel = phi - wp.vec3(roll_c)
         max_gap = 0.0
+        wheels_on = int(6)
         for k in range(3):
             # Past its roll limit an axle cannot follow: its high wheel lifts off.
             excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
             # The suspension takes up to its travel of a gap under a hanging axle.
-            gk = wp.max(gaps[k] - susp_travel, 0.0) + track * wp.sin(excess)
-            max_gap = wp.max(max_gap, gk)
+            hang = wp.max(gaps[k] - susp_travel, 0.0)
+            lift = track * wp.sin(excess)
+            max_gap = wp.max(max_gap, hang + lift)
+            if hang > WHEEL_CONTACT_GAP:
+                wheels_on -= 2
+            elif lift > WHEEL_CONTACT_GAP:
+                wheels_on -= 1
             rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
         rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
         rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
@@ -162,6 +172,7 @@ def place_configurations(
     chassis_q_out[n] = rot
     axle_roll_out[n] = rel
     wheel_gap_out[n] = max_gap
+    wheels_on_out[n] = wheels_on
     # Centre of mass and the support polygon of the corner wheels (FL, RL, RR, FR: CCW).
     com = wp.vec3(0.0)
     mass = float(0.0)

@@ -189,7 +189,7 @@ def test_tipover_on_a_side_slope_is_detected(make_world):
     slope = 60.0
     world = side_slope_world(make_world, slope, 2.5)
     assert slope > world.vehicle.static_tip_angle_deg()
-    state, (res, full) = side_hold(world, 3.0, [slope + 5.0, 85.0])
+    _, (res, full) = side_hold(world, 3.0, [slope + 5.0, 85.0])
     assert res.outcome == "tipover"
     assert np.degrees(res.max_roll) > slope + 4.0  # tracked every step, not per frame
     assert full.outcome == "tipover", np.degrees(full.max_roll)

@@ -31,6 +31,8 @@ class Placement:
         stability_deg: force-angle stability margin [deg], (N,).
         clearance: chassis ground clearance [m], (N,).
         wheel_gap: largest gap between a wheel and the ground [m], (N,).
+        wheels_on: wheels within 5 cm of the ground (N,); a rigid chassis on three axles
+            always rests on at least two of them, so below 4 only past a roll limit.
         inside: footprint inside the map, (N,) bool.
         keep_out: footprint touches a keep-out zone, (N,) bool.
     """
@@ -43,6 +45,7 @@ class Placement:
     stability_deg: np.ndarray
     clearance: np.ndarray
     wheel_gap: np.ndarray
+    wheels_on: np.ndarray
     inside: np.ndarray
     keep_out: np.ndarray
 
@@ -111,6 +114,7 @@ class Placer:
             wp.empty(n, dtype=float, device=d),
             wp.empty(n, dtype=wp.int32, device=d),
             wp.empty(n, dtype=wp.int32, device=d),
+            wp.empty(n, dtype=wp.int32, device=d),
         ]
         if n:
             wp.launch(
@@ -133,7 +137,9 @@ class Placer:
                 outputs=outs,
                 device=d,
             )
-        x, q, axle, stab, clear, gap, inside, keep = (o.numpy().astype(np.float64) for o in outs)
+        x, q, axle, stab, clear, gap, on, inside, keep = (
+            o.numpy().astype(np.float64) for o in outs
+        )
         roll, pitch = roll_pitch(q)
         return Placement(
             chassis_x=x,
@@ -144,6 +150,7 @@ class Placer:
             stability_deg=stab,
             clearance=clear,
             wheel_gap=gap,
+            wheels_on=on.astype(np.int64),
             inside=inside.astype(bool),
             keep_out=keep.astype(bool),
         )

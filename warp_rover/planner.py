@@ -195,8 +195,8 @@ class Planner:
                 reason = "tip-over margin"
             elif (pl.clearance[sl] < p.min_clearance).any():
                 reason = "ground clearance"
-            elif (pl.wheel_gap[sl] > 0.08).any():
-                reason = "wheel off the ground"
+            elif (pl.wheels_on[sl] < 4).any():
+                reason = "fewer than four wheels on the ground"
             out.append(reason)
         return out
 
