@@ -15,7 +15,7 @@ from warp_rover.cli import main
 
 SECTIONS = {
     "machine", "load", "terrain", "terrain_check", "rollouts", "mujoco", "planner",
-    "targets", "cross_checks", "cross_checks_agree", "wall_s",
+    "targets", "cross_checks", "cross_checks_agree", "errors", "wall_s",
 }  # fmt: skip
 
 
@@ -31,11 +31,13 @@ def quick_bench(tmp_path_factory):
 
 
 def test_quick_bench_exits_zero_with_every_section(quick_bench):
-    """The quick run exits 0 and its JSON has every section, the machine (CPU model,
-    cores, Warp version, device) and the load average at the start and the end."""
+    """The quick run exits 0 and its JSON has every section, no plan that raised, the
+    machine (CPU model, cores, Warp version, device) and the load average at the start
+    and the end."""
     code, report, _ = quick_bench
     assert code == 0
     assert SECTIONS <= set(report)
+    assert report["errors"] == []
     m = report["machine"]
     assert m["cpu_model"] and m["cpu_count"] >= 1 and m["warp"] and m["device"]
     assert len(report["load"]["start"]) == 3 and len(report["load"]["end"]) == 3

@@ -215,11 +215,12 @@ def test_locked_roll_joints_lose_contact(make_world, features, x_range):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "20 cm step under the left wheels (edge 0.1 m): the least-touching wheel is in "
-        "contact in 67% of the frames on the edge (FL..RR 0.93 0.72 0.72 1.00 0.67 1.00): with "
-        "roll joints only, the chassis is rigid in pitch and the 6 cm, 2.5e4 N/m "
-        "suspension cannot level a 10 cm axle-height mismatch, so while one left wheel "
-        "is up a diagonal pair of wheels hangs"
+        "20 cm step under the left wheels: the least-touching wheel is in contact in 71% "
+        "of the frames (FL..RR 0.79 0.77 0.71 1.00 0.85 1.00). The chassis is rigid in "
+        "pitch and the 6 cm, 2.5e4 N/m suspension cannot level a 10 cm axle-height "
+        "mismatch. A soft suspension (6e3 N/m, 12 cm) keeps all six at 100%, but then a "
+        "braked rover creeps on slopes near the friction limit while it settles, so the "
+        "stiffer one is the default."
     ),
 )
 def test_articulation_keeps_every_wheel_on_a_20cm_step(make_world):

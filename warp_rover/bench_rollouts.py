@@ -152,6 +152,8 @@ def _measure_row(world: World, edges: list[Edge], batch: int, threads: int, repe
             best = run
     results, wall, cpu, loop_s, rb = best
     vehicle_s = float(sum(r.duration for r in results))
+    # Simulated time the batches stepped, every slot until its batch's last rollout ended.
+    stepped_s = float(sum(r.steps for r in results)) * world.scene.simulation.dt
     outcomes: dict[str, int] = {}
     for r in results:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
@@ -167,6 +169,7 @@ def _measure_row(world: World, edges: list[Edge], batch: int, threads: int, repe
         "vehicle_seconds_per_wall_s": vehicle_s / wall,
         "rollouts_per_s": len(edges) / wall,
         "step_loop_share": min(1.0, loop_s / (busy * wall)),
+        "batch_occupancy": vehicle_s / stepped_s,
         "cpu_s_per_wall_s": cpu,
         "outcomes": outcomes,
     }
@@ -261,7 +264,9 @@ def measure_rollouts(
         JSON-able dict: ``scene`` (size, hills, dt, particle count), ``edges`` (length,
         corridor particles per rollout), ``runs`` (one row per (threads, batch) with
         ``vehicle_seconds_per_wall_s``, ``rollouts_per_s``, ``step_loop_share``: the
-        share of the call's wall time inside the step loop), ``ratio_batch`` R,
+        share of the call's wall time inside the step loop, ``batch_occupancy``: the
+        vehicle-seconds over the slot-seconds stepped, as a batch steps until its last
+        rollout ends), ``ratio_batch`` R,
         ``batch_vs_serial`` (B = R against B = 1, per thread count),
         ``thread_scaling`` (2 threads against 1 at B = R), ``kernel_profile`` (1 thread,
         B = R) and ``cross_check`` (batched = serial, 2 threads = 1).

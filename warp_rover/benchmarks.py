@@ -339,7 +339,8 @@ def measure_planner(names=None, quick: bool = False, *, log: Callable | None = N
         validation), ``call_wall_s`` (also settling and writing plan.json), physics
         seconds and share, expansions, rollouts, batches and the scene's unmet
         ``[expect]`` entries. A scene that needs the shared DEMs, when they are missing,
-        is ``{"name", "skipped": reason}``.
+        is ``{"name", "skipped": reason}``. A plan that raises is ``{"physics",
+        "error"}``, so the other scenes' figures survive it.
     """
     from .world import World
 
@@ -355,13 +356,15 @@ def measure_planner(names=None, quick: bool = False, *, log: Callable | None = N
             continue
         entry = {"name": scene.name, "world_build_s": time.perf_counter() - t0, "runs": []}
         for physics in (True, False):
-            run = _plan_once(world, physics)
+            try:
+                run = _plan_once(world, physics)
+                line = f"{run['status']}, validated {run['validated']}, {run['wall_s']:.1f} s"
+            except Exception as e:  # one broken plan must not lose the other figures
+                run = {"physics": "on" if physics else "off", "error": f"{type(e).__name__}: {e}"}
+                line = run["error"]
             entry["runs"].append(run)
             if log:
-                log(
-                    f"  plan {scene.name} physics {run['physics']}: {run['status']}, "
-                    f"validated {run['validated']}, {run['wall_s']:.1f} s"
-                )
+                log(f"  plan {scene.name} physics {run['physics']}: {line}")
         out.append(entry)
     return {"scenes": out}
 
@@ -444,7 +447,7 @@ def targets(report: dict) -> list[dict]:
     for scene in report["planner"]["scenes"]:
         if scene["name"] == "slippery-patch" and "runs" in scene:
             run = next(r for r in scene["runs"] if r["physics"] == "on")
-            ok = run["status"] == "found" and run["validated"]
+            ok = run.get("status") == "found" and run.get("validated")
             value = run["call_wall_s"] if ok else math.inf
     out.append(
         _target("slippery-patch planned and validated", value, T["slippery_patch_wall_s"],
@@ -480,7 +483,8 @@ def run_bench(
     (:func:`check_terrain`), ``rollouts`` (:func:`measure_rollouts`), ``mujoco``
     (:func:`measure_mujoco` on the rollouts' terrain, with ``ratio_warp_rover_to_mujoco``
     per thread count), ``planner`` (:func:`measure_planner` of ``scenes``), ``targets``
-    (:func:`targets`), ``cross_checks`` (name -> agrees) and ``cross_checks_agree``.
+    (:func:`targets`), ``cross_checks`` (name -> agrees), ``cross_checks_agree`` and
+    ``errors`` (plans that raised).
     ``machine`` and ``load`` (``os.getloadavg()`` at the start and the end) say how busy
     the machine was. Scene names are checked before anything runs.
     """
@@ -523,6 +527,12 @@ def run_bench(
     }
     report["cross_checks"] = checks
     report["cross_checks_agree"] = all(checks.values())
+    report["errors"] = [
+        f"plan {scene['name']} physics {run['physics']}: {run['error']}"
+        for scene in report["planner"]["scenes"]
+        for run in scene.get("runs", [])
+        if "error" in run
+    ]
     report["load"]["end"] = list(os.getloadavg())
     wall["total"] = time.perf_counter() - t_all
     report["wall_s"] = wall
@@ -590,14 +600,15 @@ def _rollout_lines(report) -> list[str]:
         f"{ed['cruise_speed_mps']} m/s; corridor {cp['mean']:.0f} particles mean "
         f"({cp['min']}-{cp['max']}))",
         f"  {'threads':>7}  {'batch':>5}  {'edges':>5}  {'wall s':>7}  {'veh-s/s':>8}"
-        f"  {'rollouts/s':>10}  {'step loop':>9}  {'cpu/wall':>8}  outcomes",
+        f"  {'rollouts/s':>10}  {'step loop':>9}  {'occupancy':>9}  {'cpu/wall':>8}  outcomes",
     ]
     for r in ro["runs"]:
         oc = " ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
         lines.append(
             f"  {r['threads']:>7}  {r['batch']:>5}  {r['edges']:>5}  {r['wall_s']:>7.2f}"
             f"  {r['vehicle_seconds_per_wall_s']:>8.2f}  {r['rollouts_per_s']:>10.2f}"
-            f"  {100 * r['step_loop_share']:>8.1f}%  {r['cpu_s_per_wall_s']:>8.2f}  {oc}"
+            f"  {100 * r['step_loop_share']:>8.1f}%  {100 * r['batch_occupancy']:>8.1f}%"
+            f"  {r['cpu_s_per_wall_s']:>8.2f}  {oc}"
         )
     b = ro["ratio_batch"]
     bvs = ", ".join(f"{t} thr {v:.2f}x" for t, v in ro["batch_vs_serial"].items())
@@ -613,8 +624,9 @@ def _rollout_lines(report) -> list[str]:
     )
     lines.append(f"  kernels (1 thread, batch {kp['rollouts']}, {kp['steps']} steps): {parts}")
     lines.append(
-        "  step loop = the recorded launches; the rest of a call is Python (corridors, load, "
-        "results)"
+        "  step loop: share of the wall in the recorded launches, the rest is Python "
+        "(corridors, load, results); occupancy: vehicle-s over the slot-s stepped (a batch "
+        "runs until its last rollout ends)"
     )
     cc = ro["cross_check"]
     lines.append(
@@ -659,6 +671,9 @@ def _planner_lines(report) -> list[str]:
             lines.append(f"  {s['name']:<20}  skipped: {s['skipped']}")
             continue
         for r in s["runs"]:
+            if "error" in r:
+                lines.append(f"  {s['name']:<20}  {r['physics']:>7}  ERROR {r['error']}")
+                continue
             expect = "ok" if not r["expect_problems"] else "; ".join(r["expect_problems"])
             lines.append(
                 f"  {s['name']:<20}  {r['physics']:>7}  {r['status']:>8}"
@@ -712,4 +727,6 @@ def format_table(report: dict) -> str:
             f"({', '.join(checks)}); total {report['wall_s']['total']:.0f} s wall"
         ],
     ]
+    if report.get("errors"):
+        blocks.append(["Errors:", *(f"  {e}" for e in report["errors"])])
     return "\n\n".join("\n".join(b) for b in blocks)

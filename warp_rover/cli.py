@@ -103,7 +103,7 @@ def _cmd_bench(args) -> int:
     print(format_table(report))
     if not args.quiet:
         print(f"bench: wrote {args.out}", file=sys.stderr)
-    return 0 if report["cross_checks_agree"] else 1
+    return 0 if report["cross_checks_agree"] and not report["errors"] else 1
 
 
 def build_parser() -> argparse.ArgumentParser:

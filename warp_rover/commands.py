@@ -19,7 +19,7 @@ from .io import write_json
 from .outputs import controls_doc, trajectory_doc
 from .placement import roll_pitch
 from .rollout import Segment, edge_corridor, nominal_duration, sample_segments, segment_end
-from .simulator import RolloutSpec, Trajectory
+from .simulator import RolloutSpec, Trajectory, record_rate_hz
 from .vehicle import BODY_NAMES
 
 __all__ = ["Program", "parse_program", "run_plan", "run_simulate", "write_visuals"]
@@ -164,7 +164,7 @@ def run_simulate(
     if not math.isfinite(dur) or dur <= 0 or dur > 3600:
         raise InputError(f"--duration: expected 0 < S <= 3600, got {dur}")
     res = world.simulator.run([spec])[0]
-    rate = scene.simulation.record_hz
+    rate = record_rate_hz(scene.simulation)
     doc = {
         "scene": scene.name,
         "program": program.text,
@@ -253,7 +253,7 @@ def write_visuals(
             heights=t.heightfield.heights,
             spacing=t.spacing,
             mu=t.mu_grid(),
-            rate_hz=world.scene.simulation.record_hz,
+            rate_hz=record_rate_hz(world.scene.simulation),
             body_names=list(BODY_NAMES),
             body_shapes=world.vehicle.body_shapes(),
             body_pose=traj.body_pose,
@@ -294,7 +294,7 @@ def run_plan(
     planner = Planner(world, physics=physics, quiet=quiet)
     result = planner.run(start)
     result.stats["physics"] = physics
-    doc = plan_doc(world.scene, result, world.scene.simulation.record_hz)
+    doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
     write_json(out / "plan.json", doc)
     traj = result.validation.trajectory if result.validation is not None else None
     nominal = sample_segments(result.segments, 0.1) if result.segments else None

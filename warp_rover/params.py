@@ -60,7 +60,7 @@ class VehicleParams:
     motor_kd: float = _f(60.0, 0.0, 1e4, "wheel speed gain [N·m·s/rad] of the speed PD")
     brake_kp: float = _f(4000.0, 0.0, 1e6, "wheel angle gain [N·m/rad] of a held brake")
     roll_limit_deg: float = _f(25.0, 0.0, 90.0)
-    roll_stiffness: float = _f(4000.0, 0.0, 1e7, "centring spring of each axle roll joint")
+    roll_stiffness: float = _f(800.0, 0.0, 1e7, "centring spring of each axle roll joint")
     roll_damping: float = _f(200.0, 0.0, 1e6)
     roll_limit_stiffness: float = _f(4.0e4, 0.0, 1e8, "stop spring past the roll limit")
     joint_stiffness: float = _f(4.0e5, 1e2, 1e9, "point-pair connector stiffness [N/m]")
@@ -110,7 +110,7 @@ class SoilParams:
 class SimulationParams:
     """Time step, contact law and divergence bounds of the physical level."""
 
-    dt: float = _f(1.0e-3, 1e-5, 5e-3, "time step [s]")
+    dt: float = _f(1.5e-3, 1e-5, 5e-3, "time step [s]")
     settle_s: float = _f(0.6, 0.0, 10.0, "settling time before a program starts [s]")
     contact_stiffness: float = _f(2.0e5, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
     contact_damping: float = _f(700.0, 0.0, 1e7, "normal damping [N·s/m]")
@@ -120,7 +120,9 @@ class SimulationParams:
     )
     tangential_damping: float = _f(80.0, 0.0, 1e7, "GRIP damping [N·s/m]")
     regrip_speed: float = _f(0.01, 0.0, 10.0, "SLIDE → GRIP below this sliding speed [m/s]")
-    record_hz: float = _f(50.0, 1.0, 1000.0, "trajectory sampling rate [Hz]")
+    record_hz: float = _f(
+        50.0, 1.0, 1000.0, "trajectory rate [Hz], rounded to a whole number of steps"
+    )
     max_speed_bound: float = _f(30.0, 0.1, 1e4, "a body faster than this diverged [m/s]")
     threads: int = _f(2, 1, 64, "host threads that each launch on a slice of the batch")
 

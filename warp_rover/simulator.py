@@ -38,6 +38,7 @@ __all__ = [
     "RolloutSpec",
     "Simulator",
     "Trajectory",
+    "record_rate_hz",
 ]
 
 GRAVITY = 9.81
@@ -128,6 +129,17 @@ class RolloutResult:
     trajectory: Trajectory
     particle_count: int
     steps: int
+
+
+def record_every(sim: SimulationParams) -> int:
+    """Steps between recorded frames: the nearest whole number to 1 / (record_hz · dt)."""
+    return max(1, int(round(1.0 / (sim.record_hz * sim.dt))))
+
+
+def record_rate_hz(sim: SimulationParams) -> float:
+    """The exact frame rate [Hz] of recorded trajectories (a whole number of steps per
+    frame, so it can differ slightly from ``record_hz``)."""
+    return 1.0 / (record_every(sim) * sim.dt)
 
 
 def _quat_x_axis(q: np.ndarray) -> np.ndarray:
@@ -286,7 +298,7 @@ class RolloutBatch:
         cp.contact_lost_s = p.contact_lost_s
         cp.speed_bound = sim.max_speed_bound
         cp.spin_bound = sim.max_speed_bound / v.wheel_radius * 2.0
-        cp.record_every = max(1, int(round(1.0 / (sim.record_hz * sim.dt))))
+        cp.record_every = record_every(sim)
         cp.frame_capacity = self.frame_capacity
         return cp
 
@@ -787,7 +799,7 @@ class Simulator:
                 wy = max(wy, int(j.max() - j.min() + 1))
         S = max((len(s.segments) for s in specs), default=1)
         dur = max(s.settle + s.duration for s in specs)
-        F = int(math.ceil(dur * self.sim.record_hz)) + 4
+        F = int(math.ceil(dur * record_rate_hz(self.sim))) + 4
         return P, (wy, wx), max(S, 1), F
 
     def _batch(self, slot: int, specs) -> RolloutBatch:
