@@ -39,23 +39,32 @@ def test_open_ground_cost_near_straight_line(flat_world):
     assert r.goal_error[0] <= flat_world.scene.goal_tolerance[0]
 
 
-def test_keep_out_zone_is_avoided():
-    """A keep-out zone between start and goal is avoided: no sample of the re-simulated
-    trajectory, chassis centre or wheel, lies inside it."""
-    zone = {"shape": "rectangle", "center": [8.0, 5.0], "size": [2.0, 4.0]}
-    s = plane_scene(
-        size=(16.0, 10.0),
-        start=(2.0, 5.0, 0.0),
-        goal=(14.0, 5.0, 0.0),
-        keep_out=[zone],
-        planner={"heuristic_weight": 2.0},
+OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}
+
+
+def _obstacle_scene(k: int):
+    return plane_scene(
+        size=(13.0, 8.0), start=(2.0, 4.0, 0.0), goal=(11.5, 4.0, 0.0), keep_out=[OBSTACLE],
+        planner={"batch_nodes": k, "heuristic_weight": 2.0, "primitive_length": 2.0,
+                 "cruise_speed": 1.0},
     )
-    w = World(s)
-    r = _plan(w)
-    assert r.status == "found" and r.validated
-    pose = r.validation.trajectory.body_pose
-    pts = pose[:, [0, 4, 5, 8, 9], :2].reshape(-1, 2)  # chassis and corner wheels
-    assert not keep_out_mask(s.keep_out, pts[:, 0], pts[:, 1]).any()
+
+
+@pytest.fixture(scope="module")
+def obstacle_plans():
+    """The same keep-out scene planned with K = 1 and K = 8 nodes per batch."""
+    return {k: _plan(World(_obstacle_scene(k))) for k in (1, 8)}
+
+
+def test_keep_out_zone_is_avoided(obstacle_plans):
+    """A keep-out zone between start and goal is avoided: no sample of the re-simulated
+    trajectory, chassis centre or corner wheel, lies inside it."""
+    zone = _obstacle_scene(8).keep_out
+    for r in obstacle_plans.values():
+        assert r.status == "found" and r.validated
+        pose = r.validation.trajectory.body_pose
+        pts = pose[:, [0, 4, 5, 8, 9], :2].reshape(-1, 2)  # chassis and corner wheels
+        assert not keep_out_mask(zone, pts[:, 0], pts[:, 1]).any()
 
 
 def test_unreachable_goal_gives_no_path_quickly(tmp_path):
@@ -107,23 +116,13 @@ def test_same_scene_same_plan(tmp_path):
     assert docs[0] == docs[1]
 
 
-def test_batched_expansion_k1_and_k8():
-    """K = 1 and K = 8 both find plans around an obstacle, and K = 8 needs fewer physics
+def test_batched_expansion_k1_and_k8(obstacle_plans):
+    """K = 1 and K = 8 both find plans around the obstacle, and K = 8 needs fewer physics
     batches than K = 1."""
-    zone = {"shape": "rectangle", "center": [7.0, 5.0], "size": [1.5, 5.0]}
-    batches = {}
-    for k in (1, 8):
-        s = plane_scene(
-            size=(14.0, 10.0),
-            start=(2.0, 5.0, 0.0),
-            goal=(12.0, 5.0, 0.0),
-            keep_out=[zone],
-            planner={"batch_nodes": k, "heuristic_weight": 2.0},
-        )
-        r = _plan(World(s))
-        assert r.status == "found", k
-        batches[k] = r.stats["batches"]
-    assert batches[8] < batches[1], batches
+    for r in obstacle_plans.values():
+        assert r.status == "found"
+    b1, b8 = obstacle_plans[1].stats["batches"], obstacle_plans[8].stats["batches"]
+    assert b8 < b1, (b1, b8)
 
 
 def _slippery_scene():
