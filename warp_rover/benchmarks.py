@@ -488,6 +488,10 @@ def run_bench(
     ``machine`` and ``load`` (``os.getloadavg()`` at the start and the end) say how busy
     the machine was. Scene names are checked before anything runs.
     """
+    # Load every module the sections use now: a long run then uses one version of the
+    # code even if the files change while it runs.
+    from . import commands, planner  # noqa: F401
+
     log = log or (lambda _line: None)
     _planner_scenes(scenes, quick)  # fail on a bad name now, not after the long sections
     wp.init()
@@ -645,7 +649,7 @@ def _mujoco_lines(report) -> list[str]:
         return [f"MuJoCo peer: skipped ({mj['skipped']})"]
     lines = [
         f"MuJoCo peer  (mujoco {mj['mujoco_version']}, rigid {mj['ground']}, batch {mj['batch']}"
-        f", {mj['seconds']:g} s straight at {mj['speed_command_mps']:g} m/s, dt "
+        f", {mj['seconds']:.1f} s straight at {mj['speed_command_mps']:g} m/s, dt "
         f"{mj['dt_s'] * 1e3:g} ms, same height grid)",
         f"  {'threads':>7}  {'veh-s/s':>8}  {'warp_rover veh-s/s':>18}  {'warp_rover/MuJoCo':>17}",
     ]
