@@ -69,12 +69,12 @@ def _step_particle(
 ):
     if p >= particle_count[b]:
         return
+    # A finished rollout's particles stay as they are in the buffer last written (the
+    # host reads that one), so masked rollouts cost nothing here.
+    if rollout_active[b] == 0:
+        return
     x = particle_q_in[b, p]
     v = particle_qd_in[b, p]
-    if rollout_active[b] == 0:
-        particle_q_out[b, p] = x
-        particle_qd_out[b, p] = v
-        return
     gid = particle_gid[b, p]
     x0 = rest_q[gid]
     if wake_radius > 0.0:

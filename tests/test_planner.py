@@ -44,9 +44,16 @@ OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}
 
 def _obstacle_scene(k: int):
     return plane_scene(
-        size=(13.0, 8.0), start=(2.0, 4.0, 0.0), goal=(11.5, 4.0, 0.0), keep_out=[OBSTACLE],
-        planner={"batch_nodes": k, "heuristic_weight": 2.0, "primitive_length": 2.0,
-                 "cruise_speed": 1.0},
+        size=(13.0, 8.0),
+        start=(2.0, 4.0, 0.0),
+        goal=(11.5, 4.0, 0.0),
+        keep_out=[OBSTACLE],
+        planner={
+            "batch_nodes": k,
+            "heuristic_weight": 2.0,
+            "primitive_length": 2.0,
+            "cruise_speed": 1.0,
+        },
     )
 
 

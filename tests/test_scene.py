@@ -616,8 +616,15 @@ def test_bundled_scenes_resolve_by_name(tmp_path, monkeypatch):
     if not names:
         pytest.skip("no bundled scenes in warp_rover/scenes yet")
     monkeypatch.chdir(tmp_path)
+    shared = Path(__file__).resolve().parents[2] / "shared" / "terrain"
     for name in names:
-        scene = load_scene(name)
+        try:
+            scene = load_scene(name)
+        except SceneError as e:
+            # Real-terrain scenes read ../shared/terrain, which a checkout may lack.
+            if e.key == "terrain.dem.path" and not shared.is_dir():
+                continue
+            raise
         assert Path(scene.file).name == f"{name}.toml"
         assert scene.sha256 == hashlib.sha256(Path(scene.file).read_bytes()).hexdigest()
 

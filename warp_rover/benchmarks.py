@@ -512,16 +512,15 @@ def run_bench(
 
     section("terrain", lambda: measure_terrain(quick, device=device))
     section("terrain_check", lambda: check_terrain(quick, device=device))
-    worlds = {}
     t0 = time.perf_counter()
-    worlds.update(bench_worlds(device=device))
+    worlds = bench_worlds(device=device)  # shared by the rollouts and the MuJoCo peer
     wall["rollout_worlds"] = time.perf_counter() - t0
     section("rollouts", lambda: measure_rollouts(quick, worlds=worlds))
     section("mujoco", lambda: measure_mujoco(worlds[1], quick))
     report["mujoco"]["ratio_warp_rover_to_mujoco"] = _mujoco_ratios(
         report["rollouts"], report["mujoco"]
     )
-    worlds.clear()
+    worlds.clear()  # free the two worlds before the planner builds its own
     section("planner", lambda: measure_planner(scenes, quick, log=log))
 
     report["targets"] = targets(report)

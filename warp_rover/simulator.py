@@ -674,8 +674,11 @@ class RolloutBatch:
         bv, bw = self.body_v.numpy(), self.body_w.numpy()
         wae = self.wheel_angle_error.numpy()
         yaw, vref = self.yaw_int.numpy(), self.v_ref.numpy()
-        pq = self.particle_q[cur].numpy()
-        pqd = self.particle_qd[cur].numpy()
+        # Each rollout's particles were last written at the step before it finished:
+        # into buffer (finish step) & 1, where sim_step = finish step + 1.
+        done_at = np.maximum(self.sim_step.numpy()[:n] - 1, 0)
+        pq_buf = [self.particle_q[0].numpy(), self.particle_q[1].numpy()]
+        pqd_buf = [self.particle_qd[0].numpy(), self.particle_qd[1].numpy()]
         gid = self.particle_gid.numpy()
         count = self.particle_count.numpy()
         cs = self.contact_state.numpy()
@@ -696,6 +699,8 @@ class RolloutBatch:
             )
             # Soil state near the wheels goes with the end state.
             c = int(count[b])
+            buf = int(done_at[b]) & 1 if int(status[b]) != 0 else cur
+            pq, pqd = pq_buf[buf], pqd_buf[buf]
             wheels = bx[b, 4:, :2].astype(np.float64)
             pxy = pq[b, :c, :2].astype(np.float64)
             near = np.zeros(c, dtype=bool)

@@ -107,8 +107,8 @@ class TerrainReference:
         active = np.asarray(rollout_active) != 0
         B, P = gid.shape
         live = np.arange(P)[None, :] < count[:, None]
-        # Particles the kernel updates; it leaves padding slots untouched and copies the
-        # state of inactive rollouts.
+        # Particles the kernel updates; it writes nothing for padding slots or inactive
+        # rollouts (their output buffer keeps its old contents; here: the input).
         self.update = live & active[:, None]
         di, dj = neighbor_offsets()
         nb_gid = (gid // grid_nx)[..., None] + dj
