@@ -41,13 +41,12 @@ def world_inertia(q: wp.quat, inertia: wp.vec3) -> wp.mat33:
 
 
 @wp.func
-def signed_roll(chassis_q: wp.quat, axle_q: wp.quat) -> wp.vec2:
-    """Roll of the axle relative to the chassis about the chassis x axis [rad], and the
-    chassis x axis's z component (unused by callers that only need the angle)."""
+def signed_roll(chassis_q: wp.quat, axle_q: wp.quat) -> float:
+    """Roll of the axle relative to the chassis about the chassis x axis [rad]."""
     yc = wp.quat_rotate(chassis_q, wp.vec3(0.0, 1.0, 0.0))
     zc = wp.quat_rotate(chassis_q, wp.vec3(0.0, 0.0, 1.0))
     ya = wp.quat_rotate(axle_q, wp.vec3(0.0, 1.0, 0.0))
-    return wp.vec2(wp.atan2(wp.dot(ya, zc), wp.dot(ya, yc)), 0.0)
+    return wp.atan2(wp.dot(ya, zc), wp.dot(ya, yc))
 
 
 @wp.kernel
@@ -159,7 +158,7 @@ def vehicle_step(
     xc = wp.quat_rotate(body_r[b, 0], wp.vec3(1.0, 0.0, 0.0))
     for k in range(3):
         ax = 1 + k
-        ang = signed_roll(body_r[b, 0], body_r[b, ax])[0]
+        ang = signed_roll(body_r[b, 0], body_r[b, ax])
         rate = wp.dot(body_w[b, ax] - body_w[b, 0], xc)
         tau = -roll_ke * ang - roll_kd * rate
         if roll_locked != 0:

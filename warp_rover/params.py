@@ -6,7 +6,7 @@ for open) or the valid choices; ``warp_rover.scene`` validates scene tables agai
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 
 __all__ = [
     "PlannerParams",
@@ -161,11 +161,3 @@ class PlannerParams:
     subgoal_tolerance: float = _f(0.3, 0.01, 10.0, "sub-goal neighbourhood radius [m]")
     subgoal_heading_deg: float = _f(20.0, 0.1, 180.0)
     timeout_factor: float = _f(2.0, 1.0, 100.0, "timeout after this × nominal duration")
-
-
-def field_names(cls) -> list[str]:
-    return [f.name for f in fields(cls)]
-
-
-def with_overrides(obj, **kw):
-    return replace(obj, **kw)
