@@ -11,11 +11,13 @@ chassis sits at zero deflection at rest), stiff in the other directions.
 Connector gains and the time step: each rotoid joint is two point pairs ``pair_spacing``
 apart on its axis, tied by spring–dampers of stiffness k = ``joint_stiffness`` and damping
 c = ``joint_damping``. The stiffest mode is a wheel (8 kg) against its axle (15 kg):
-ω = sqrt(2k / m_red) with m_red = 5.2 kg, 392 rad/s at k = 4e5 N/m. Semi-implicit Euler is
-stable for ω·dt < 2 and accurate for ω·dt below about 0.5, so k = 4e5 N/m suits dt up to
-about 1.3 ms; the damping ratio c / (2·sqrt(2k·m_red)) is 0.37 and c·dt / m_red stays well
-under 1. Under a nominal wheel load of 446 N the two pairs of a wheel joint stretch by
-446 / (2k) = 0.56 mm, inside the 2 mm bound.
+ω = sqrt(2k / m_red) with m_red = 5.2 kg, 392 rad/s at k = 4e5 N/m, so ω·dt = 0.59 at the
+default dt = 1.5 ms, well inside semi-implicit Euler's stability limit of 2 (2 ms
+diverges once the contacts and the GRIP springs add their stiffness). Explicit damping
+must also stay small against the smallest inertias: c·dt / m_red < 0.1 here, and each
+axle carries ``axle_armature`` about its own axis for the same reason. Under a nominal
+wheel load of 446 N the two pairs of a wheel joint stretch by 446 / (2k) = 0.56 mm
+(0.46 mm measured), inside the 2 mm bound.
 """
 
 from __future__ import annotations
