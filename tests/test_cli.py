@@ -369,24 +369,15 @@ def test_write_json_refuses_bad_values_atomically(tmp_path, data):
 
 
 def test_terrain_write_failure_leaves_no_half_file(tmp_path, capsys, monkeypatch):
-    """If writing terrain.json fails midway during `warp-rover terrain`, the error
-    propagates (not an input error), terrain.json does not exist, and no temporary file
-    remains; any file left is complete (heightfield.npy loads with its full shape)."""
-    real_write_json = warp_rover.io.write_json
+    """If writing terrain.json fails during `warp-rover terrain`, the error propagates (not
+    an input error) and nothing is left in --out: neither output, no temporary file."""
+    import types
 
-    class Unserialisable:
-        pass
+    def failing_dumps(*args, **kw):
+        raise TypeError("simulated failure while serialising terrain.json")
 
-    def failing_write_json(path, data, **kw):
-        return real_write_json(path, {**data, "zz_last": Unserialisable()}, **kw)
-
-    monkeypatch.setattr(warp_rover.terrain_cli, "write_json", failing_write_json)
+    monkeypatch.setattr(warp_rover.terrain_cli, "json", types.SimpleNamespace(dumps=failing_dumps))
     out = tmp_path / "out"
     with pytest.raises(TypeError):
         main(["terrain", str(write(tmp_path, PLANE)), "--out", str(out), "--quiet"])
-    left = sorted(p.name for p in out.iterdir())
-    assert "terrain.json" not in left
-    assert not [n for n in left if n.startswith(".")], left
-    for name in left:
-        assert name == "heightfield.npy"
-        assert np.load(out / name).shape == (41, 61)
+    assert not out.exists() or not list(out.iterdir()), list(out.iterdir())

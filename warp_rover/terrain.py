@@ -119,6 +119,22 @@ class TerrainModel:
         jl, il = np.nonzero(mask)
         return np.sort((jl + lo[1]) * self.nx + (il + lo[0]))
 
+    def corridor_polygon(self, points: np.ndarray) -> np.ndarray:
+        """Global ids of the particles inside a polygon ``points`` (n, 2) [m] (even–odd
+        rule), sorted; the alternative to ``corridor`` for a swept region given as an
+        outline. Costs O(n · cells of the polygon's bounding box)."""
+        from .shapes import _in_polygon
+
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        s = self.spacing
+        lo = np.maximum(np.floor(pts.min(axis=0) / s).astype(int), 0)
+        hi = np.minimum(np.ceil(pts.max(axis=0) / s).astype(int), [self.nx - 1, self.ny - 1])
+        if np.any(hi < lo):
+            return np.zeros(0, dtype=np.int64)
+        ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        inside = _in_polygon(pts, ii * s, jj * s)
+        return np.sort((jj[inside] * self.nx + ii[inside]).astype(np.int64))
+
     def local_neighbors(self, gids: np.ndarray) -> np.ndarray:
         """Neighbour table of a corridor, shape (len(gids), 8), int32.
 

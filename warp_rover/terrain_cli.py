@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .io import write_json, write_npy
+from .io import atomic_path
 from .scene import Scene
 from .terrain import TerrainModel, build_terrain
 
@@ -36,10 +37,15 @@ def terrain_summary(scene: Scene, model: TerrainModel) -> dict:
 def run_terrain(scene: Scene, out: Path, *, quiet: bool = False) -> int:
     model = build_terrain(scene)
     summary = terrain_summary(scene, model)
-    # Build everything first, then write: a failure leaves nothing behind.
+    # Build everything first, then write both to temporary files and rename them last,
+    # so a failure leaves neither behind.
     heights = model.heightfield.heights.astype(np.float32)
-    write_npy(out / "heightfield.npy", heights)
-    write_json(out / "terrain.json", summary)
+    with (
+        atomic_path(out / "heightfield.npy") as tmp_npy,
+        atomic_path(out / "terrain.json") as tmp_json,
+    ):
+        np.save(tmp_npy, heights)
+        tmp_json.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     if not quiet:
         s = summary
         print(
