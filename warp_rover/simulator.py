@@ -851,21 +851,33 @@ class Simulator:
         if not specs:
             return []
         n_thr = min(self.threads, len(specs))
-        share = int(math.ceil(len(specs) / n_thr))
-        cap = batch_size or share
+        # Longest-first assignment: each rollout goes to the thread with the least work
+        # so far (work ~ time limit x corridor size), so no thread waits on the other.
+        load = [0.0] * n_thr
+        parts_idx: list[list[int]] = [[] for _ in range(n_thr)]
+        cost = [(s.settle + s.duration) * max(len(s.corridor), 1) for s in specs]
+        for i in sorted(range(len(specs)), key=lambda i: -cost[i]):
+            k = min(range(n_thr), key=lambda k: load[k])
+            parts_idx[k].append(i)
+            load[k] += cost[i]
         chunks = []
-        for k in range(n_thr):
-            part = specs[k * share : (k + 1) * share]
-            chunks.append([part[i : i + cap] for i in range(0, len(part), cap)])
+        for idx in parts_idx:
+            idx.sort()
+            cap = batch_size or max(len(idx), 1)
+            chunks.append([idx[i : i + cap] for i in range(0, len(idx), cap)])
 
         def work(k):
             res = []
             for c in chunks[k]:
-                res.extend(self._run_slice(k, c))
+                res.extend(zip(c, self._run_slice(k, [specs[i] for i in c])))
             return res
 
         if n_thr == 1 or self._pool is None:
-            parts = [work(0)] if n_thr == 1 else [work(k) for k in range(n_thr)]
+            parts = [work(k) for k in range(n_thr)]
         else:
             parts = list(self._pool.map(work, range(n_thr)))
-        return [r for p in parts for r in p]
+        out: list[RolloutResult | None] = [None] * len(specs)
+        for part in parts:
+            for i, r in part:
+                out[i] = r
+        return out
