@@ -28,7 +28,7 @@ def check_expectations(scene, plan: dict) -> list[str]:
         if bad:
             problems.append(f"{bad} trajectory samples on ground with mu < {exp['avoid_mu_below']}")
     if exp.get("needs_reverse"):
-        on_path = {e["to"] for e in plan["edges"] if e["outcome"] == "ok" and e["to"] is not None}
+        on_path = set(plan["path_nodes"][1:])
         rev = [e for e in plan["edges"] if e["to"] in on_path and e["primitive"].startswith("rev")]
         if not rev:
             problems.append("no reverse edge on the plan, expected a manoeuvre")

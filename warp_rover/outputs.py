@@ -83,6 +83,7 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
         "validated": bool(result.validated),
         "scene": {"name": scene.name, "sha256": scene.sha256},
         "waypoints": _round(waypoints, 5),
+        "path_nodes": list(result.path_nodes),
         "trajectory": traj,
         "controls": ctrl,
         "edges": edges,

@@ -415,10 +415,12 @@ class Planner:
                     end_pose = state.pose
                 g = src.g + self.edge_cost(segs, res, rev)
                 k = self.key(end_pose)
+                if g >= best_g.get(k, math.inf) - 1e-9:
+                    # Executable, but its cell is already reached more cheaply: no node.
+                    edges.append(self._record(c, None, "ok", res, "dominated"))
+                    continue
                 nid = len(nodes)
                 edges.append(self._record(c, nid, "ok", res))
-                if g >= best_g.get(k, math.inf) - 1e-9:
-                    continue
                 best_g[k] = g
                 nodes.append(Node(nid, end_pose, state, g, src.id, segs, res, rev))
                 heapq.heappush(open_heap, (self.priority(nodes[nid], fail_grid), tie, nid, 1))
