@@ -7,6 +7,15 @@ import math
 import numpy as np
 import pytest
 
+try:
+    from ompl import base as ob
+except ImportError:  # the cross-check is optional; everything else runs without OMPL
+    ob = None
+
+requires_ompl = pytest.mark.skipif(
+    ob is None, reason="ompl is not importable (pip install ompl); OMPL cross-check skipped"
+)
+
 
 def random_queries(rng, count, extent=10.0, r_range=(0.3, 3.0)):
     """Random (q0, q1, r): positions in a square of half-width ``extent`` [m]."""

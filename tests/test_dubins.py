@@ -12,7 +12,7 @@ import pytest
 import warp as wp
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from path_checks import check_path_properties, pose_error, random_queries
+from path_checks import check_path_properties, ob, pose_error, random_queries, requires_ompl
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from warp_rover.kernels.dubins import eval_dubins_csc
@@ -25,15 +25,6 @@ from warp_rover.dubins import (
     dubins_all,
     dubins_shortest,
     dubins_word,
-)
-
-try:
-    from ompl import base as ob
-except ImportError:  # the cross-check is optional; everything else runs without OMPL
-    ob = None
-
-requires_ompl = pytest.mark.skipif(
-    ob is None, reason="ompl is not importable (pip install ompl); OMPL cross-check skipped"
 )
 
 SIGN = {"L": 1.0, "R": -1.0}

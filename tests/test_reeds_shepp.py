@@ -10,22 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from path_checks import check_path_properties, pose_error, random_queries
+from path_checks import check_path_properties, ob, pose_error, random_queries, requires_ompl
 
 from warp_rover.dubins import dubins_shortest
 from warp_rover.reeds_shepp import (
     reeds_shepp_candidates,
     reeds_shepp_length,
     reeds_shepp_shortest,
-)
-
-try:
-    from ompl import base as ob
-except ImportError:  # the cross-check is optional; everything else runs without OMPL
-    ob = None
-
-requires_ompl = pytest.mark.skipif(
-    ob is None, reason="ompl is not importable (pip install ompl); OMPL cross-check skipped"
 )
 
 

@@ -24,6 +24,7 @@ __all__ = [
     "DUBINS_WORDS",
     "NominalPath",
     "PathSegment",
+    "advance_pose",
     "dubins_all",
     "dubins_shortest",
     "dubins_word",
@@ -63,7 +64,7 @@ class PathSegment:
     direction: int = 1
 
 
-def _advance(x, y, heading, curvature, signed_travel):
+def advance_pose(x, y, heading, curvature, signed_travel):
     """Pose after ``signed_travel`` [m] (negative: reverse) along a constant curvature.
 
     Closed form via the chord: the chord of an arc turning by ``a`` has length
@@ -112,7 +113,7 @@ class NominalPath:
             s0[i] = s
             poses[i] = pose
             length = abs(seg.length)
-            pose = _advance(*pose, seg.curvature, seg.direction * length)
+            pose = advance_pose(*pose, seg.curvature, seg.direction * length)
             s += length
         return s0, poses
 
@@ -144,7 +145,7 @@ class NominalPath:
         curvature = np.array([seg.curvature for seg in self.segments])[idx]
         direction = np.array([seg.direction for seg in self.segments], dtype=np.int64)[idx]
         travel = (s - seg_s0[idx]) * direction
-        x, y, heading = _advance(
+        x, y, heading = advance_pose(
             seg_pose[idx, 0], seg_pose[idx, 1], seg_pose[idx, 2], curvature, travel
         )
         return {

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dubins import advance_pose
 from .simulator import RolloutResult, RolloutSpec
 from .state import VehicleState
 
@@ -54,16 +55,8 @@ class Edge:
 
 
 def segment_end(seg: Segment) -> tuple[float, float, float]:
-    return _advance(seg.start, seg.kappa, seg.length * seg.direction)
-
-
-def _advance(pose, kappa, travel):
-    x, y, th = pose
-    half = 0.5 * kappa * travel
-    sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0
-    chord = travel * sinc
-    mid = th + half
-    return (x + chord * math.cos(mid), y + chord * math.sin(mid), th + 2 * half)
+    x, y, th = advance_pose(*seg.start, seg.kappa, seg.length * seg.direction)
+    return (float(x), float(y), float(th))
 
 
 def sample_segments(segments, ds: float = 0.1) -> np.ndarray:
@@ -71,9 +64,9 @@ def sample_segments(segments, ds: float = 0.1) -> np.ndarray:
     out = []
     for seg in segments:
         n = max(2, int(math.ceil(seg.length / ds)) + 1)
-        for s in np.linspace(0.0, seg.length, n):
-            out.append(_advance(seg.start, seg.kappa, s * seg.direction))
-    return np.array(out, dtype=np.float64).reshape(-1, 3)
+        travel = np.linspace(0.0, seg.length, n) * seg.direction
+        out.append(np.stack(advance_pose(*seg.start, seg.kappa, travel), axis=-1))
+    return np.concatenate(out).reshape(-1, 3) if out else np.zeros((0, 3))
 
 
 def nominal_duration(segments, cruise: float, accel: float = 1.0) -> float:
