@@ -18,11 +18,9 @@ wheels spin at several rad/s while the chassis yaws and rolls, so it is kept.
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .types import AXLE_COUNT, BODY_COUNT, CHASSIS, FIRST_AXLE, FIRST_WHEEL, WHEEL_COUNT, WheelMode
 
-BODY_COUNT = wp.constant(10)
-WHEEL_COUNT = wp.constant(6)
-FIRST_WHEEL = wp.constant(4)
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
@@ -125,22 +123,22 @@ def vehicle_step(
         va = body_v[b, ia] + wp.cross(body_w[b, ia], ra)
         vb = body_v[b, ib] + wp.cross(body_w[b, ib], rb)
         f = joint_ke * (pb - pa) + joint_kd * (vb - va)
-        if ia == 0:
+        if ia == CHASSIS:
             # Axle pivot on the chassis (connectors 2k, 2k+1 belong to axle k): soft along
             # the chassis z axis in common mode (the suspension travel), with a preload
             # that carries the chassis at zero deflection and a stiff stop past the
             # travel; the differential part stays stiff so the axle cannot pitch.
-            zc = wp.quat_rotate(body_r[b, 0], wp.vec3(0.0, 0.0, 1.0))
+            zc = wp.quat_rotate(body_r[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
             c0 = c - c % 2
             dz_mean = float(0.0)
             vz_mean = float(0.0)
             for side in range(2):
                 cm = c0 + side
-                ram = wp.quat_rotate(body_r[b, 0], connector_pa[cm])
+                ram = wp.quat_rotate(body_r[b, CHASSIS], connector_pa[cm])
                 rbm = wp.quat_rotate(body_r[b, ib], connector_pb[cm])
-                dz_mean += 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, 0] - ram, zc)
+                dz_mean += 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, CHASSIS] - ram, zc)
                 vm = body_v[b, ib] + wp.cross(body_w[b, ib], rbm)
-                vm = vm - body_v[b, 0] - wp.cross(body_w[b, 0], ram)
+                vm = vm - body_v[b, CHASSIS] - wp.cross(body_w[b, CHASSIS], ram)
                 vz_mean += 0.5 * wp.dot(vm, zc)
             dz = wp.dot(pb - pa, zc)
             vz = wp.dot(vb - va, zc)
@@ -155,11 +153,11 @@ def vehicle_step(
         body_f[b, ib] = body_f[b, ib] - f
         body_t[b, ib] = body_t[b, ib] - wp.cross(rb, f)
     # Passive roll joints: centring spring-damper, a stiff stop past the limit.
-    xc = wp.quat_rotate(body_r[b, 0], wp.vec3(1.0, 0.0, 0.0))
-    for k in range(3):
-        ax = 1 + k
-        ang = signed_roll(body_r[b, 0], body_r[b, ax])
-        rate = wp.dot(body_w[b, ax] - body_w[b, 0], xc)
+    xc = wp.quat_rotate(body_r[b, CHASSIS], wp.vec3(1.0, 0.0, 0.0))
+    for k in range(AXLE_COUNT):
+        ax = FIRST_AXLE + k
+        ang = signed_roll(body_r[b, CHASSIS], body_r[b, ax])
+        rate = wp.dot(body_w[b, ax] - body_w[b, CHASSIS], xc)
         tau = -roll_ke * ang - roll_kd * rate
         if roll_locked != 0:
             tau = -roll_limit_ke * ang - roll_kd * rate
@@ -167,24 +165,24 @@ def vehicle_step(
         if excess > 0.0:
             tau -= wp.sign(ang) * roll_limit_ke * excess
         # Damp the rotation across the joint axis (the connectors' stiff tilt modes).
-        wrel = body_w[b, ax] - body_w[b, 0]
+        wrel = body_w[b, ax] - body_w[b, CHASSIS]
         damp = -joint_angular_kd * (wrel - wp.dot(wrel, xc) * xc)
         body_t[b, ax] = body_t[b, ax] + tau * xc + damp
-        body_t[b, 0] = body_t[b, 0] - tau * xc - damp
+        body_t[b, CHASSIS] = body_t[b, CHASSIS] - tau * xc - damp
     # Motors: wheel about the axle's y axis; the reaction goes to the axle.
     work = float(0.0)
     for w in range(WHEEL_COUNT):
         iw = FIRST_WHEEL + w
-        ia = 1 + w / 2
+        ia = FIRST_AXLE + w / 2
         axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
         rel = wp.dot(body_w[b, iw] - body_w[b, ia], axis)
         mode = wheel_mode[b, w]
         tau = float(0.0)
-        if mode == 0 or mode == 1:
+        if mode == WheelMode.SPEED or mode == WheelMode.BRAKE:
             target = wheel_target[b, w]
             limit = motor_limit
             kp = motor_kp
-            if mode == 1:
+            if mode == WheelMode.BRAKE:
                 target = 0.0
                 limit = brake_limit
                 kp = brake_kp
@@ -194,13 +192,13 @@ def vehicle_step(
                 err = wp.clamp(err, -limit / kp, limit / kp)
             wheel_angle_error[b, w] = err
             tau = wp.clamp(kp * err + motor_kd * (target - rel), -limit, limit)
-        elif mode == 2:
+        elif mode == WheelMode.TORQUE:
             tau = wp.clamp(wheel_target[b, w], -motor_limit, motor_limit)
             wheel_angle_error[b, w] = 0.0
         else:
             wheel_angle_error[b, w] = 0.0
         wheel_torque_out[b, w] = tau
-        if mode != 1:
+        if mode != WheelMode.BRAKE:
             work += wp.abs(tau * rel) * dt
         wrel = body_w[b, iw] - body_w[b, ia]
         damp = -joint_angular_kd * (wrel - wp.dot(wrel, axis) * axis)

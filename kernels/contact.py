@@ -24,11 +24,9 @@ The opposite force acts on the particle (action = reaction).
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .types import FIRST_WHEEL, ContactState
 
-STATE_NONE = wp.constant(0)
-STATE_GRIP = wp.constant(1)
-STATE_SLIDE = wp.constant(2)
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
@@ -74,7 +72,7 @@ def wheel_contact(
     b, w = wp.tid()
     if rollout_active[b] == 0:
         return
-    iw = 4 + w
+    iw = FIRST_WHEEL + w
     xw = body_x[b, iw]
     qw = body_r[b, iw]
     vw = body_v[b, iw]
@@ -114,7 +112,7 @@ def wheel_contact(
                 # neighbours' boxes overlap on slopes; clearing theirs would reset
                 # their anchors every step).
                 if owner == w or owner < 0:
-                    contact_state[b, slot] = STATE_NONE
+                    contact_state[b, slot] = ContactState.NONE
                     contact_owner[b, slot] = -1
                 continue
             # Level 2: exact cylinder. Closest point q of the solid cylinder to c.
@@ -140,7 +138,7 @@ def wheel_contact(
                     n = gap / dist
             if pen <= 0.0:
                 if owner == w or owner < 0:
-                    contact_state[b, slot] = STATE_NONE
+                    contact_state[b, slot] = ContactState.NONE
                     contact_owner[b, slot] = -1
                 continue
             ng = -n  # ground normal, pushing the wheel away from the particle
@@ -152,7 +150,7 @@ def wheel_contact(
             state = contact_state[b, slot]
             delta = contact_delta[b, slot]
             ft = wp.vec3(0.0)
-            foreign = state != STATE_NONE and owner >= 0 and owner != w
+            foreign = state != ContactState.NONE and owner >= 0 and owner != w
             if foreign:
                 # Another wheel holds this particle's automaton (two wheels touching one
                 # particle is rare): slide against it without touching that state.
@@ -167,32 +165,32 @@ def wheel_contact(
                 load_slide += fn
                 continue
             contact_owner[b, slot] = w
-            if state == STATE_NONE:
-                state = STATE_GRIP
+            if state == ContactState.NONE:
+                state = ContactState.GRIP
                 delta = wp.vec3(0.0)
             # GRIP stiffness proportional to the normal force: every contact of a patch
             # then reaches mu*F_n at the same displacement (mu * grip_length), so a wheel
             # holds up to the friction limit and slides as a whole past it.
             kt = wp.max(tangent_ke, fn / grip_length)
-            if state == STATE_SLIDE:
+            if state == ContactState.SLIDE:
                 speed = wp.length(vt)
                 # delta holds friction / tangent_ke, so it points along the last sliding
                 # velocity. A velocity that turned against it has passed through zero
                 # within the step: the slide stopped, even if an explicit step overshot.
                 if speed < regrip_speed or wp.dot(vt, delta) <= 0.0:
                     # New anchor: delta already holds the friction force / tangent_ke.
-                    state = STATE_GRIP
+                    state = ContactState.GRIP
                 else:
                     ft = -(mu * fn / speed) * vt
                     delta = -ft / kt
-            if state == STATE_GRIP:
+            if state == ContactState.GRIP:
                 # Keep the anchor in the current tangent plane, then stretch it.
                 delta = delta - wp.dot(delta, ng) * ng + vt * dt
                 ft = -kt * delta - tangent_kd * vt
                 limit = mu * fn
                 mag = wp.length(ft)
                 if mag > limit:
-                    state = STATE_SLIDE
+                    state = ContactState.SLIDE
                     speed = wp.length(vt)
                     if speed > 1.0e-9:
                         ft = -(limit / speed) * vt
@@ -206,16 +204,16 @@ def wheel_contact(
             t_sum += wp.cross(qpt - xw, f)
             wp.atomic_add(particle_f, b, slot, -f)
             load += fn
-            if state == STATE_GRIP:
+            if state == ContactState.GRIP:
                 load_grip += fn
             else:
                 load_slide += fn
     wheel_f_out[b, w] = f_sum
     wheel_t_out[b, w] = t_sum
     wheel_load_out[b, w] = load
-    dominant = STATE_NONE
+    dominant = ContactState.NONE
     if load > 0.0:
-        dominant = STATE_GRIP
+        dominant = ContactState.GRIP
         if load_slide > load_grip:
-            dominant = STATE_SLIDE
+            dominant = ContactState.SLIDE
     wheel_state_out[b, w] = dominant

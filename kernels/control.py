@@ -25,27 +25,18 @@ CONTACT_LOST, 5 DIVERGED, 6 TIMEOUT. 0 is still running.
 import warp as wp
 
 from .dubins import dubins_csc, dubins_pose
+from .types import (
+    BODY_COUNT,
+    CHASSIS,
+    FIRST_AXLE,
+    FIRST_WHEEL,
+    WHEEL_COUNT,
+    Mode,
+    Outcome,
+    WheelMode,
+)
 
 wp.set_module_options({"enable_backward": False})
-
-MODE_HOLD = wp.constant(0)
-MODE_DRIVE = wp.constant(1)
-MODE_TRACK = wp.constant(2)
-MODE_FREE = wp.constant(3)
-MODE_TORQUE = wp.constant(4)
-
-STATUS_RUNNING = wp.constant(0)
-STATUS_OK = wp.constant(1)
-STATUS_SLIP = wp.constant(2)
-STATUS_TIPOVER = wp.constant(3)
-STATUS_CONTACT_LOST = wp.constant(4)
-STATUS_DIVERGED = wp.constant(5)
-STATUS_TIMEOUT = wp.constant(6)
-
-WHEEL_SPEED = wp.constant(0)
-WHEEL_BRAKE = wp.constant(1)
-WHEEL_TORQUE = wp.constant(2)
-WHEEL_FREE = wp.constant(3)
 
 PI = wp.constant(3.141592653589793)
 
@@ -82,12 +73,6 @@ class ControlParams:
 @wp.func
 def wrap_angle(a: float) -> float:
     return a - 2.0 * PI * wp.floor((a + PI) / (2.0 * PI))
-
-
-@wp.func
-def heading_of(q: wp.quat) -> float:
-    x = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
-    return wp.atan2(x[1], x[0])
 
 
 @wp.func
@@ -221,9 +206,9 @@ def control_step(
         return
     t = sim_time[b]
     step = sim_step[b]
-    xc = body_x[b, 0]
-    qc = body_r[b, 0]
-    vc = body_v[b, 0]
+    xc = body_x[b, CHASSIS]
+    qc = body_r[b, CHASSIS]
+    vc = body_v[b, CHASSIS]
     zc = wp.quat_rotate(qc, wp.vec3(0.0, 0.0, 1.0))
     xa = wp.quat_rotate(qc, wp.vec3(1.0, 0.0, 0.0))
     ya = wp.quat_rotate(qc, wp.vec3(0.0, 1.0, 0.0))
@@ -232,14 +217,14 @@ def control_step(
     if zc[2] < 0.0:
         roll = PI / 2.0  # upside down counts as fully rolled over
     theta = wp.atan2(xa[1], xa[0])
-    yaw_rate = wp.dot(body_w[b, 0], zc)
+    yaw_rate = wp.dot(body_w[b, CHASSIS], zc)
 
     # Per-wheel slip ratio: (surface speed - ground speed) / the larger of the two.
     slip_total = float(0.0)
     contacts = int(0)
-    for w in range(6):
-        iw = 4 + w
-        ia = 1 + w / 2
+    for w in range(WHEEL_COUNT):
+        iw = FIRST_WHEEL + w
+        ia = FIRST_AXLE + w / 2
         axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
         fwd = wp.cross(axis, wp.vec3(0.0, 0.0, 1.0))
         fl = wp.length(fwd)
@@ -262,10 +247,10 @@ def control_step(
                 frame_wheel_torque[b, k, w] = wheel_torque[b, w]
                 frame_wheel_load[b, k, w] = wheel_load[b, w]
 
-    status = STATUS_RUNNING
+    status = Outcome.RUNNING
     # Divergence: NaN, or a body faster than physically plausible.
     bad = int(0)
-    for i in range(10):
+    for i in range(BODY_COUNT):
         v = body_v[b, i]
         wv = body_w[b, i]
         s = wp.length(v)
@@ -274,28 +259,28 @@ def control_step(
         if wp.isnan(body_x[b, i][2]):
             bad = 1
     if bad != 0:
-        status = STATUS_DIVERGED
+        status = Outcome.DIVERGED
 
     mode = ctrl_mode[b]
     t_prog = t - program_start[b]
     if t_prog < 0.0:
-        mode = MODE_HOLD  # settling
+        mode = Mode.HOLD  # settling
     v_cmd = float(0.0)
     w_cmd = float(0.0)
     brake = int(0)
     free = int(0)
-    if mode == MODE_HOLD:
+    if mode == Mode.HOLD:
         brake = 1
-    elif mode == MODE_FREE:
+    elif mode == Mode.FREE:
         free = 1
-    elif mode == MODE_DRIVE:
+    elif mode == Mode.DRIVE:
         cmd = drive_cmd[b]
         if t_prog < cmd[2]:
             v_cmd = cmd[0]
             w_cmd = cmd[1]
         else:
             brake = 1
-    elif mode == MODE_TRACK and status == STATUS_RUNNING:
+    elif mode == Mode.TRACK and status == Outcome.RUNNING:
         k = track_seg[b]
         start = seg_start[b, k]
         shape = seg_shape[b, k]
@@ -315,7 +300,7 @@ def control_step(
         metric_max_dev[b] = wp.max(metric_max_dev[b], dev[0])
         metric_max_heading_dev[b] = wp.max(metric_max_heading_dev[b], hdev)
         if dev[0] > cp.d_max or hdev > cp.heading_dev_max:
-            status = STATUS_SLIP
+            status = Outcome.SLIP
         # Re-hypothesise the CSC sub-path from the actual pose every replan period.
         r = dub_radius[b]
         path = dub_path[b]
@@ -400,25 +385,27 @@ def control_step(
                     if seg_shape[b, k + 1][2] != dirn:
                         v_ref[b] = 0.0  # a cusp: stop before driving the other way
                 else:
-                    status = STATUS_OK
+                    status = Outcome.OK
             else:
-                status = STATUS_SLIP
+                status = Outcome.SLIP
 
     # Monitors that apply to every program.
     metric_max_roll[b] = wp.max(metric_max_roll[b], wp.abs(roll))
     metric_max_pitch[b] = wp.max(metric_max_pitch[b], wp.abs(pitch))
-    if status == STATUS_RUNNING and (wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]):
-        status = STATUS_TIPOVER
+    if status == Outcome.RUNNING and (
+        wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]
+    ):
+        status = Outcome.TIPOVER
     if contacts < 4 and contact_check[b] != 0 and t_prog >= 0.0:
         low_contact_time[b] = low_contact_time[b] + cp.dt
     else:
         low_contact_time[b] = 0.0
-    if status == STATUS_RUNNING and low_contact_time[b] > cp.contact_lost_s:
-        status = STATUS_CONTACT_LOST
-    if status == STATUS_RUNNING and t >= time_limit[b]:
-        status = STATUS_TIMEOUT
-        if mode != MODE_TRACK:
-            status = STATUS_OK  # open-loop programs simply end
+    if status == Outcome.RUNNING and low_contact_time[b] > cp.contact_lost_s:
+        status = Outcome.CONTACT_LOST
+    if status == Outcome.RUNNING and t >= time_limit[b]:
+        status = Outcome.TIMEOUT
+        if mode != Mode.TRACK:
+            status = Outcome.OK  # open-loop programs simply end
     if t_prog >= 0.0 and contacts > 0:
         metric_slip_sum[b] = metric_slip_sum[b] + slip_total / float(contacts)
         metric_slip_count[b] = metric_slip_count[b] + 1.0
@@ -433,20 +420,20 @@ def control_step(
     # Feedforward: a skid-steered rover yaws at only part of the kinematic rate.
     w_eff = cp.yaw_ff * w_cmd + cp.yaw_kp * err + yaw_int[b]
     half = 0.5 * cp.track
-    for w in range(6):
+    for w in range(WHEEL_COUNT):
         side = float(1.0)  # left wheels (even index) are at +y
         if w % 2 == 1:
             side = -1.0
         target = (v_cmd - side * w_eff * half) / cp.wheel_radius
-        if mode == MODE_TORQUE and t_prog >= 0.0:
-            wheel_mode[b, w] = WHEEL_TORQUE
+        if mode == Mode.TORQUE and t_prog >= 0.0:
+            wheel_mode[b, w] = WheelMode.TORQUE
         elif free != 0:
-            wheel_mode[b, w] = WHEEL_FREE
+            wheel_mode[b, w] = WheelMode.FREE
         elif brake != 0:
-            wheel_mode[b, w] = WHEEL_BRAKE
+            wheel_mode[b, w] = WheelMode.BRAKE
             wheel_target[b, w] = 0.0
         else:
-            wheel_mode[b, w] = WHEEL_SPEED
+            wheel_mode[b, w] = WheelMode.SPEED
             wheel_target[b, w] = wp.clamp(target, -cp.max_wheel_speed, cp.max_wheel_speed)
 
     # Recording at the record rate (integer frame counter).
@@ -454,13 +441,13 @@ def control_step(
         k = frame_count[b]
         if k < cp.frame_capacity:
             frame_time[b, k] = t
-            for i in range(10):
+            for i in range(BODY_COUNT):
                 frame_body_x[b, k, i] = body_x[b, i]
                 frame_body_r[b, k, i] = body_r[b, i]
             frame_velocity[b, k] = vc
             frame_segment[b, k] = track_seg[b]
             frame_count[b] = k + 1
-    if status != STATUS_RUNNING:
+    if status != Outcome.RUNNING:
         rollout_status[b] = status
         rollout_active[b] = 0
     sim_time[b] = t + cp.dt

@@ -2,12 +2,12 @@
 
 Encoding of a path, as returned by ``dubins_csc`` and read by ``dubins_pose``: a
 ``wp.vec4`` ``(word, first_arc, straight, last_arc)``, where ``word`` is the word index as a
-float (0 LSL, 1 RSR, 2 LSR, 3 RSL, the order of ``warp_rover.dubins.CSC_WORDS``) and the
+float (0 LSL, 1 RSR, 2 LSR, 3 RSL, the order of ``warp_rover.planning.dubins.CSC_WORDS``) and the
 other three are segment lengths [m]. The path's start pose and turning radius are not
 stored: the caller passes them again, as it already holds them.
 
 Plain float32 scalar math with no shared state, so the functions run the same on CPU and
-CUDA. It mirrors ``warp_rover.dubins.dubins_shortest(..., csc_only=True)``, which the tests
+CUDA. It mirrors ``warp_rover.planning.dubins.dubins_shortest(..., csc_only=True)``, which the tests
 check this against.
 """
 

@@ -1,6 +1,6 @@
 """The height model inside kernels: Catmull-Rom bicubic height and normal.
 
-Mirrors ``warp_rover.interp.bicubic`` tap for tap (clamped indices, same weights), so a
+Mirrors ``warp_rover.terrain.interp.bicubic`` tap for tap (clamped indices, same weights), so a
 kernel and the Python side evaluate the same surface.
 """
 

@@ -15,14 +15,22 @@ a wheel's load decays by about 20× per cell and such a particle would not move.
 
 import warp as wp
 
+from .types import (
+    CHASSIS,
+    FIRST_WHEEL,
+    NEIGHBOR_COUNT,
+    NEIGHBOR_NONE,
+    NEIGHBOR_OFFSETS,
+    WHEEL_COUNT,
+)
+
 wp.set_module_options({"enable_backward": False})
 
-# Neighbour offsets (di, dj) in grid order; index k of particle_neighbor.
-vec8i = wp.types.vector(length=8, dtype=wp.int32)
-NEIGHBOR_DI = wp.constant(vec8i(1, 1, 0, -1, -1, -1, 0, 1))
-NEIGHBOR_DJ = wp.constant(vec8i(0, 1, 1, 1, 0, -1, -1, -1))
+# Neighbour offsets (di, dj) as vectors a kernel can index by k.
+_vec8i = wp.types.vector(length=NEIGHBOR_COUNT, dtype=wp.int32)
+NEIGHBOR_DI = wp.constant(_vec8i(*(di for di, _ in NEIGHBOR_OFFSETS)))
+NEIGHBOR_DJ = wp.constant(_vec8i(*(dj for _, dj in NEIGHBOR_OFFSETS)))
 
-NEIGHBOR_AT_REST = wp.constant(-1)
 # Sleeping thresholds: a particle this close to rest and this slow, far from every wheel,
 # is not integrated (its motion would be below float32 resolution of the map anyway).
 SLEEP_OFFSET = wp.constant(2.0e-5)
@@ -30,7 +38,6 @@ SLEEP_SPEED = wp.constant(1.0e-3)
 # Horizontal reach of the wheel centres from the chassis centre [m], with a margin for a
 # tilted chassis (the six-wheel preset's is 0.89 m).
 ROVER_REACH = wp.constant(1.5)
-NEIGHBOR_NONE = wp.constant(-2)
 
 # Launch dim is (B, ceil(P / PARTICLES_PER_THREAD)).
 PARTICLES_PER_THREAD = wp.constant(4)
@@ -86,11 +93,11 @@ def _step_particle(
             awake = 1
         r2 = wake_radius * wake_radius
         # One test against a circle around the chassis rules out most far particles.
-        cc = body_x[b, 0]
+        cc = body_x[b, CHASSIS]
         far = wake_radius + ROVER_REACH
         if (cc[0] - x[0]) * (cc[0] - x[0]) + (cc[1] - x[1]) * (cc[1] - x[1]) < far * far:
-            for w in range(6):
-                c = body_x[b, 4 + w]
+            for w in range(WHEEL_COUNT):
+                c = body_x[b, FIRST_WHEEL + w]
                 dx = c[0] - x[0]
                 dy = c[1] - x[1]
                 if dx * dx + dy * dy < r2:
@@ -106,7 +113,7 @@ def _step_particle(
     particle_f[b, p] = wp.vec3(0.0)
     gi = gid % grid_nx
     gj = gid / grid_nx
-    for k in range(8):
+    for k in range(NEIGHBOR_COUNT):
         j = particle_neighbor[b, p, k]
         if j == NEIGHBOR_NONE:
             continue

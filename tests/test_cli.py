@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import warp_rover.io
-import warp_rover.terrain_cli
+import warp_rover.cli.terrain
+import warp_rover.io.atomic
 from warp_rover.cli import main
 
 # The keys of terrain.json in DESIGN.md ("Outputs").
@@ -343,16 +343,16 @@ def test_write_json_interrupted_leaves_nothing(tmp_path, monkeypatch):
         f.flush()
         raise OSError("disk full")
 
-    monkeypatch.setattr(warp_rover.io.json, "dump", half_dump)
+    monkeypatch.setattr(warp_rover.io.atomic.json, "dump", half_dump)
     with pytest.raises(OSError, match="disk full"):
-        warp_rover.io.write_json(target, {"status": "found", "cost": 1.0})
+        warp_rover.io.atomic.write_json(target, {"status": "found", "cost": 1.0})
     assert list(tmp_path.iterdir()) == []
 
-    monkeypatch.setattr(warp_rover.io.json, "dump", real_dump)
-    warp_rover.io.write_json(target, {"status": "old"})
-    monkeypatch.setattr(warp_rover.io.json, "dump", half_dump)
+    monkeypatch.setattr(warp_rover.io.atomic.json, "dump", real_dump)
+    warp_rover.io.atomic.write_json(target, {"status": "old"})
+    monkeypatch.setattr(warp_rover.io.atomic.json, "dump", half_dump)
     with pytest.raises(OSError):
-        warp_rover.io.write_json(target, {"status": "new"})
+        warp_rover.io.atomic.write_json(target, {"status": "new"})
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
     assert read_json_strict(target) == {"status": "old"}
 
@@ -364,7 +364,7 @@ def test_write_json_refuses_bad_values_atomically(tmp_path, data):
     """A value JSON cannot hold (an arbitrary object, NaN) raises, and leaves no file:
     json.dump streams, so the failure comes after part of the document was written."""
     with pytest.raises((TypeError, ValueError)):
-        warp_rover.io.write_json(tmp_path / "x.json", data)
+        warp_rover.io.atomic.write_json(tmp_path / "x.json", data)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -376,7 +376,7 @@ def test_terrain_write_failure_leaves_no_half_file(tmp_path, capsys, monkeypatch
     def failing_dumps(*args, **kw):
         raise TypeError("simulated failure while serialising terrain.json")
 
-    monkeypatch.setattr(warp_rover.terrain_cli, "json", types.SimpleNamespace(dumps=failing_dumps))
+    monkeypatch.setattr(warp_rover.cli.terrain, "json", types.SimpleNamespace(dumps=failing_dumps))
     out = tmp_path / "out"
     with pytest.raises(TypeError):
         main(["terrain", str(write(tmp_path, PLANE)), "--out", str(out), "--quiet"])

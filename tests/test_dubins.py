@@ -1,4 +1,4 @@
-"""Tests of warp_rover.dubins and its Warp twin kernels/dubins.py.
+"""Tests of warp_rover.planning.dubins and its Warp twin kernels/dubins.py.
 
 References: OMPL's ``DubinsStateSpace`` (shortest lengths), a numeric root-finding solver
 written here (each word), direct integration of the motion ODE (poses), and the numpy
@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from warp_rover.kernels.dubins import eval_dubins_csc
 
-from warp_rover.dubins import (
+from warp_rover.planning.dubins import (
     CSC_WORDS,
     DUBINS_WORDS,
     NominalPath,

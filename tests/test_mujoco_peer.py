@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
+from warp_rover.bench import mujoco_peer
 from warp_rover.params import VehicleParams
-from warp_rover.peers import mujoco_rover
 
 needs_mujoco = pytest.mark.skipif(
     importlib.util.find_spec("mujoco") is None, reason="mujoco is not installed"
@@ -35,14 +35,14 @@ def bumpy_grid() -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def flat_model():
-    return mujoco_rover.build_model(flat_grid(), SPACING)
+    return mujoco_peer.build_model(flat_grid(), SPACING)
 
 
 def test_missing_mujoco_names_the_extra(monkeypatch):
     """Without MuJoCo, a call fails with an ImportError that says what to install."""
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(ImportError, match=r"pip install 'warp_rover\[bench\]'"):
-        mujoco_rover.build_model(flat_grid(), SPACING)
+        mujoco_peer.build_model(flat_grid(), SPACING)
 
 
 @needs_mujoco
@@ -62,9 +62,9 @@ def test_hfield_matches_grid_coordinates():
     import mujoco
 
     heights = bumpy_grid()
-    built = mujoco_rover.build_model(heights, SPACING)
+    built = mujoco_peer.build_model(heights, SPACING)
     embedded = mujoco.MjModel.from_xml_string(
-        mujoco_rover.build_mjcf(heights, SPACING, embed_heights=True)
+        mujoco_peer.build_mjcf(heights, SPACING, embed_heights=True)
     )
     assert np.allclose(built.hfield_data, embedded.hfield_data, atol=1e-6)
     data = mujoco.MjData(built)
@@ -89,7 +89,7 @@ def test_vehicle_overrides_reach_the_model():
     import mujoco
 
     vehicle = dataclasses.replace(VehicleParams(), chassis_mass=200.0, track=1.4)
-    model = mujoco_rover.build_model(flat_grid(), SPACING, vehicle=vehicle)
+    model = mujoco_peer.build_model(flat_grid(), SPACING, vehicle=vehicle)
     assert model.body_mass.sum() == pytest.approx(293.0, rel=1e-9)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -102,7 +102,7 @@ def test_vehicle_overrides_reach_the_model():
 def test_rest_loads_add_up_to_weight():
     """At rest on flat ground the wheels' normal contact forces add up to m·g within 2%,
     and the middle axle carries the most (MuJoCo reference: 420 / 499 / 420 N)."""
-    loads = mujoco_rover.settle_loads(flat_grid(), SPACING)
+    loads = mujoco_peer.settle_loads(flat_grid(), SPACING)
     weight = 273.0 * G
     assert loads["weight_n"] == pytest.approx(weight, rel=1e-6)
     assert loads["total_normal_force_n"] == pytest.approx(weight, rel=0.02)
@@ -116,15 +116,15 @@ def test_rest_loads_add_up_to_weight():
 def test_straight_drive_reaches_command(flat_model):
     """Driven straight at 1 m/s (wheels at 4 rad/s) on flat ground, the rover reaches
     1 m/s within 5% after 2 s."""
-    data = mujoco_rover.settle(flat_model, seconds=0.5)
-    speed = mujoco_rover.drive_straight(flat_model, data, speed=1.0, seconds=2.0)
+    data = mujoco_peer.settle(flat_model, seconds=0.5)
+    speed = mujoco_peer.drive_straight(flat_model, data, speed=1.0, seconds=2.0)
     assert speed == pytest.approx(1.0, rel=0.05)
 
 
 @needs_mujoco
 def test_measure_quick_reports_positive_figures():
     """A short batched measurement on bumps reports positive throughput on 1 and 2 threads."""
-    figures = mujoco_rover.measure(
+    figures = mujoco_peer.measure(
         bumpy_grid(), SPACING, threads=(1, 2), batch=4, seconds=0.2, settle_seconds=0.3
     )
     assert figures["dt_s"] == pytest.approx(1e-3)

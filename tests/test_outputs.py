@@ -14,7 +14,7 @@ import pytest
 import warp as wp
 
 from warp_rover.cli import main
-from warp_rover.heightfield import HeightField
+from warp_rover.terrain.heightfield import HeightField
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,9 +13,9 @@ import pytest
 from helpers import plane_scene
 
 from warp_rover.cli import main
-from warp_rover.planner import Planner
+from warp_rover.planning.search import Planner
 from warp_rover.scene import parse_scene
-from warp_rover.shapes import friction_map, keep_out_mask
+from warp_rover.scene.shapes import friction_map, keep_out_mask
 from warp_rover.world import World
 
 

@@ -1,4 +1,4 @@
-"""Tests of warp_rover.plot on synthetic data (matplotlib, Agg canvas)."""
+"""Tests of warp_rover.io.plot on synthetic data (matplotlib, Agg canvas)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from warp_rover.plot import hillshade, plot_plan, plot_simulation
+from warp_rover.io.plot import hillshade, plot_plan, plot_simulation
 
 SPACING = 0.1
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -1,4 +1,4 @@
-"""Tests of warp_rover.reeds_shepp.
+"""Tests of warp_rover.planning.reeds_shepp.
 
 References: OMPL's ``ReedsSheppStateSpace`` (shortest lengths), the endpoint of every
 candidate path, and metric facts (symmetry, Dubins and Euclidean bounds).
@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from path_checks import check_path_properties, ob, pose_error, random_queries, requires_ompl
 
-from warp_rover.dubins import dubins_shortest
-from warp_rover.reeds_shepp import (
+from warp_rover.planning.dubins import dubins_shortest
+from warp_rover.planning.reeds_shepp import (
     reeds_shepp_candidates,
     reeds_shepp_length,
     reeds_shepp_shortest,

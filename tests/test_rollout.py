@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from helpers import plane_world
 
-from warp_rover.rollout import Edge, Segment, rollout_edges, segment_end
+from warp_rover.planning.rollout import rollout_edges
+from warp_rover.planning.segments import Edge, Segment, segment_end
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import pytest
 from warp_rover.errors import InputError, SceneError
 from warp_rover.params import PlannerParams, SimulationParams, SoilParams, VehicleParams
 from warp_rover.scene import bundled_scene_names, load_scene
-from warp_rover.surface import build_heightfield
+from warp_rover.terrain.surface import build_heightfield
 
 FULL_SCENE = """\
 name = "full"

@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 from warp_rover.errors import SceneError
-from warp_rover.sources.dem import dem_extent, read_dem, resample_dem, sample_count
-from warp_rover.sources.mesh import fill_misses, mesh_heightfield
+from warp_rover.terrain.sources.dem import dem_extent, read_dem, resample_dem, sample_count
+from warp_rover.terrain.sources.mesh import fill_misses, mesh_heightfield
 
 SHARED_TERRAIN = Path(__file__).resolve().parents[2] / "shared" / "terrain"
 REAL_DEMS = [

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from warp_rover.scene import parse_scene
-from warp_rover.shapes import friction_map
+from warp_rover.scene.shapes import friction_map
+from warp_rover.sim.terrain_batch import TerrainBatch
 from warp_rover.terrain import build_terrain, neighbor_offsets
-from warp_rover.terrain_reference import TerrainBatch, TerrainReference, pack_corridors
+from warp_rover.terrain.reference import TerrainReference, pack_corridors
 
 SHARED_TERRAIN = Path(__file__).resolve().parents[2] / "shared" / "terrain"
 JEZERO = SHARED_TERRAIN / "mars_jezero_hirise_3p7m.npy"
@@ -407,7 +408,7 @@ def test_bench_quick_smoke():
     """``measure_terrain(quick=True)`` runs and reports positive particle-step rates for
     each case and a state size of 60 bytes per particle (q, qd double-buffered and f,
     float32 vec3); no speed threshold (CI machines vary)."""
-    from warp_rover.benchmarks import measure_terrain
+    from warp_rover.bench import measure_terrain
 
     r = measure_terrain(quick=True)
     assert r["cases"] and r["machine"]["warp"]
@@ -422,7 +423,7 @@ def test_polygon_corridor_is_exactly_the_nodes_inside():
     force over the whole map with the even–odd rule)."""
     from helpers import plane_scene
 
-    from warp_rover.shapes import _in_polygon
+    from warp_rover.scene.shapes import _in_polygon
     from warp_rover.terrain import build_terrain
 
     model = build_terrain(plane_scene(size=(6.0, 4.0)))

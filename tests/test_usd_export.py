@@ -1,4 +1,4 @@
-"""Tests of warp_rover.usd_export on a synthetic rover drive (no simulator involved)."""
+"""Tests of warp_rover.io.usd on a synthetic rover drive (no simulator involved)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom, UsdValidation
 
-from warp_rover import usd_export
-from warp_rover.usd_export import OUTCOME_COLORS, friction_colors, terrain_stride, write_usd
+from warp_rover.io import atomic
+from warp_rover.io import usd as usd_export
+from warp_rover.io.usd import OUTCOME_COLORS, friction_colors, terrain_stride, write_usd
 
 RATE_HZ = 30.0
 FRAME_COUNT = 150
@@ -342,7 +343,7 @@ def test_failure_at_rename_keeps_old_file_and_no_temp(tmp_path, monkeypatch):
     def boom(src, dst):
         raise OSError("disk gone")
 
-    monkeypatch.setattr(usd_export.os, "replace", boom)
+    monkeypatch.setattr(atomic.os, "replace", boom)
     with pytest.raises(OSError, match="disk gone"):
         write_usd(target, **synthetic_kwargs(frame_count=2))
     assert target.read_bytes() == b"previous"

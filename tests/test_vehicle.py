@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from warp_rover.placement import quat_rotate_np
-from warp_rover.simulator import RolloutBatch, RolloutSpec
+from warp_rover.sim.simulator import RolloutBatch
+from warp_rover.sim.types import RolloutSpec
+from warp_rover.vehicle.quat import quat_rotate
 
 G = 9.81
 TOTAL_MASS = 273.0  # chassis 180 + 3 axles x 15 + 6 wheels x 8 [kg]
@@ -22,7 +23,7 @@ WEIGHT = TOTAL_MASS * G  # 2678 N
 
 def heading(body_pose: np.ndarray) -> np.ndarray:
     """Unwrapped chassis heading [rad] of a trajectory's body poses (F, 10, 7)."""
-    fwd = quat_rotate_np(body_pose[:, 0, 3:], np.array([1.0, 0.0, 0.0]))
+    fwd = quat_rotate(body_pose[:, 0, 3:], np.array([1.0, 0.0, 0.0]))
     return np.unwrap(np.arctan2(fwd[:, 1], fwd[:, 0]))
 
 
@@ -30,8 +31,8 @@ def connector_separation(vehicle, pose: np.ndarray) -> np.ndarray:
     """Distance [m] between the two points of every connector, for body poses (10, 7)."""
     x, q = pose[:, :3], pose[:, 3:]
     a, b = vehicle.connector_a, vehicle.connector_b
-    pa = x[a] + quat_rotate_np(q[a], vehicle.connector_pa)
-    pb = x[b] + quat_rotate_np(q[b], vehicle.connector_pb)
+    pa = x[a] + quat_rotate(q[a], vehicle.connector_pa)
+    pb = x[b] + quat_rotate(q[b], vehicle.connector_pb)
     return np.linalg.norm(pa - pb, axis=1)
 
 
@@ -271,16 +272,16 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
     omega = rb.body_w.numpy()[0].astype(np.float64)
     energy = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())
     for i in range(10):
-        rot = np.stack([quat_rotate_np(q[i], e) for e in np.eye(3)], axis=1)
+        rot = np.stack([quat_rotate(q[i], e) for e in np.eye(3)], axis=1)
         energy += 0.5 * omega[i] @ (rot @ np.diag(v.body_inertia[i]) @ rot.T) @ omega[i]
     energy += G * float((v.body_mass * (x[:, 2] - z_ref)).sum())
     a, b = v.connector_a, v.connector_b
-    pa = x[a] + quat_rotate_np(q[a], v.connector_pa)
-    d = x[b] + quat_rotate_np(q[b], v.connector_pb) - pa  # (C, 3), b's point minus a's
+    pa = x[a] + quat_rotate(q[a], v.connector_pa)
+    d = x[b] + quat_rotate(q[b], v.connector_pb) - pa  # (C, 3), b's point minus a's
     k = p.joint_stiffness
     energy += 0.5 * k * float((d[6:] ** 2).sum())  # axle-wheel connectors
-    zc = quat_rotate_np(q[0], np.array([0.0, 0.0, 1.0]))
-    yc = quat_rotate_np(q[0], np.array([0.0, 1.0, 0.0]))
+    zc = quat_rotate(q[0], np.array([0.0, 0.0, 1.0]))
+    yc = quat_rotate(q[0], np.array([0.0, 1.0, 0.0]))
     preload = v.suspension_preload(G)
     for axle in range(3):
         pair = d[2 * axle : 2 * axle + 2]
@@ -290,7 +291,7 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
         energy += 0.5 * k * float((lateral**2).sum() + ((dz - mean) ** 2).sum())
         energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
         energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
-        ya = quat_rotate_np(q[1 + axle], np.array([0.0, 1.0, 0.0]))
+        ya = quat_rotate(q[1 + axle], np.array([0.0, 1.0, 0.0]))
         roll = math.atan2(ya @ zc, ya @ yc)
         energy += 0.5 * p.roll_stiffness * roll**2
         over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)

@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from warp_rover.placement import roll_pitch
-from warp_rover.simulator import RolloutSpec
+from warp_rover.sim.types import RolloutSpec
+from warp_rover.vehicle.quat import roll_pitch
 
 G = 9.81
 HOLD_TOLERANCE = 0.02  # [m]: moving less than this in the hold time counts as holding

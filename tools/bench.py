@@ -2,7 +2,7 @@
 
     python tools/bench.py [--quick] [--out FILE.json] [--scenes NAME ...]
 
-See ``warp_rover.benchmarks.run_bench`` for what is measured.
+See ``warp_rover.bench.run_bench`` for what is measured.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Benchmark the MuJoCo peer: the six-wheel rover driving straight, batched with rollout.
 
-Runs :func:`warp_rover.peers.mujoco_rover.measure` on three grounds, 40 m x 40 m at 0.1 m
+Runs :func:`warp_rover.bench.mujoco_peer.measure` on three grounds, 40 m x 40 m at 0.1 m
 spacing: gentle sine hills (0.3 m), the same grid flat, and a flat plane (MuJoCo's
 cheapest ground, the setting of ``shared/reference/rover-mechanics.md``). Also checks that
 at rest the wheel contacts carry m·g. Prints one JSON document; exits 1 if a check fails.
@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from warp_rover.peers import mujoco_rover
+from warp_rover.bench import mujoco_peer
 
 # Figures of a quick run are only a smoke test: too short to time well.
 QUICK = {"batch": 4, "seconds": 0.5}
@@ -96,18 +96,18 @@ def main(argv: list[str] | None = None) -> int:
     hills = sine_hills(40.0, spacing)
     flat = np.zeros_like(hills)
     grounds = {
-        "hills_hfield": (hills, mujoco_rover.Ground.HFIELD),
-        "flat_hfield": (flat, mujoco_rover.Ground.HFIELD),
-        "flat_plane": (flat, mujoco_rover.Ground.PLANE),
+        "hills_hfield": (hills, mujoco_peer.Ground.HFIELD),
+        "flat_hfield": (flat, mujoco_peer.Ground.HFIELD),
+        "flat_plane": (flat, mujoco_peer.Ground.PLANE),
     }
 
     failures = []
     results = {}
     for name, (heights, ground) in grounds.items():
-        loads = mujoco_rover.settle_loads(heights, spacing, ground=ground)
+        loads = mujoco_peer.settle_loads(heights, spacing, ground=ground)
         if loads["relative_error"] > LOAD_TOLERANCE:
             failures.append(f"{name}: contacts carry {loads['total_vertical_force_n']:.1f} N")
-        figures = mujoco_rover.measure(
+        figures = mujoco_peer.measure(
             heights,
             spacing,
             threads=tuple(args.threads),
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         results[name] = {"settle_loads": loads, **figures}
 
     report = {
-        "benchmark": "mujoco_rover straight drive",
+        "benchmark": "mujoco_peer straight drive",
         "quick": bool(args.quick),
         "machine": machine_info(),
         "results": results,

@@ -3,7 +3,7 @@
     python tools/bench_terrain.py            # 1e4, 1e5 and 1e6 particles
     python tools/bench_terrain.py --quick    # small sizes, a CI smoke run
 
-See ``warp_rover.benchmarks.measure_terrain`` for what is measured.
+See ``warp_rover.bench.measure_terrain`` for what is measured.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     wp.config.quiet = True
     if hasattr(wp, "LOG_WARNING"):
         wp.config.log_level = wp.LOG_WARNING
-    from warp_rover.benchmarks import measure_terrain
+    from warp_rover.bench import measure_terrain
 
     result = measure_terrain(args.quick, device=args.device, seed=args.seed)
     json.dump(result, sys.stdout, indent=2)

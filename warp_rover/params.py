@@ -12,7 +12,9 @@ __all__ = [
     "PlannerParams",
     "SimulationParams",
     "SoilParams",
+    "TrackingGains",
     "VehicleParams",
+    "cruise_speed",
     "preset_vehicle",
 ]
 
@@ -161,3 +163,36 @@ class PlannerParams:
     subgoal_tolerance: float = _f(0.3, 0.01, 10.0, "sub-goal neighbourhood radius [m]")
     subgoal_heading_deg: float = _f(20.0, 0.1, 180.0)
     timeout_factor: float = _f(2.0, 1.0, 100.0, "timeout after this × nominal duration")
+
+
+@dataclass(frozen=True)
+class TrackingGains:
+    """Gains of the TRACK program's controller (``kernels.control``), tuned on the
+    six-wheel preset at dt = 1.5 ms.
+
+    The reference point moves along the nominal sub-path at the cruise speed, ramped at
+    ``accel`` and capped so that it never asks for more than ``yaw_rate_max``; Kanayama's
+    law turns the pose error (e_x along the heading, e_y across it [m], e_θ [rad]) into
+    v = v_r cos e_θ + k_x e_x and ω = ω_r + v_r (k_y e_y + k_θ sin e_θ); a yaw-rate PI
+    loop with feedforward corrects ω for skid steering, which turns at only part of the
+    kinematic rate (rover-mechanics.md: about 0.5 open loop on μ = 0.8).
+    """
+
+    accel: float = _f(1.0, 0.01, 100.0, "reference speed ramp [m/s²]")
+    k_x: float = _f(1.5, 0.0, 100.0, "along-track gain [1/s]")
+    k_y: float = _f(6.0, 0.0, 1e3, "cross-track gain [1/m²]")
+    k_theta: float = _f(3.0, 0.0, 1e3, "heading gain [1/m]")
+    yaw_ff: float = _f(1.8, 0.0, 10.0, "yaw-rate feedforward factor [-] (skid steering)")
+    yaw_kp: float = _f(2.0, 0.0, 100.0, "yaw-rate loop proportional gain [-]")
+    yaw_ki: float = _f(2.0, 0.0, 100.0, "yaw-rate loop integral gain [1/s]")
+    yaw_int_max: float = _f(1.0, 0.0, 100.0, "yaw-rate integrator clamp [rad/s]")
+    yaw_rate_max: float = _f(0.4, 0.01, 10.0, "reference slows so ω_r stays below [rad/s]")
+    replan_min_remaining: float = _f(
+        0.4, 0.0, 100.0, "no Dubins re-hypothesis with less than this sub-path left [m]"
+    )
+
+
+def cruise_speed(planner: PlannerParams, vehicle: VehicleParams) -> float:
+    """The reference speed [m/s] along nominal paths: the planner's cruise speed, capped
+    by the rover's top speed."""
+    return min(planner.cruise_speed, vehicle.max_speed)

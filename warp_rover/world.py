@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
 
-from .placement import Placer
 from .scene import Scene, load_scene
-from .simulator import RolloutSpec, Simulator
-from .state import VehicleState, rest_state
-from .terrain import TerrainModel, build_terrain
-from .vehicle import VehicleModel, build_vehicle
+from .sim.simulator import Simulator
+from .sim.types import RolloutSpec
+from .terrain.model import TerrainModel, build_terrain
+from .vehicle.model import VehicleModel, build_vehicle
+from .vehicle.placement import Placer
+from .vehicle.state import VehicleState, rest_state
 
 __all__ = ["World", "build_world"]
+
+# Warp's module-load messages would interleave with the CLI's progress on stderr.
+if wp.config.log_level < wp.LOG_WARNING:
+    wp.config.log_level = wp.LOG_WARNING
 
 
 class World:

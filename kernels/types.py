@@ -1,0 +1,101 @@
+"""Closed sets and layout constants shared by the kernels and the Python side.
+
+Every enum is an ``IntEnum`` whose members Warp kernels read as integer literals, so a
+value is written in one place only. Python turns them into the strings of the output
+contracts with ``.label`` (``Outcome.CONTACT_LOST.label == "contact_lost"``). Plain
+integers are compile-time constants in a kernel, so this module does not import Warp
+(the command line's help and the scene reader use it without starting Warp).
+"""
+
+import enum
+
+__all__ = [
+    "AXLE_COUNT",
+    "BODY_COUNT",
+    "CHASSIS",
+    "FIRST_AXLE",
+    "FIRST_WHEEL",
+    "NEIGHBOR_AT_REST",
+    "NEIGHBOR_COUNT",
+    "NEIGHBOR_NONE",
+    "NEIGHBOR_OFFSETS",
+    "WHEEL_COUNT",
+    "ContactState",
+    "Mode",
+    "Outcome",
+    "WheelMode",
+]
+
+
+class _Labelled(enum.IntEnum):
+    @property
+    def label(self) -> str:
+        """The member's name as the output files spell it (lower case)."""
+        return self.name.lower()
+
+    @classmethod
+    def from_label(cls, label: str):
+        return cls[label.upper()]
+
+
+class Outcome(_Labelled):
+    """How a rollout ended (``rollout_status``); 0 while it is still running.
+
+    ``GEOMETRY`` is never set by a kernel: it is the planner's outcome for a candidate
+    that fails the geometric check before any physics.
+    """
+
+    RUNNING = 0
+    OK = 1
+    SLIP = 2
+    TIPOVER = 3
+    CONTACT_LOST = 4
+    DIVERGED = 5
+    TIMEOUT = 6
+    GEOMETRY = 7
+
+
+class Mode(_Labelled):
+    """Rollout program (``ctrl_mode``): brakes on, a (v, ω) drive, tracking nominal
+    segments, motors off, or fixed wheel torques."""
+
+    HOLD = 0
+    DRIVE = 1
+    TRACK = 2
+    FREE = 3
+    TORQUE = 4
+
+
+class ContactState(_Labelled):
+    """The wheel–terrain friction automaton (DESIGN.md): no contact, grip, slide."""
+
+    NONE = 0
+    GRIP = 1
+    SLIDE = 2
+
+
+class WheelMode(_Labelled):
+    """What a wheel's motor does this step (``wheel_mode``)."""
+
+    SPEED = 0  # speed target [rad/s] through the motor PD
+    BRAKE = 1  # PD to zero speed with the brake gain and limit
+    TORQUE = 2  # torque target [N·m]
+    FREE = 3  # no torque
+
+
+# Body layout of every batched array: 0 chassis, 1..3 axles (front, middle, rear),
+# 4..9 wheels (FL, FR, ML, MR, RL, RR). Wheel w sits on axle FIRST_AXLE + w // 2.
+CHASSIS = 0
+FIRST_AXLE = 1
+AXLE_COUNT = 3
+FIRST_WHEEL = 4
+WHEEL_COUNT = 6
+BODY_COUNT = 10
+
+# Terrain neighbour connectors: offsets (di, dj) in grid order; index k of
+# particle_neighbor. A neighbour outside the corridor is held at rest (NEIGHBOR_AT_REST),
+# one outside the map does not exist (NEIGHBOR_NONE).
+NEIGHBOR_OFFSETS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+NEIGHBOR_COUNT = len(NEIGHBOR_OFFSETS)
+NEIGHBOR_AT_REST = -1
+NEIGHBOR_NONE = -2

@@ -1,0 +1,192 @@
+"""The ``warp-rover`` command line. Exit codes: 0 success, 1 no plan, 2 bad input."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["main"]
+
+
+def _cmd_terrain(args) -> int:
+    from ..scene import load_scene
+    from .terrain import run_terrain
+
+    scene = load_scene(args.scene)
+    return run_terrain(scene, Path(args.out), quiet=args.quiet)
+
+
+def _world(args):
+    from ..scene import load_scene
+    from ..world import World
+
+    scene = load_scene(args.scene)
+    if getattr(args, "seed", None) is not None:
+        import dataclasses
+
+        if args.seed < 0:
+            raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+        scene = dataclasses.replace(
+            scene, terrain=dataclasses.replace(scene.terrain, seed=args.seed)
+        )
+    return World(scene, device=args.device)
+
+
+def _check_device(args):
+    import warp as wp
+
+    if args.device != "cpu" and not wp.is_cuda_available():
+        raise InputError(
+            f"--device: expected cpu here, no CUDA device is available ({args.device!r})"
+        )
+
+
+def _cmd_simulate(args) -> int:
+    from .commands import parse_program, run_simulate
+
+    program = parse_program(args.program)
+    if args.duration is not None and not (0 < args.duration <= 3600):
+        raise InputError(f"--duration: expected 0 < S <= 3600, got {args.duration}")
+    _check_device(args)
+    world = _world(args)
+    return run_simulate(
+        world,
+        program,
+        Path(args.out),
+        duration=args.duration,
+        usda=args.usda,
+        usd=not args.no_usd,
+        plot=not args.no_plot,
+        quiet=args.quiet,
+    )
+
+
+def _cmd_plan(args) -> int:
+    from .commands import run_plan
+
+    _check_device(args)
+    world = _world(args)
+    return run_plan(
+        world,
+        Path(args.out),
+        physics=args.physics == "on",
+        usda=args.usda,
+        usd=not args.no_usd,
+        plot=not args.no_plot,
+        quiet=args.quiet,
+    )
+
+
+def _cmd_batch(args) -> int:
+    from ..batch import run_from_args
+
+    return run_from_args(args)
+
+
+def _cmd_scenes(args) -> int:
+    from ..scene import bundled_scene_names, load_scene
+
+    for name in bundled_scene_names():
+        s = load_scene(name)
+        print(f"{name:28s} {s.description}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from ..bench import format_table, run_bench
+
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    report = run_bench(args.quick, Path(args.out), args.scenes, log=log)
+    print(format_table(report))
+    if not args.quiet:
+        print(f"bench: wrote {args.out}", file=sys.stderr)
+    return 0 if report["cross_checks_agree"] and not report["errors"] else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="warp-rover",
+        description="Physics-in-the-loop motion planning for a six-wheeled off-road rover.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("terrain", help="build the terrain model, print and write its summary")
+    t.add_argument("scene", help="scene file or bundled scene name")
+    t.add_argument("--out", default="out", help="output folder (default: out)")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_cmd_terrain)
+
+    def common(sp):
+        sp.add_argument("scene", help="scene file or bundled scene name")
+        sp.add_argument("--out", default="out", help="output folder (default: out)")
+        sp.add_argument("--device", default="cpu", help="Warp device: cpu or cuda")
+        sp.add_argument("--seed", type=int, default=None, help="override the terrain seed")
+        sp.add_argument("--usda", action="store_true", help="write text USD (trajectory.usda)")
+        sp.add_argument("--no-usd", action="store_true", help="do not write the USD file")
+        sp.add_argument("--no-plot", action="store_true", help="do not draw the PNG")
+        sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    pl = sub.add_parser("plan", help="plan a physically executable motion to the goal")
+    common(pl)
+    pl.add_argument(
+        "--physics",
+        choices=("on", "off"),
+        default="on",
+        help="off: geometric-only ablation (still validated by simulation)",
+    )
+    pl.set_defaults(func=_cmd_plan)
+
+    si = sub.add_parser("simulate", help="simulate a program from the start pose")
+    common(si)
+    si.add_argument("--program", required=True, help="hold | drive:V,OMEGA,SECONDS | path:FILE")
+    si.add_argument("--duration", type=float, default=None, help="simulated time [s]")
+    si.set_defaults(func=_cmd_simulate)
+
+    from ..batch import add_arguments as add_batch_arguments
+
+    b = sub.add_parser("batch", help="plan many start/goal queries in parallel processes")
+    add_batch_arguments(b)
+    b.set_defaults(func=_cmd_batch)
+
+    be = sub.add_parser("bench", help="performance figures: print a table, write JSON")
+    be.add_argument(
+        "--quick",
+        action="store_true",
+        help="small sizes and the flat scene only (CI smoke test, < 2 min)",
+    )
+    be.add_argument(
+        "--out", default="out/bench.json", help="JSON report file (default: out/bench.json)"
+    )
+    be.add_argument(
+        "--scenes",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="scenes to plan (default: all bundled; --quick: flat)",
+    )
+    be.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    be.set_defaults(func=_cmd_bench)
+
+    s = sub.add_parser("scenes", help="list the bundled scenes")
+    s.set_defaults(func=_cmd_scenes)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse: bad usage is bad input
+        return 2 if e.code not in (0, None) else 0
+    try:
+        return int(args.func(args))
+    except InputError as e:
+        print(f"warp-rover: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,409 @@
+"""PNG figures of a plan (``plan.png``) and of a simulated run.
+
+matplotlib is an optional extra (``pip install 'warp_rover[plot]'``); it is imported only
+when a figure is drawn, and always drives the non-interactive Agg canvas directly (no
+pyplot, so no global figure state and no display needed). Colours are shared with the USD
+export: :data:`warp_rover.io.usd.OUTCOME_COLORS` for edge outcomes and
+:data:`warp_rover.io.usd.FRICTION_COLOR_STOPS` for the friction map.
+
+Writes are atomic: the figure is saved to a hidden temporary file beside the target, then
+renamed over it with :func:`os.replace`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_path
+from .usd import FRICTION_COLOR_STOPS, OUTCOME_COLORS
+
+__all__ = ["WHEEL_LABELS", "hillshade", "plot_plan", "plot_simulation"]
+
+#: Wheel order everywhere (DESIGN.md): front-left, front-right, middle-left, middle-right,
+#: rear-left, rear-right.
+WHEEL_LABELS = ("FL", "FR", "ML", "MR", "RL", "RR")
+
+_EXECUTED_COLOR = "#0040ff"
+_MISSING = "matplotlib is not installed: pip install 'warp_rover[plot]'"
+
+
+def _matplotlib():
+    """Import matplotlib's Figure and Agg canvas, or explain how to install them."""
+    try:
+        import matplotlib
+        import matplotlib.collections
+        import matplotlib.colors
+        import matplotlib.lines
+        import matplotlib.patches
+        import matplotlib.patheffects
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:
+        raise ImportError(_MISSING) from exc
+    return matplotlib, Figure, FigureCanvasAgg
+
+
+def hillshade(
+    heights: np.ndarray, spacing: float, *, azimuth_deg: float = 315.0, altitude_deg: float = 45.0
+) -> np.ndarray:
+    """Lambertian shading of a heightfield lit from a direction.
+
+    Args:
+        heights: surface heights [m], shape (ny, nx), row j at increasing y (north up).
+        spacing: sample spacing [m].
+        azimuth_deg: direction the light comes from, clockwise from north (+y) [deg];
+            315 is the cartographic convention (north-west).
+        altitude_deg: elevation of the light above the horizon [deg].
+
+    Returns:
+        brightness in [0, 1], shape (ny, nx).
+    """
+    dz_dy, dz_dx = np.gradient(np.asarray(heights, dtype=np.float64), spacing)
+    az, alt = math.radians(azimuth_deg), math.radians(altitude_deg)
+    light = np.array([math.sin(az) * math.cos(alt), math.cos(az) * math.cos(alt), math.sin(alt)])
+    # The unnormalised normal of z = h(x, y) is (-dh/dx, -dh/dy, 1).
+    shade = (-dz_dx * light[0] - dz_dy * light[1] + light[2]) / np.sqrt(dz_dx**2 + dz_dy**2 + 1.0)
+    return np.clip(shade, 0.0, 1.0)
+
+
+def _friction_cmap(matplotlib):
+    lo, hi = FRICTION_COLOR_STOPS[0][0], FRICTION_COLOR_STOPS[-1][0]
+    stops = [((m - lo) / (hi - lo), c) for m, c in FRICTION_COLOR_STOPS]
+    cmap = matplotlib.colors.LinearSegmentedColormap.from_list("friction", stops)
+    return cmap, matplotlib.colors.Normalize(vmin=lo, vmax=hi)
+
+
+def _nice_length(span: float) -> float:
+    """Largest 1, 2 or 5 x 10^k not above a fifth of ``span``."""
+    target = span / 5.0
+    k = math.floor(math.log10(target))
+    return max(m * 10.0**k for m in (1, 2, 5) if m * 10.0**k <= target)
+
+
+def _draw_scale_bar(ax, matplotlib, x0, y0, width, height) -> None:
+    """Black-and-white scale bar with its length in metres, in the lower-left corner."""
+    length = _nice_length(width)
+    bar_h = 0.012 * height
+    bx, by = x0 + 0.04 * width, y0 + 0.05 * height
+    ax.add_patch(
+        matplotlib.patches.Rectangle(
+            (bx - 0.015 * width, by - 0.02 * height),
+            length + 0.03 * width,
+            bar_h + 0.075 * height,
+            facecolor="white",
+            edgecolor="none",
+            alpha=0.8,
+            zorder=9,
+        )
+    )
+    for k in range(2):
+        ax.add_patch(
+            matplotlib.patches.Rectangle(
+                (bx + k * length / 2, by),
+                length / 2,
+                bar_h,
+                facecolor=("black", "white")[k],
+                edgecolor="black",
+                linewidth=0.8,
+                zorder=10,
+            )
+        )
+    label = f"{length:g} m" if length >= 1 else f"{length * 100:g} cm"
+    ax.text(bx + length / 2, by + 2.2 * bar_h, label, ha="center", va="bottom", zorder=10)
+
+
+def _draw_pose(ax, pose, marker, label, arrow_len):
+    """Marker at (x, y) with a heading arrow; returns the marker for the legend."""
+    x, y, heading = (float(v) for v in pose)
+    ax.annotate(
+        "",
+        xy=(x + arrow_len * math.cos(heading), y + arrow_len * math.sin(heading)),
+        xytext=(x, y),
+        arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.8, "mutation_scale": 14},
+        zorder=12,
+    )
+    (handle,) = ax.plot(
+        x,
+        y,
+        marker=marker,
+        markersize=11,
+        markerfacecolor="white",
+        markeredgecolor="black",
+        linestyle="none",
+        label=label,
+        zorder=13,
+    )
+    return handle
+
+
+def _save_atomic(fig, canvas_cls, path: Path) -> Path:
+    canvas_cls(fig)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=fmt)
+    return path
+
+
+def plot_plan(
+    path: str | os.PathLike,
+    *,
+    heights: np.ndarray,
+    spacing: float,
+    origin: Sequence[float] = (0.0, 0.0),
+    mu: np.ndarray,
+    keep_out_mask: np.ndarray | None,
+    edges: list[tuple[np.ndarray, str]],
+    executed_xy: np.ndarray | None,
+    start: Sequence[float],
+    goal: Sequence[float],
+    goal_tolerance_m: float,
+    title: str,
+) -> Path:
+    """Top view of a plan: hillshade, friction, keep-out zones, explored edges, executed path.
+
+    Args:
+        path: target image file (``.png``; another matplotlib format by its suffix).
+        heights: surface heights [m], shape (ny, nx); ``heights[j, i]`` at
+            ``x = origin[0] + i * spacing``, ``y = origin[1] + j * spacing``.
+        spacing: sample spacing [m].
+        origin: (x, y) of sample ``[0, 0]`` [m].
+        mu: friction coefficient per sample [-], shape (ny, nx); drawn semi-transparent
+            over the hillshade with the USD friction colormap and a colorbar.
+        keep_out_mask: True inside keep-out zones, shape (ny, nx), or None; hatched.
+        edges: ``(points (n, 2) [m], outcome)`` per tried edge, outcome a key of
+            :data:`OUTCOME_COLORS`; failed edges also get an ``x`` at their end point.
+        executed_xy: executed path [m], shape (M, 2), or None.
+        start: start pose (x [m], y [m], heading [rad]).
+        goal: goal pose (x [m], y [m], heading [rad]).
+        goal_tolerance_m: goal position tolerance [m], drawn as a dashed circle.
+        title: figure title.
+
+    Returns:
+        the written path.
+
+    Raises:
+        ImportError: matplotlib is not installed.
+        ValueError: inconsistent shapes or an unknown outcome; nothing is written then.
+    """
+    matplotlib, Figure, FigureCanvasAgg = _matplotlib()
+    path = Path(path)
+    heights = np.asarray(heights, dtype=np.float64)
+    mu = np.asarray(mu, dtype=np.float64)
+    if heights.ndim != 2 or min(heights.shape) < 2:
+        raise ValueError(f"heights must have shape (ny, nx) with ny, nx >= 2, got {heights.shape}")
+    if mu.shape != heights.shape:
+        raise ValueError(f"mu shape {mu.shape} differs from heights shape {heights.shape}")
+    if keep_out_mask is not None:
+        keep_out_mask = np.asarray(keep_out_mask, dtype=bool)
+        if keep_out_mask.shape != heights.shape:
+            raise ValueError(
+                f"keep_out_mask shape {keep_out_mask.shape} differs from {heights.shape}"
+            )
+    for e, (pts, outcome) in enumerate(edges):
+        if outcome not in OUTCOME_COLORS:
+            raise ValueError(f"edge {e}: outcome {outcome!r} not in {sorted(OUTCOME_COLORS)}")
+        if np.ndim(pts) != 2 or np.shape(pts)[1] != 2:
+            raise ValueError(f"edge {e}: points must have shape (n, 2), got {np.shape(pts)}")
+    if executed_xy is not None:
+        executed_xy = np.asarray(executed_xy, dtype=np.float64)
+        if executed_xy.ndim != 2 or executed_xy.shape[1] != 2:
+            raise ValueError(f"executed_xy must have shape (M, 2), got {executed_xy.shape}")
+
+    ny, nx = heights.shape
+    x0, y0 = float(origin[0]), float(origin[1])
+    width, height = (nx - 1) * spacing, (ny - 1) * spacing
+    # Pixel centres on the samples: the image reaches half a cell beyond the first/last one.
+    extent = (
+        x0 - spacing / 2,
+        x0 + width + spacing / 2,
+        y0 - spacing / 2,
+        y0 + height + spacing / 2,
+    )
+
+    with matplotlib.rc_context({"hatch.color": "black", "hatch.linewidth": 0.8}):
+        fig_w = 9.0
+        fig_h = min(max(fig_w * height / width * 0.85 + 1.0, 4.0), 14.0)
+        fig = Figure(figsize=(fig_w, fig_h), dpi=150, layout="constrained")
+        ax = fig.add_subplot()
+        ax.imshow(
+            hillshade(heights, spacing),
+            cmap="gray",
+            vmin=0.0,
+            vmax=1.0,
+            origin="lower",
+            extent=extent,
+            interpolation="bilinear",
+            zorder=0,
+        )
+        cmap, norm = _friction_cmap(matplotlib)
+        friction = ax.imshow(
+            mu,
+            cmap=cmap,
+            norm=norm,
+            alpha=0.45,
+            origin="lower",
+            extent=extent,
+            interpolation="nearest",
+            zorder=1,
+        )
+        fig.colorbar(friction, ax=ax, label="friction coefficient μ", shrink=0.8)
+
+        handles = []
+        if keep_out_mask is not None and keep_out_mask.any():
+            xs = x0 + np.arange(nx) * spacing
+            ys = y0 + np.arange(ny) * spacing
+            ax.contourf(
+                xs,
+                ys,
+                keep_out_mask.astype(float),
+                levels=[0.5, 1.5],
+                colors=[(0.1, 0.1, 0.1, 0.35)],
+                hatches=["////"],
+                zorder=2,
+            )
+            ax.contour(
+                xs,
+                ys,
+                keep_out_mask.astype(float),
+                levels=[0.5],
+                colors="black",
+                linewidths=1.0,
+                zorder=2,
+            )
+            handles.append(
+                matplotlib.patches.Patch(
+                    facecolor=(0.1, 0.1, 0.1, 0.35),
+                    edgecolor="black",
+                    hatch="////",
+                    label="keep-out",
+                )
+            )
+
+        for outcome, color in OUTCOME_COLORS.items():  # legend order = OUTCOME_COLORS order
+            segments = [np.asarray(p, float) for p, o in edges if o == outcome and len(p) >= 2]
+            ends = [np.asarray(p, float)[-1] for p, o in edges if o == outcome and len(p) >= 1]
+            if not ends:
+                continue
+            ax.add_collection(
+                matplotlib.collections.LineCollection(
+                    segments, colors=[color], linewidths=0.9, alpha=0.9, zorder=3
+                )
+            )
+            if outcome != "ok":
+                ends = np.array(ends)
+                ax.scatter(ends[:, 0], ends[:, 1], marker="x", s=14, color=color, lw=1.0, zorder=4)
+            handles.append(
+                matplotlib.lines.Line2D(
+                    [],
+                    [],
+                    color=color,
+                    lw=1.5,
+                    marker=None if outcome == "ok" else "x",
+                    label=f"edge: {outcome}",
+                )
+            )
+
+        if executed_xy is not None and len(executed_xy) >= 2:
+            stroke = matplotlib.patheffects
+            (line,) = ax.plot(
+                executed_xy[:, 0],
+                executed_xy[:, 1],
+                color=_EXECUTED_COLOR,
+                lw=2.2,
+                label="executed path",
+                zorder=11,
+                path_effects=[stroke.Stroke(linewidth=4.0, foreground="white"), stroke.Normal()],
+            )
+            handles.append(line)
+
+        arrow_len = max(0.06 * max(width, height), 3 * spacing)
+        handles.append(_draw_pose(ax, start, "o", "start", arrow_len))
+        handles.append(_draw_pose(ax, goal, "*", "goal", arrow_len))
+        ax.add_patch(
+            matplotlib.patches.Circle(
+                (float(goal[0]), float(goal[1])),
+                goal_tolerance_m,
+                fill=False,
+                edgecolor="black",
+                linestyle="--",
+                lw=1.2,
+                zorder=12,
+            )
+        )
+        _draw_scale_bar(ax, matplotlib, extent[0], extent[2], extent[1] - extent[0], height)
+
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(title)
+        ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+        return _save_atomic(fig, FigureCanvasAgg, path)
+
+
+def plot_simulation(
+    path: str | os.PathLike,
+    *,
+    t: np.ndarray,
+    speed: np.ndarray,
+    wheel_slip: np.ndarray,
+    roll: np.ndarray,
+    pitch: np.ndarray,
+    title: str,
+) -> Path:
+    """Three stacked panels over time: chassis speed, slip per wheel, roll and pitch.
+
+    Args:
+        path: target image file (``.png``).
+        t: sample times [s], shape (T,).
+        speed: chassis speed [m/s], shape (T,).
+        wheel_slip: slip per wheel [-], shape (T, 6), wheel order FL, FR, ML, MR, RL, RR.
+        roll: chassis roll [rad], shape (T,); plotted in degrees.
+        pitch: chassis pitch [rad], shape (T,); plotted in degrees.
+        title: figure title.
+
+    Returns:
+        the written path.
+
+    Raises:
+        ImportError: matplotlib is not installed.
+        ValueError: inconsistent shapes; nothing is written then.
+    """
+    _, Figure, FigureCanvasAgg = _matplotlib()
+    path = Path(path)
+    t = np.asarray(t, dtype=np.float64)
+    count = len(t)
+    series = {"speed": speed, "roll": roll, "pitch": pitch}
+    series = {k: np.asarray(v, dtype=np.float64) for k, v in series.items()}
+    wheel_slip = np.asarray(wheel_slip, dtype=np.float64)
+    if t.ndim != 1:
+        raise ValueError(f"t must have shape (T,), got {t.shape}")
+    for name, v in series.items():
+        if v.shape != (count,):
+            raise ValueError(f"{name} must have shape ({count},), got {v.shape}")
+    if wheel_slip.shape != (count, len(WHEEL_LABELS)):
+        raise ValueError(f"wheel_slip must have shape ({count}, 6), got {wheel_slip.shape}")
+
+    fig = Figure(figsize=(8.0, 8.0), dpi=150, layout="constrained")
+    ax_speed, ax_slip, ax_tilt = fig.subplots(3, 1, sharex=True)
+    ax_speed.plot(t, series["speed"], color="black", lw=1.2)
+    ax_speed.set_ylabel("speed [m/s]")
+    for w, label in enumerate(WHEEL_LABELS):
+        ax_slip.plot(t, wheel_slip[:, w], lw=1.0, label=label)
+    ax_slip.set_ylabel("wheel slip [-]")
+    ax_slip.legend(ncol=6, fontsize=7, loc="upper right")
+    ax_tilt.plot(t, np.degrees(series["roll"]), lw=1.2, label="roll")
+    ax_tilt.plot(t, np.degrees(series["pitch"]), lw=1.2, label="pitch")
+    ax_tilt.set_ylabel("angle [deg]")
+    ax_tilt.set_xlabel("time [s]")
+    ax_tilt.legend(fontsize=7, loc="upper right")
+    for ax in (ax_speed, ax_slip, ax_tilt):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    return _save_atomic(fig, FigureCanvasAgg, path)

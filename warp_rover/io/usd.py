@@ -1,0 +1,446 @@
+"""USD export of a simulated rover trajectory over its terrain (``trajectory.usd``).
+
+Pure function over numpy data: it knows nothing of the simulator or the planner. The stage
+it writes (see DESIGN.md, "Outputs"):
+
+- Z up, ``metersPerUnit`` 1, ``timeCodesPerSecond`` = ``framesPerSecond`` = the trajectory
+  rate, start time code 0, end time code ``T - 1``; default prim ``/World`` (an Xform).
+- ``/World/Terrain``: a static Mesh of the heightfield, ``displayColor`` per vertex from
+  the friction colormap (:data:`FRICTION_COLOR_STOPS`) and a ``primvars:friction`` float
+  primvar per vertex holding μ itself.
+- ``/World/Rover/<body>``: one Xform per rigid body with ``xformOp:translate`` (double3)
+  and ``xformOp:orient`` (quatf) sampled at the integer time codes ``0 .. T-1``; its child
+  ``Geom`` is a Cube (unit size, scaled by its own ``xformOp:scale``) or a Cylinder.
+- ``/World/NominalPath``, ``/World/ExecutedPath``: linear BasisCurves.
+- ``/World/Particles`` (optional): Points, widths = particle diameters.
+- ``/World/Explored`` (optional): linear BasisCurves, one curve per edge, coloured per curve
+  by outcome (:data:`OUTCOME_COLORS`).
+
+The file is written atomically: the layer is exported to a hidden temporary file in the
+target directory, then renamed over the target with :func:`os.replace`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+from ..kernels.types import Outcome
+from .atomic import atomic_path
+
+__all__ = [
+    "FRICTION_COLOR_STOPS",
+    "MAX_TERRAIN_VERTICES",
+    "OUTCOME_COLORS",
+    "friction_colors",
+    "terrain_stride",
+    "write_usd",
+]
+
+#: Edge outcome -> linear RGB colour in [0, 1]. Shared with :mod:`warp_rover.io.plot`.
+#: ``ok`` green, ``slip`` orange, ``tipover`` red, ``contact_lost`` purple,
+#: ``diverged`` black, ``timeout`` grey, ``geometry`` light blue.
+OUTCOME_COLORS: dict[str, tuple[float, float, float]] = {
+    Outcome.OK.label: (0.10, 0.65, 0.15),
+    Outcome.SLIP.label: (1.00, 0.55, 0.00),
+    Outcome.TIPOVER.label: (0.85, 0.05, 0.05),
+    Outcome.CONTACT_LOST.label: (0.50, 0.10, 0.65),
+    Outcome.DIVERGED.label: (0.00, 0.00, 0.00),
+    Outcome.TIMEOUT.label: (0.55, 0.55, 0.55),
+    Outcome.GEOMETRY.label: (0.55, 0.80, 1.00),
+}
+
+#: Friction colormap, piecewise linear in μ on a fixed absolute scale (so colours compare
+#: across scenes); μ outside [0, 1.2] is clipped. Low μ (ice, wet clay) is red, μ ≈ 0.4
+#: ochre, μ ≈ 0.8 olive green, μ ≥ 1.2 (dry rock, high grip) brown.
+FRICTION_COLOR_STOPS: tuple[tuple[float, tuple[float, float, float]], ...] = (
+    (0.0, (0.80, 0.10, 0.08)),
+    (0.4, (0.85, 0.60, 0.20)),
+    (0.8, (0.35, 0.55, 0.20)),
+    (1.2, (0.45, 0.30, 0.15)),
+)
+
+#: Terrain meshes with more samples than this are decimated (see :func:`terrain_stride`).
+MAX_TERRAIN_VERTICES = 250_000
+
+_PATH_WIDTH_M = 0.05
+_EXPLORED_WIDTH_M = 0.02
+_NOMINAL_COLOR = (0.10, 0.35, 1.00)
+_EXECUTED_COLOR = (1.00, 0.85, 0.00)
+_PARTICLE_COLOR = (0.60, 0.50, 0.40)
+_BODY_COLOR = (0.80, 0.80, 0.82)
+
+
+def friction_colors(mu: np.ndarray) -> np.ndarray:
+    """Colour of each friction value with :data:`FRICTION_COLOR_STOPS`.
+
+    Args:
+        mu: friction coefficients [-], any shape.
+
+    Returns:
+        linear RGB in [0, 1], float32, shape ``mu.shape + (3,)``.
+    """
+    mu = np.asarray(mu, dtype=np.float64)
+    xs = np.array([s for s, _ in FRICTION_COLOR_STOPS])
+    rgb = np.array([c for _, c in FRICTION_COLOR_STOPS])
+    flat = np.clip(mu.ravel(), xs[0], xs[-1])
+    out = np.stack([np.interp(flat, xs, rgb[:, k]) for k in range(3)], axis=-1)
+    return out.reshape((*mu.shape, 3)).astype(np.float32)
+
+
+def terrain_stride(ny: int, nx: int, max_vertices: int = MAX_TERRAIN_VERTICES) -> int:
+    """Smallest sample stride ``n`` such that the decimated grid has at most ``max_vertices``.
+
+    The terrain mesh keeps every ``n``-th row and column, plus the last row and column so
+    the mesh spans the whole map (so the count can exceed ``max_vertices`` by one row and
+    one column's worth at most).
+    """
+    n = max(1, math.ceil(math.sqrt(ny * nx / max_vertices)))
+    while math.ceil(ny / n) * math.ceil(nx / n) > max_vertices:
+        n += 1
+    return n
+
+
+def _decimated_indices(count: int, stride: int) -> np.ndarray:
+    idx = np.arange(0, count, stride)
+    if idx[-1] != count - 1:
+        idx = np.append(idx, count - 1)
+    return idx
+
+
+def _check_finite(name: str, a: np.ndarray) -> None:
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} holds NaN or infinite values")
+
+
+def _points_array(name: str, a: np.ndarray | None, min_count: int = 1) -> np.ndarray | None:
+    if a is None:
+        return None
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < min_count:
+        raise ValueError(f"{name} must have shape (n, 3) with n >= {min_count}, got {a.shape}")
+    _check_finite(name, a)
+    return a
+
+
+def _extent(points: np.ndarray, pad: float = 0.0) -> Vt.Vec3fArray:
+    lo = points.min(axis=0) - pad
+    hi = points.max(axis=0) + pad
+    return Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))])
+
+
+def _vec3f_array(a: np.ndarray) -> Vt.Vec3fArray:
+    return Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(a, dtype=np.float32))
+
+
+def _author_terrain(stage, heights, spacing, origin, mu) -> None:
+    ny, nx = heights.shape
+    stride = terrain_stride(ny, nx)
+    jj = _decimated_indices(ny, stride)
+    ii = _decimated_indices(nx, stride)
+    h = heights[np.ix_(jj, ii)]
+    m = mu[np.ix_(jj, ii)]
+    my, mx = h.shape
+    xs = origin[0] + ii * spacing
+    ys = origin[1] + jj * spacing
+    gx, gy = np.meshgrid(xs, ys)
+    points = np.stack([gx.ravel(), gy.ravel(), h.ravel()], axis=-1)
+
+    # Quads (i, j) -> (i+1, j) -> (i+1, j+1) -> (i, j+1): counter-clockwise seen from +Z,
+    # so with USD's default right-handed orientation the face normals point up.
+    v = np.arange(my * mx, dtype=np.int32).reshape(my, mx)
+    quads = np.stack([v[:-1, :-1], v[:-1, 1:], v[1:, 1:], v[1:, :-1]], axis=-1).reshape(-1)
+
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Terrain")
+    mesh.CreatePointsAttr(_vec3f_array(points))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray(len(quads) // 4, 4))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads))
+    # A heightfield is a polyhedral surface: stop renderers from subdividing it.
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateExtentAttr(_extent(points))
+    mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(
+        _vec3f_array(friction_colors(m.ravel()))
+    )
+    UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
+        "friction", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex
+    ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m.ravel(), dtype=np.float32)))
+
+
+def _author_body_geom(stage, path: str, shape: dict, name: str) -> None:
+    kind = shape.get("kind")
+    if kind == "box":
+        size = np.asarray(shape.get("size", ()), dtype=np.float64)
+        if size.shape != (3,) or not np.all(size > 0):
+            raise ValueError(f"body {name!r}: box needs size [sx, sy, sz] > 0, got {shape}")
+        cube = UsdGeom.Cube.Define(stage, path)
+        cube.CreateSizeAttr(1.0)
+        cube.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(-0.5), Gf.Vec3f(0.5)]))
+        cube.AddScaleOp().Set(Gf.Vec3f(*map(float, size)))
+        gprim = cube
+    elif kind == "cylinder":
+        r = float(shape.get("radius", 0.0))
+        hgt = float(shape.get("height", 0.0))
+        axis = str(shape.get("axis", "Z"))
+        if not (r > 0 and hgt > 0) or axis not in ("X", "Y", "Z"):
+            raise ValueError(
+                f"body {name!r}: cylinder needs radius > 0, height > 0, axis X|Y|Z, got {shape}"
+            )
+        cyl = UsdGeom.Cylinder.Define(stage, path)
+        cyl.CreateRadiusAttr(r)
+        cyl.CreateHeightAttr(hgt)
+        cyl.CreateAxisAttr(axis)
+        half = np.full(3, r)
+        half["XYZ".index(axis)] = hgt / 2
+        cyl.CreateExtentAttr(
+            Vt.Vec3fArray([Gf.Vec3f(*map(float, -half)), Gf.Vec3f(*map(float, half))])
+        )
+        gprim = cyl
+    else:
+        raise ValueError(f"body {name!r}: shape kind must be 'box' or 'cylinder', got {kind!r}")
+    gprim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*_BODY_COLOR)]))
+
+
+def _author_bodies(stage, body_names, body_shapes, body_pose) -> None:
+    UsdGeom.Xform.Define(stage, "/World/Rover")
+    pos = body_pose[..., :3]
+    quat = body_pose[..., 3:].copy()
+    norm = np.linalg.norm(quat, axis=-1, keepdims=True)
+    if np.any(norm < 1e-9):
+        raise ValueError("body_pose holds a zero quaternion")
+    quat /= norm
+    frame_count = body_pose.shape[0]
+    for b, (name, shape) in enumerate(zip(body_names, body_shapes)):
+        xf = UsdGeom.Xform.Define(stage, f"/World/Rover/{name}")
+        translate = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
+        orient = xf.AddOrientOp(UsdGeom.XformOp.PrecisionFloat)
+        t_attr = translate.GetAttr()
+        o_attr = orient.GetAttr()
+        for k in range(frame_count):  # integer frame counter = time code
+            x, y, z = pos[k, b]
+            qx, qy, qz, qw = quat[k, b]  # Warp order (x, y, z, w) -> Gf (w, (x, y, z))
+            t_attr.Set(Gf.Vec3d(float(x), float(y), float(z)), Usd.TimeCode(k))
+            o_attr.Set(
+                Gf.Quatf(float(qw), Gf.Vec3f(float(qx), float(qy), float(qz))), Usd.TimeCode(k)
+            )
+        _author_body_geom(stage, f"/World/Rover/{name}/Geom", shape, name)
+
+
+def _author_curves(stage, path, curves, colors, width) -> None:
+    """Linear BasisCurves, one curve per array in ``curves``, coloured per curve."""
+    points = np.concatenate(curves, axis=0)
+    bc = UsdGeom.BasisCurves.Define(stage, path)
+    bc.CreateTypeAttr(UsdGeom.Tokens.linear)
+    bc.CreateCurveVertexCountsAttr(Vt.IntArray([len(c) for c in curves]))
+    bc.CreatePointsAttr(_vec3f_array(points))
+    bc.CreateWidthsAttr(Vt.FloatArray([width]))
+    bc.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+    bc.CreateExtentAttr(_extent(points, pad=width / 2))
+    if len(colors) == 1:
+        bc.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
+            Vt.Vec3fArray([Gf.Vec3f(*colors[0])])
+        )
+    else:
+        bc.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(_vec3f_array(np.asarray(colors)))
+
+
+def _author_particles(stage, particles, radius, max_points) -> None:
+    stride = max(1, math.ceil(len(particles) / max_points))
+    pts = particles[::stride]
+    prim = UsdGeom.Points.Define(stage, "/World/Particles")
+    prim.CreatePointsAttr(_vec3f_array(pts))
+    prim.CreateWidthsAttr(Vt.FloatArray([2.0 * radius]))  # widths are diameters
+    prim.SetWidthsInterpolation(UsdGeom.Tokens.constant)
+    prim.CreateExtentAttr(_extent(pts, pad=radius))
+    prim.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
+        Vt.Vec3fArray([Gf.Vec3f(*_PARTICLE_COLOR)])
+    )
+
+
+def _build_stage(
+    *,
+    heights,
+    spacing,
+    origin,
+    mu,
+    rate_hz,
+    body_names,
+    body_shapes,
+    body_pose,
+    nominal_path,
+    executed_path,
+    particles,
+    particle_radius,
+    max_points,
+    explored_edges,
+) -> Usd.Stage:
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(rate_hz)
+    stage.SetFramesPerSecond(rate_hz)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(body_pose.shape[0] - 1)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+
+    _author_terrain(stage, heights, spacing, origin, mu)
+    _author_bodies(stage, body_names, body_shapes, body_pose)
+    for path, curve, color in (
+        ("/World/NominalPath", nominal_path, _NOMINAL_COLOR),
+        ("/World/ExecutedPath", executed_path, _EXECUTED_COLOR),
+    ):
+        if curve is not None and len(curve) >= 2:
+            _author_curves(stage, path, [curve], [color], _PATH_WIDTH_M)
+    if particles is not None and len(particles) > 0:
+        _author_particles(stage, particles, particle_radius, max_points)
+    if explored_edges:
+        kept = [(pts, outcome) for pts, outcome in explored_edges if len(pts) >= 2]
+        if kept:
+            _author_curves(
+                stage,
+                "/World/Explored",
+                [pts for pts, _ in kept],
+                [OUTCOME_COLORS[outcome] for _, outcome in kept],
+                _EXPLORED_WIDTH_M,
+            )
+    return stage
+
+
+def write_usd(
+    path: str | os.PathLike,
+    *,
+    heights: np.ndarray,
+    spacing: float,
+    origin: Sequence[float] = (0.0, 0.0),
+    mu: np.ndarray,
+    rate_hz: float,
+    body_names: list[str],
+    body_shapes: list[dict],
+    body_pose: np.ndarray,
+    nominal_path: np.ndarray | None,
+    executed_path: np.ndarray | None,
+    particles: np.ndarray | None = None,
+    particle_radius: float = 0.0,
+    max_points: int = 20000,
+    explored_edges: list[tuple[np.ndarray, str]] | None = None,
+    usda: bool = False,
+) -> Path:
+    """Write the trajectory stage to ``path``, atomically, and return the final path.
+
+    Args:
+        path: target file; suffix ``.usd`` (binary crate by default, text with ``usda``),
+            ``.usdc`` (binary only) or ``.usda`` (text only).
+        heights: terrain surface heights [m], shape (ny, nx); ``heights[j, i]`` lies at
+            ``x = origin[0] + i * spacing``, ``y = origin[1] + j * spacing``. Maps over
+            :data:`MAX_TERRAIN_VERTICES` samples are decimated (:func:`terrain_stride`).
+        spacing: heightfield sample spacing [m].
+        origin: (x, y) of sample ``[0, 0]`` [m].
+        mu: friction coefficient per sample [-], shape (ny, nx).
+        rate_hz: trajectory frame rate [Hz]; frame ``k`` is written at time code ``k``.
+        body_names: prim names of the bodies (valid USD identifiers, unique).
+        body_shapes: per body, ``{"kind": "box", "size": [sx, sy, sz]}`` [m] or
+            ``{"kind": "cylinder", "radius": r, "height": h, "axis": "Y"}`` [m], in body
+            coordinates, centred at the body origin.
+        body_pose: body poses, rows ``(x, y, z, qx, qy, qz, qw)`` [m, -] in Warp's quaternion
+            order, shape (T, body_count, 7), T >= 1. Quaternions are normalised on write.
+        nominal_path: reference path points [m], shape (N, 3); not written if None or N < 2.
+        executed_path: executed path points [m], shape (M, 3); not written if None or M < 2.
+        particles: terrain particle centres [m], shape (P, 3); decimated to at most
+            ``max_points`` by keeping every n-th particle.
+        particle_radius: particle radius [m], > 0 when ``particles`` is given.
+        max_points: most particles written.
+        explored_edges: ``(points (n, 3) [m], outcome)`` per tried edge, outcome a key of
+            :data:`OUTCOME_COLORS`; edges with fewer than 2 points are skipped.
+        usda: write the text format instead of the binary crate format.
+
+    Raises:
+        ValueError: inconsistent shapes, non-finite values, bad names, shapes or outcomes,
+            or a suffix that contradicts ``usda``. Nothing is written then.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".usd", ".usda", ".usdc"):
+        raise ValueError(f"{path}: suffix must be .usd, .usda or .usdc")
+    if (suffix == ".usda" and not usda) or (suffix == ".usdc" and usda):
+        raise ValueError(f"{path}: suffix {suffix} contradicts usda={usda}")
+
+    heights = np.asarray(heights, dtype=np.float64)
+    mu = np.asarray(mu, dtype=np.float64)
+    if heights.ndim != 2 or min(heights.shape) < 2:
+        raise ValueError(f"heights must have shape (ny, nx) with ny, nx >= 2, got {heights.shape}")
+    if mu.shape != heights.shape:
+        raise ValueError(f"mu shape {mu.shape} differs from heights shape {heights.shape}")
+    _check_finite("heights", heights)
+    _check_finite("mu", mu)
+    if not (math.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be > 0, got {spacing}")
+    origin = (float(origin[0]), float(origin[1]))
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+
+    body_pose = np.asarray(body_pose, dtype=np.float64)
+    body_count = len(body_names)
+    if body_pose.ndim != 3 or body_pose.shape[1:] != (body_count, 7) or len(body_pose) < 1:
+        raise ValueError(
+            f"body_pose must have shape (T >= 1, {body_count}, 7), got {body_pose.shape}"
+        )
+    _check_finite("body_pose", body_pose)
+    if len(body_shapes) != body_count:
+        raise ValueError(f"{len(body_shapes)} body_shapes for {body_count} body_names")
+    for name in body_names:
+        if not Sdf.Path.IsValidIdentifier(name):
+            raise ValueError(f"body name {name!r} is not a valid USD prim name")
+    if len(set(body_names)) != body_count:
+        raise ValueError(f"body names are not unique: {body_names}")
+
+    nominal_path = _points_array("nominal_path", nominal_path)
+    executed_path = _points_array("executed_path", executed_path)
+    particles = _points_array("particles", particles, min_count=0)
+    if particles is not None and len(particles) > 0 and not particle_radius > 0:
+        raise ValueError(f"particle_radius must be > 0 with particles, got {particle_radius}")
+    if max_points < 1:
+        raise ValueError(f"max_points must be >= 1, got {max_points}")
+    edges = None
+    if explored_edges is not None:
+        edges = []
+        for e, (pts, outcome) in enumerate(explored_edges):
+            if outcome not in OUTCOME_COLORS:
+                raise ValueError(
+                    f"explored edge {e}: outcome {outcome!r} not in {sorted(OUTCOME_COLORS)}"
+                )
+            pts = _points_array(f"explored edge {e}", pts, min_count=0)
+            edges.append((pts, outcome))
+
+    stage = _build_stage(
+        heights=heights,
+        spacing=float(spacing),
+        origin=origin,
+        mu=mu,
+        rate_hz=float(rate_hz),
+        body_names=list(body_names),
+        body_shapes=list(body_shapes),
+        body_pose=body_pose,
+        nominal_path=nominal_path,
+        executed_path=executed_path,
+        particles=particles,
+        particle_radius=float(particle_radius),
+        max_points=int(max_points),
+        explored_edges=edges,
+    )
+
+    # Sdf picks the file format from the suffix, which the temporary file keeps.
+    args = {"format": "usda" if usda else "usdc"} if suffix == ".usd" else {}
+    with atomic_path(path, suffix=suffix) as tmp:
+        if not stage.GetRootLayer().Export(str(tmp), "", args):
+            raise OSError(f"{path}: USD export failed")
+    # A layer of this path already open in this process would otherwise keep serving the
+    # old content to Usd.Stage.Open.
+    layer = Sdf.Layer.Find(str(path))
+    if layer is not None:
+        layer.Reload(force=True)
+    return path

@@ -1,0 +1,28 @@
+"""Scenes: the validated :class:`Scene` (``schema``), the TOML reader (``reader``), patch
+shapes (``shapes``) and the ``[expect]`` checks (``expect``)."""
+
+from .reader import bundled_scene_names, load_scene, parse_scene
+from .schema import (
+    DemSpec,
+    Feature,
+    MeshSpec,
+    Patch,
+    PlaneSpec,
+    ProceduralSpec,
+    Scene,
+    TerrainSpec,
+)
+
+__all__ = [
+    "DemSpec",
+    "Feature",
+    "MeshSpec",
+    "Patch",
+    "PlaneSpec",
+    "ProceduralSpec",
+    "Scene",
+    "TerrainSpec",
+    "bundled_scene_names",
+    "load_scene",
+    "parse_scene",
+]

@@ -1,0 +1,385 @@
+"""Scene files (TOML): loading and validation.
+
+``load_scene(path_or_name)`` reads a scene as specified in DESIGN.md and validates every
+field. Any problem raises :class:`~warp_rover.errors.SceneError` naming the file, the
+dotted key and what was expected; the CLI turns it into exit code 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..errors import SceneError
+from ..params import PlannerParams, SimulationParams, SoilParams, preset_vehicle
+from .schema import (
+    DEM_KEYS,
+    FEATURE_KINDS,
+    MESH_KEYS,
+    SHAPES,
+    SOURCES,
+    DemSpec,
+    Feature,
+    MeshSpec,
+    Patch,
+    PlaneSpec,
+    ProceduralSpec,
+    Scene,
+    TerrainSpec,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["bundled_scene_names", "load_scene", "parse_scene"]
+
+
+class _Reader:
+    """Reads one TOML table, remembering the keys it consumed to reject unknown ones."""
+
+    def __init__(self, file: str, table: Any, prefix: str):
+        self.file = file
+        self.prefix = prefix
+        if not isinstance(table, dict):
+            raise SceneError(file, prefix or "<root>", "a table", type(table).__name__)
+        self.table = table
+        self.used: set[str] = set()
+
+    def key(self, k: str) -> str:
+        return f"{self.prefix}.{k}" if self.prefix else k
+
+    def err(self, k: str, expected: str, got: object = None) -> SceneError:
+        return SceneError(self.file, self.key(k), expected, got)
+
+    def has(self, k: str) -> bool:
+        return k in self.table
+
+    def raw(self, k: str, default: Any = ..., *, required: bool = False) -> Any:
+        self.used.add(k)
+        if k not in self.table:
+            if required or default is ...:
+                raise self.err(k, "this required key")
+            return default
+        return self.table[k]
+
+    def number(self, k, default=..., *, lo=None, hi=None, lo_open=False, required=False):
+        v = self.raw(k, default, required=required)
+        if v is default and k not in self.table:
+            return v
+        return self._check_number(k, v, lo, hi, lo_open)
+
+    def _check_number(self, k, v, lo, hi, lo_open=False):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.err(k, "a number", v)
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.err(k, "a finite number", v)
+        rng = f"in [{lo}, {hi}]" if hi is not None else f"{'>' if lo_open else '>='} {lo}"
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise self.err(k, f"a number {rng}", v)
+        if hi is not None and v > hi:
+            raise self.err(k, f"a number {rng}", v)
+        return v
+
+    def integer(self, k, default=..., *, lo=None, hi=None):
+        v = self.raw(k, default)
+        if k not in self.table:
+            return v
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.err(k, "an integer", v)
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise self.err(k, f"an integer in [{lo}, {hi}]", v)
+        return v
+
+    def boolean(self, k, default=...):
+        v = self.raw(k, default)
+        if k in self.table and not isinstance(v, bool):
+            raise self.err(k, "true or false", v)
+        return v
+
+    def string(self, k, default=..., *, choices=None, required=False):
+        v = self.raw(k, default, required=required)
+        if k not in self.table:
+            return v
+        if not isinstance(v, str):
+            raise self.err(k, "a string", v)
+        if choices is not None and v not in choices:
+            raise self.err(k, "one of " + ", ".join(repr(c) for c in choices), v)
+        return v
+
+    def vector(self, k, n, default=..., *, lo=None, hi=None, lo_open=False, required=False):
+        v = self.raw(k, default, required=required)
+        if k not in self.table:
+            return v
+        if not isinstance(v, list) or len(v) != n:
+            raise self.err(k, f"a list of {n} numbers", v)
+        return tuple(self._check_number(k, x, lo, hi, lo_open) for x in v)
+
+    def points(self, k):
+        v = self.raw(k, required=True)
+        if not isinstance(v, list) or len(v) < 3:
+            raise self.err(k, "a list of at least 3 [x, y] points", v)
+        out = []
+        for p in v:
+            if not isinstance(p, list) or len(p) != 2:
+                raise self.err(k, "[x, y] points", p)
+            out.append(tuple(self._check_number(k, x, None, None) for x in p))
+        return tuple(out)
+
+    def sub(self, k) -> _Reader:
+        return _Reader(self.file, self.raw(k, {}), self.key(k))
+
+    def tables(self, k) -> list[_Reader]:
+        v = self.raw(k, [])
+        if not isinstance(v, list):
+            raise self.err(k, "an array of tables ([[...]])", v)
+        return [_Reader(self.file, t, f"{self.key(k)}[{i}]") for i, t in enumerate(v)]
+
+    def done(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self.err(unknown[0], "no such key (unknown key)", None)
+
+
+def _read_params(r: _Reader, base):
+    """Override a frozen params dataclass from a table, validating each key."""
+    kw = {}
+    for f in dataclasses.fields(base):
+        if not r.has(f.name):
+            continue
+        default = getattr(base, f.name)
+        lo, hi = f.metadata.get("range", (None, None))
+        if isinstance(default, bool):
+            kw[f.name] = r.boolean(f.name)
+        elif isinstance(default, int):
+            kw[f.name] = r.integer(f.name, lo=lo, hi=hi)
+        elif isinstance(default, float):
+            kw[f.name] = r.number(f.name, lo=lo, hi=hi)
+        elif isinstance(default, tuple):
+            kw[f.name] = r.vector(f.name, len(default), lo=0.0, lo_open=True)
+        else:  # pragma: no cover - all params are numbers, bools or tuples
+            raise TypeError(f.name)
+    r.done()
+    return dataclasses.replace(base, **kw)
+
+
+def _read_patch(r: _Reader, *, friction: bool) -> Patch:
+    shape = r.string("shape", required=True, choices=SHAPES)
+    kw: dict[str, Any] = {"shape": shape}
+    if shape == "circle":
+        kw["center"] = r.vector("center", 2, required=True)
+        kw["radius"] = r.number("radius", required=True, lo=0.0, lo_open=True)
+    elif shape == "rectangle":
+        kw["center"] = r.vector("center", 2, required=True)
+        kw["size"] = r.vector("size", 2, required=True, lo=0.0, lo_open=True)
+        kw["angle_deg"] = r.number("angle_deg", 0.0)
+    else:
+        kw["points"] = r.points("points")
+    if friction:
+        kw["mu"] = r.number("mu", required=True, lo=0.0, hi=3.0)
+    r.done()
+    return Patch(**kw)
+
+
+def _read_feature(r: _Reader) -> Feature:
+    kind = r.string("kind", required=True, choices=FEATURE_KINDS)
+    kw: dict[str, Any] = {"kind": kind}
+    if kind == "bump":
+        kw["center"] = r.vector("center", 2, required=True)
+        kw["radius"] = r.number("radius", required=True, lo=0.0, lo_open=True)
+        kw["height"] = r.number("height", required=True, lo=-50.0, hi=50.0)
+    elif kind == "ditch":
+        kw["start"] = r.vector("start", 2, required=True)
+        kw["end"] = r.vector("end", 2, required=True)
+        kw["width"] = r.number("width", required=True, lo=0.0, lo_open=True)
+        kw["depth"] = r.number("depth", required=True, lo=0.0, hi=50.0)
+    else:
+        kw["center"] = r.vector("center", 2, required=True)
+        kw["size"] = r.vector("size", 2, required=True, lo=0.0, lo_open=True)
+        kw["height"] = r.number("height", required=True, lo=-50.0, hi=50.0)
+        kw["angle_deg"] = r.number("angle_deg", 0.0)
+        kw["edge"] = r.number("edge", 0.05, lo=0.0, lo_open=True)
+    r.done()
+    return Feature(**kw)
+
+
+def _resolve(base_dir: Path, r: _Reader, key: str) -> Path:
+    p = Path(r.string(key, required=True))
+    if not p.is_absolute():
+        p = (base_dir / p).resolve()
+    if not p.is_file():
+        raise r.err(key, "an existing readable file", str(p))
+    return p
+
+
+def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
+    source = r.string("source", required=True, choices=SOURCES)
+    spacing = r.number("spacing", 0.1, lo=0.02, hi=2.0)
+    needs_size = source in ("plane", "procedural")
+    size = r.vector("size", 2, ... if needs_size else (0.0, 0.0), lo=0.0, lo_open=True)
+    if needs_size and not r.has("size"):
+        raise r.err("size", "[width, height] in metres (required for this source)")
+    if needs_size and min(size) < 4 * spacing:
+        raise r.err("size", "at least 4 particle spacings per side", list(size))
+    seed = r.integer("seed", 0, lo=0, hi=2**63 - 1)
+    default_mu = r.number("default_mu", 0.8, lo=0.0, hi=3.0)
+
+    pr = r.sub("procedural")
+    procedural = ProceduralSpec(
+        hill_amplitude=pr.number("hill_amplitude", 1.0, lo=0.0, hi=1e3),
+        hill_wavelength=pr.number("hill_wavelength", 12.0, lo=0.0, lo_open=True),
+        octaves=pr.integer("octaves", 3, lo=1, hi=10),
+        persistence=pr.number("persistence", 0.4, lo=0.0, hi=1.0),
+        rocks=pr.integer("rocks", 0, lo=0, hi=100000),
+        rock_radius=pr.vector("rock_radius", 2, (0.3, 0.6), lo=0.0, lo_open=True),
+        rock_height=pr.vector("rock_height", 2, (0.05, 0.18), lo=0.0),
+        ditches=pr.integer("ditches", 0, lo=0, hi=1000),
+        ditch_width=pr.number("ditch_width", 1.2, lo=0.0, lo_open=True),
+        ditch_depth=pr.number("ditch_depth", 0.3, lo=0.0),
+        slope_deg=pr.number("slope_deg", 0.0, lo=0.0, hi=75.0),
+        slope_direction_deg=pr.number("slope_direction_deg", 0.0),
+    )
+    pr.done()
+    for k in ("rock_radius", "rock_height"):
+        lo_hi = getattr(procedural, k)
+        if lo_hi[0] > lo_hi[1]:
+            raise pr.err(k, "[min, max] with min <= max", list(lo_hi))
+    pl = r.sub("plane")
+    plane = PlaneSpec(
+        slope_deg=pl.number("slope_deg", 0.0, lo=0.0, hi=75.0),
+        slope_direction_deg=pl.number("slope_direction_deg", 0.0),
+    )
+    pl.done()
+
+    dem = None
+    if r.has("dem") or source == "dem":
+        dr = r.sub("dem")
+        if source == "dem":
+            dem = DemSpec(
+                path=_resolve(base_dir, dr, "path"),
+                cell_size=dr.number("cell_size", 0.0, lo=0.0, lo_open=True),
+                crop=dr.vector("crop", 4, None),
+                height_scale=dr.number("height_scale", 0.0, lo=0.0, lo_open=True),
+                height_offset=dr.number("height_offset", 0.0),
+                relative=dr.boolean("relative", True),
+            )
+            if dem.crop is not None and (dem.crop[2] <= 0 or dem.crop[3] <= 0):
+                raise dr.err("crop", "[x0, y0, width, height] with positive width and height")
+            if dem.crop is not None and min(dem.crop[2:]) < 4 * spacing:
+                raise dr.err("crop", "a crop at least 4 particle spacings per side")
+        else:
+            dr.used.update(k for k in dr.table if k in DEM_KEYS)
+        dr.done()
+    mesh = None
+    if r.has("mesh") or source == "mesh":
+        mr = r.sub("mesh")
+        if source == "mesh":
+            mesh = MeshSpec(path=_resolve(base_dir, mr, "path"))
+        else:
+            mr.used.update(k for k in mr.table if k in MESH_KEYS)
+        mr.done()
+    soil = _read_params(r.sub("soil"), SoilParams())
+    features = tuple(_read_feature(f) for f in r.tables("features"))
+    r.done()
+    return TerrainSpec(
+        source, size, spacing, seed, default_mu, procedural, plane, dem, mesh, soil, features
+    )
+
+
+def parse_scene(data: dict, file: str, base_dir: Path, sha256: str = "") -> Scene:
+    """Validate a parsed TOML document and build the :class:`Scene`."""
+    r = _Reader(file, data, "")
+    name = r.string("name", required=True)
+    if not name.strip():
+        raise r.err("name", "a non-empty string", name)
+    description = r.string("description", "")
+    terrain = _read_terrain(r.sub("terrain"), base_dir)
+    friction = tuple(_read_patch(p, friction=True) for p in r.tables("friction"))
+    keep_out = tuple(_read_patch(p, friction=False) for p in r.tables("keep_out"))
+
+    sr = r.sub("start")
+    start = sr.vector("pose", 3, required=True)
+    sr.done()
+    gr = r.sub("goal")
+    goal = gr.vector("pose", 3, required=True)
+    tol = gr.vector("tolerance", 2, (0.6, 20.0), lo=0.0, lo_open=True)
+    gr.done()
+
+    vr = r.sub("vehicle")
+    preset = vr.string("preset", "six-wheel", choices=("six-wheel",))
+    vr.used.add("preset")
+    vehicle = _read_params(vr, preset_vehicle(preset))
+    planner = _read_params(r.sub("planner"), PlannerParams())
+    simulation = _read_params(r.sub("simulation"), SimulationParams())
+    er = r.sub("expect")
+    expect = {
+        "status": er.string("status", None, choices=("found", "no_path", "budget_exhausted")),
+        "validated": er.boolean("validated", None),
+        "avoid_mu_below": er.number("avoid_mu_below", None, lo=0.0, hi=3.0),
+        "needs_reverse": er.boolean("needs_reverse", None),
+        "requires_shared_terrain": er.boolean("requires_shared_terrain", False),
+    }
+    er.done()
+    r.done()
+
+    def rad(p):
+        return (p[0], p[1], math.radians(p[2]))
+
+    scene = Scene(
+        name=name,
+        description=description,
+        file=file,
+        sha256=sha256,
+        terrain=terrain,
+        friction=friction,
+        keep_out=keep_out,
+        start=rad(start),
+        goal=rad(goal),
+        goal_tolerance=(tol[0], math.radians(tol[1])),
+        vehicle=vehicle,
+        planner=planner,
+        simulation=simulation,
+        expect={k: v for k, v in expect.items() if v is not None},
+    )
+    return scene
+
+
+def bundled_scene_names() -> list[str]:
+    """Names of the scenes shipped in ``warp_rover.scenes``."""
+    root = resources.files("warp_rover.scenes")
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def _locate(path_or_name: str | Path) -> Path:
+    p = Path(path_or_name)
+    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+        return p
+    candidate = resources.files("warp_rover.scenes") / f"{p.name}.toml"
+    if candidate.is_file():
+        return Path(str(candidate))
+    names = ", ".join(bundled_scene_names()) or "none are bundled"
+    raise SceneError(
+        str(path_or_name), "", f"a scene file or a bundled scene name (bundled: {names})"
+    )
+
+
+def load_scene(path_or_name: str | Path) -> Scene:
+    """Load and validate a scene from a TOML path or a bundled scene name."""
+    path = _locate(path_or_name)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise SceneError(str(path), "", "a readable scene file", e.strerror) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise SceneError(str(path), "", "valid TOML", str(e)) from None
+    sha = hashlib.sha256(raw).hexdigest()
+    return parse_scene(data, str(path), path.resolve().parent, sha)

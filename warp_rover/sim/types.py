@@ -1,0 +1,147 @@
+"""What the batched simulator takes and returns: rollout specs, results, trajectories.
+
+Shapes use F for recorded frames; bodies and wheels follow ``kernels.types`` (10 bodies,
+6 wheels). Units are SI; angles in radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..kernels.types import BODY_COUNT, WHEEL_COUNT
+from ..params import SimulationParams
+from ..vehicle.state import VehicleState
+
+__all__ = ["RolloutResult", "RolloutSpec", "Trajectory", "record_every", "record_rate_hz"]
+
+
+@dataclass
+class RolloutSpec:
+    """One rollout to simulate.
+
+    Attributes:
+        state: initial full state.
+        mode: "hold", "drive", "track", "free" or "torque".
+        duration: simulated time limit after the program starts [s] (for "track", the
+            timeout).
+        corridor: global ids of the particles to integrate (sorted), from
+            ``TerrainModel.corridor``.
+        drive: (v [m/s], ω [rad/s], seconds) for "drive".
+        torque: wheel torques [N·m] (6,) for "torque".
+        segments: for "track", a list of (start pose (x, y, θ), κ [1/m], length [m],
+            direction ±1).
+        settle: time held with brakes before the program starts [s].
+        tilt_limit_deg: roll or pitch beyond which the rollout fails as a tip-over.
+        check_contact: fail with contact_lost when fewer than four wheels touch.
+    """
+
+    state: VehicleState
+    mode: str
+    duration: float
+    corridor: np.ndarray
+    drive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque: tuple[float, ...] = (0.0,) * 6
+    segments: list = field(default_factory=list)
+    settle: float = 0.0
+    tilt_limit_deg: float = 80.0
+    check_contact: bool = False
+
+
+@dataclass
+class Trajectory:
+    """Sampled motion of one rollout at the record rate.
+
+    Attributes:
+        t: time since the rollout started [s], (F,).
+        body_pose: (x, y, z, qx, qy, qz, qw) of every body, (F, 10, 7).
+        velocity: chassis velocity [m/s], (F, 3).
+        wheel_contact: dominant automaton state per wheel (0/1/2), (F, 6).
+        wheel_slip: slip ratio per wheel, (F, 6).
+        wheel_torque: motor torque per wheel [N·m], (F, 6).
+        wheel_load: normal load per wheel [N], (F, 6).
+        segment: index of the tracked segment, (F,).
+    """
+
+    t: np.ndarray
+    body_pose: np.ndarray
+    velocity: np.ndarray
+    wheel_contact: np.ndarray
+    wheel_slip: np.ndarray
+    wheel_torque: np.ndarray
+    wheel_load: np.ndarray
+    segment: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @classmethod
+    def empty(cls) -> Trajectory:
+        """A trajectory of no frame (a plan that was never simulated)."""
+        return cls._frames(0, np.zeros((0, BODY_COUNT, 7)))
+
+    @classmethod
+    def at_rest(cls, state: VehicleState) -> Trajectory:
+        """One frame at t = 0 of ``state``'s body poses, at rest."""
+        pose = np.concatenate([state.body_x, state.body_q], axis=1)[None]
+        return cls._frames(1, pose)
+
+    @classmethod
+    def _frames(cls, n: int, body_pose: np.ndarray) -> Trajectory:
+        w = WHEEL_COUNT
+        return cls(
+            t=np.zeros(n),
+            body_pose=body_pose,
+            velocity=np.zeros((n, 3)),
+            wheel_contact=np.zeros((n, w), int),
+            wheel_slip=np.zeros((n, w)),
+            wheel_torque=np.zeros((n, w)),
+            wheel_load=np.zeros((n, w)),
+            segment=np.zeros(n, int),
+        )
+
+
+@dataclass
+class RolloutResult:
+    """How one rollout went.
+
+    Attributes:
+        outcome: ``Outcome`` label: "ok", "slip", "tipover", "contact_lost", "diverged"
+            or "timeout".
+        duration: simulated time from the program's start to the end [s] (the settle
+            time before it is not counted).
+        max_deviation: largest distance from the nominal segments [m] (TRACK only).
+        max_heading_deviation: largest heading error against them [rad] (TRACK only).
+        max_roll, max_pitch: largest |roll| and |pitch| of the chassis [rad].
+        mean_slip: mean over steps of the mean |slip ratio| of the wheels in contact [-].
+        energy: motor work, Σ |τ·ω_rel|·dt over the wheels not braking [J].
+        end_state: the full state at the end (bodies, controllers, soil near the wheels).
+        trajectory: the recorded frames.
+        particle_count: corridor particles integrated [-].
+        steps: time steps the batch ran (every rollout of a batch shares it) [-].
+    """
+
+    outcome: str
+    duration: float
+    max_deviation: float
+    max_heading_deviation: float
+    max_roll: float
+    max_pitch: float
+    mean_slip: float
+    energy: float
+    end_state: VehicleState
+    trajectory: Trajectory
+    particle_count: int
+    steps: int
+
+
+def record_every(sim: SimulationParams) -> int:
+    """Steps between recorded frames: the nearest whole number to 1 / (record_hz · dt)."""
+    return max(1, int(round(1.0 / (sim.record_hz * sim.dt))))
+
+
+def record_rate_hz(sim: SimulationParams) -> float:
+    """The exact frame rate [Hz] of recorded trajectories (a whole number of steps per
+    frame, so it can differ slightly from ``record_hz``)."""
+    return 1.0 / (record_every(sim) * sim.dt)

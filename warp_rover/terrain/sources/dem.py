@@ -1,0 +1,352 @@
+"""Digital elevation models: read a raster, crop it and resample it to the particle spacing.
+
+Files are north-up, as GeoTIFFs and images are: row 0 is the north edge (max y). Sample
+(row r, column c) lies at x = c·cell, y = (rows − 1 − r)·cell from the DEM's south-west
+corner. The heightfields returned by :func:`resample_dem` are south-up instead: row j at
+y = j·spacing, column i at x = i·spacing from the crop's south-west corner.
+
+Formats (chosen by the file's extension):
+
+* ``.npy``: a 2-D array of heights [m], with an optional JSON sidecar of the same stem
+  (``dem.npy`` → ``dem.json``) whose ``"cell_size_m"`` gives the cell size.
+* ``.tif`` / ``.tiff``: a single-band GeoTIFF read with tifffile (extra ``geotiff``); the
+  cell size comes from the ModelPixelScaleTag (33550), and cells equal to the GDAL nodata
+  value (tag 42113) count as missing.
+* ``.png``: a 16-bit greyscale PNG read with Pillow, heights = count·height_scale +
+  height_offset.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from warp_rover.errors import SceneError
+from warp_rover.terrain.interp import bicubic
+
+__all__ = ["dem_extent", "read_dem", "resample_dem", "sample_count"]
+
+_SPACING_KEY = "terrain.spacing"
+# Pillow modes of 16-bit (or wider) single-channel images; 8-bit and colour images are
+# refused because a height quantised to 256 levels, or packed in RGB, is almost never
+# what the scene's author meant.
+_PNG_MODES = ("I;16", "I;16L", "I;16B", "I")
+# Points per bicubic() call: it builds a (points, 4, 4) tap array, so chunking keeps the
+# peak memory at a few tens of MB for any crop size.
+_CHUNK_POINTS = 1 << 18
+
+
+def _positive(value, scene_file, key, what):
+    """Return ``value`` as a float if it is finite and > 0, else raise SceneError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SceneError(scene_file, key, what, got=value) from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise SceneError(scene_file, key, what, got=value)
+    return v
+
+
+def sample_count(length: float, spacing: float) -> int:
+    """Number of samples spaced ``spacing`` [m] from 0 that fit in ``length`` [m].
+
+    ``floor(length/spacing + 1e-9) + 1``: when ``length`` is not a multiple of ``spacing``
+    the last sample falls short of ``length`` (the remainder is dropped, never extrapolated);
+    the 1e-9 keeps a length like 0.3/0.1 = 2.9999999999999996 at 4 samples.
+    """
+    return math.floor(length / spacing + 1e-9) + 1
+
+
+def dem_extent(grid: np.ndarray, cell: float) -> tuple[float, float]:
+    """Extent of a DEM between its first and last sample centres.
+
+    Args:
+        grid: heights [m], shape (rows, cols).
+        cell: cell size [m].
+
+    Returns:
+        (width, height) [m] = ((cols − 1)·cell, (rows − 1)·cell).
+    """
+    rows, cols = np.shape(grid)
+    return (cols - 1) * float(cell), (rows - 1) * float(cell)
+
+
+def _sidecar_cell_size(path: Path, scene_file: str, key: str) -> float | None:
+    """``cell_size_m`` from ``path``'s JSON sidecar, or None without a sidecar."""
+    sidecar = path.with_suffix(".json")
+    if not sidecar.is_file():
+        return None
+    try:
+        meta = json.loads(sidecar.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SceneError(
+            scene_file, f"{key}.path", f"a readable JSON sidecar {sidecar}", got=str(exc)
+        ) from None
+    if not isinstance(meta, dict) or "cell_size_m" not in meta:
+        return None
+    return _positive(
+        meta["cell_size_m"],
+        scene_file,
+        f"{key}.path",
+        f'a positive finite "cell_size_m" [m] in {sidecar}',
+    )
+
+
+def _read_npy(path: Path, scene_file: str, key: str) -> np.ndarray:
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise SceneError(
+            scene_file, f"{key}.path", f"a readable .npy array in {path}", str(exc)
+        ) from None
+
+
+def _read_tiff(path: Path, scene_file: str, key: str) -> tuple[np.ndarray, float | None]:
+    """Heights and ModelPixelScale cell size (None when the tag is absent) of a GeoTIFF."""
+    try:
+        import tifffile  # optional extra: imported only when a GeoTIFF is read
+    except ImportError:
+        raise SceneError(
+            scene_file,
+            f"{key}.path",
+            f"tifffile to read the GeoTIFF {path}: pip install 'warp_rover[geotiff]'",
+        ) from None
+    try:
+        with tifffile.TiffFile(path) as tif:
+            # Page 0 is the full-resolution image; later pages are overviews or masks.
+            page = tif.pages[0]
+            grid = page.asarray()
+            scale_tag = page.tags.get(33550)
+            nodata_tag = page.tags.get(42113)
+            scale = None if scale_tag is None else tuple(float(v) for v in scale_tag.value)
+            nodata = None if nodata_tag is None else nodata_tag.value
+    except Exception as exc:  # tifffile raises many types (TiffFileError, ValueError, ...)
+        raise SceneError(
+            scene_file, f"{key}.path", f"a readable GeoTIFF {path}", str(exc)
+        ) from None
+    cell = None
+    if scale is not None:
+        sx, sy = scale[0], scale[1]
+        if not (math.isfinite(sx) and math.isfinite(sy) and sx > 0.0 and sy > 0.0):
+            raise SceneError(
+                scene_file, f"{key}.path", f"a positive ModelPixelScale in {path}", got=scale
+            )
+        if abs(sx - sy) > 1e-6 * max(sx, sy):
+            raise SceneError(
+                scene_file, f"{key}.path", f"square pixels (ModelPixelScale x = y) in {path}", scale
+            )
+        cell = sx
+    if nodata is not None and np.ndim(grid) == 2:
+        try:
+            nodata_value = float(str(nodata).strip().strip("\x00"))
+        except ValueError:
+            nodata_value = None
+        if nodata_value is not None and math.isfinite(nodata_value):
+            # Missing cells become NaN so the one NaN check in read_dem reports them.
+            grid = np.where(grid == nodata_value, np.nan, grid.astype(np.float64))
+    return grid, cell
+
+
+def _read_png(path: Path, scene_file: str, key: str) -> np.ndarray:
+    """Raw counts of a 16-bit greyscale PNG, shape (rows, cols)."""
+    try:
+        from PIL import Image  # optional: imported only when a PNG is read
+    except ImportError:
+        raise SceneError(
+            scene_file,
+            f"{key}.path",
+            f"Pillow to read the PNG {path}: pip install 'warp_rover[png]'",
+        ) from None
+    try:
+        with Image.open(path) as img:
+            mode = img.mode
+            counts = np.asarray(img) if mode in _PNG_MODES else None
+    except (OSError, ValueError) as exc:
+        raise SceneError(scene_file, f"{key}.path", f"a readable PNG {path}", str(exc)) from None
+    if counts is None:
+        raise SceneError(
+            scene_file, f"{key}.path", f"a 16-bit greyscale PNG (mode I;16 or I) in {path}", mode
+        )
+    return counts
+
+
+def read_dem(
+    path: str | Path,
+    *,
+    cell_size: float | None = None,
+    height_scale: float | None = None,
+    height_offset: float = 0.0,
+    scene_file: str = "",
+    key: str = "terrain.dem",
+) -> tuple[np.ndarray, float]:
+    """Read a DEM raster, north-up as stored.
+
+    Args:
+        path: the ``.npy``, ``.tif``/``.tiff`` or ``.png`` file.
+        cell_size: cell size [m] from the scene. When given it wins over the file's own
+            (sidecar or ModelPixelScale): a GeoTIFF in a geographic CRS stores degrees,
+            and the scene's author is the last word. Required when the file has none.
+        height_scale: metres per stored unit. Required for PNG (counts carry no unit);
+            for the other formats it defaults to 1.
+        height_offset: height [m] added after scaling.
+        scene_file: scene file named in errors (the DEM's own path when empty).
+        key: dotted scene key of the DEM table; errors name ``{key}.path``,
+            ``{key}.cell_size`` or ``{key}.height_scale``.
+
+    Returns:
+        (grid, cell): heights [m], float64, shape (rows, cols), row 0 the north edge; and
+        the cell size [m].
+
+    Raises:
+        SceneError: missing or unreadable file, unknown extension, missing optional reader,
+            an array that is not 2-D or smaller than 2 x 2, NaN/inf/nodata cells, no cell
+            size, PNG without ``height_scale``.
+    """
+    path = Path(path)
+    where = scene_file or str(path)
+    if not path.is_file():
+        raise SceneError(where, f"{key}.path", "an existing DEM file", got=str(path))
+    ext = path.suffix.lower()
+    file_cell = None
+    if ext == ".npy":
+        raw = _read_npy(path, where, key)
+    elif ext in (".tif", ".tiff"):
+        raw, file_cell = _read_tiff(path, where, key)
+    elif ext == ".png":
+        raw = _read_png(path, where, key)
+        if height_scale is None:
+            raise SceneError(
+                where, f"{key}.height_scale", "height_scale [m per count] for a 16-bit PNG"
+            )
+    else:
+        raise SceneError(
+            where, f"{key}.path", "a DEM file ending in .npy, .tif, .tiff or .png", got=str(path)
+        )
+
+    if cell_size is not None:
+        cell = _positive(cell_size, where, f"{key}.cell_size", "a positive cell size [m]")
+    elif file_cell is not None:
+        cell = file_cell
+    else:
+        cell = _sidecar_cell_size(path, where, key)
+        if cell is None:
+            raise SceneError(
+                where,
+                f"{key}.cell_size",
+                f"a cell size [m]: {path.name} has none (no GeoTIFF pixel scale or sidecar "
+                f'"cell_size_m"), so the scene must give cell_size',
+            )
+
+    if raw.dtype.kind not in "biuf":
+        raise SceneError(where, f"{key}.path", f"a numeric DEM array in {path}", str(raw.dtype))
+    if raw.ndim != 2 or min(raw.shape) < 2:
+        raise SceneError(
+            where, f"{key}.path", f"a 2-D DEM of at least 2 x 2 cells in {path}", raw.shape
+        )
+    grid = np.asarray(raw, dtype=np.float64)
+    bad = int(np.count_nonzero(~np.isfinite(grid)))
+    if bad:
+        raise SceneError(
+            where,
+            f"{key}.path",
+            f"a DEM without NaN, inf or nodata cells in {path}",
+            f"{bad} cells",
+        )
+
+    scale = 1.0 if height_scale is None else height_scale
+    scale = _positive(scale, where, f"{key}.height_scale", "a positive height_scale [m]")
+    try:
+        offset = float(height_offset)
+    except (TypeError, ValueError):
+        raise SceneError(
+            where, f"{key}.height_offset", "a finite height [m]", height_offset
+        ) from None
+    if not math.isfinite(offset):
+        raise SceneError(where, f"{key}.height_offset", "a finite height [m]", height_offset)
+    if scale != 1.0 or offset != 0.0:
+        grid = grid * scale + offset
+    return grid, cell
+
+
+def _ghost_padded(grid_south_up: np.ndarray) -> np.ndarray:
+    """Grid with one extra row and column each side, linearly extrapolated.
+
+    ``bicubic`` repeats edge values outside the grid, which bends even a plane within a
+    cell of the DEM's edge (by up to 0.07 cell x slope). Ghost nodes g[-1] = 2 g[0] - g[1]
+    make the interpolant reproduce planes right up to the edge; nodes stay exact.
+    """
+    g = np.pad(grid_south_up, 1, mode="edge")
+    g[0, :] = 2.0 * g[1, :] - g[2, :]
+    g[-1, :] = 2.0 * g[-2, :] - g[-3, :]
+    g[:, 0] = 2.0 * g[:, 1] - g[:, 2]
+    g[:, -1] = 2.0 * g[:, -2] - g[:, -3]
+    return g
+
+
+def resample_dem(
+    grid_north_up: np.ndarray,
+    cell: float,
+    crop: tuple[float, float, float, float],
+    spacing: float,
+    *,
+    scene_file: str = "",
+    key: str = "terrain.dem.crop",
+) -> np.ndarray:
+    """Crop a north-up DEM and resample it (Catmull-Rom bicubic) to a south-up heightfield.
+
+    Args:
+        grid_north_up: heights [m], shape (rows, cols), row 0 the north edge.
+        cell: DEM cell size [m].
+        crop: (x0, y0, width, height) [m]; x0, y0 from the DEM's south-west corner
+            (the first column's and last row's sample centre). Must lie inside
+            :func:`dem_extent` (1 µm of slack for rounding).
+        spacing: output sample spacing [m].
+        scene_file: scene file named in errors.
+        key: dotted key of the crop, named when the crop is invalid or outside the DEM.
+
+    Returns:
+        heights [m], float64, shape (ny, nx): row j at y = y0 + j·spacing, column i at
+        x = x0 + i·spacing (row 0 south), with nx = floor(width/spacing + 1e-9) + 1 and
+        ny likewise (:func:`sample_count`). Where a sample coincides with a DEM node the
+        DEM's value is returned exactly (to rounding); Catmull-Rom is exact for planes and
+        quadratics away from the edges, for planes up to the edges.
+    """
+    grid = np.asarray(grid_north_up, dtype=np.float64)
+    cell = _positive(cell, scene_file, key, "a positive DEM cell size [m]")
+    spacing = _positive(spacing, scene_file, _SPACING_KEY, "a positive spacing [m]")
+    try:
+        x0, y0, width, height = (float(v) for v in crop)
+    except (TypeError, ValueError):
+        raise SceneError(scene_file, key, "[x0, y0, width, height] in metres", got=crop) from None
+    if not all(math.isfinite(v) for v in (x0, y0, width, height)) or width <= 0 or height <= 0:
+        raise SceneError(
+            scene_file, key, "finite [x0, y0, width, height] with width, height > 0 [m]", crop
+        )
+    dem_w, dem_h = dem_extent(grid, cell)
+    slack = 1e-6
+    if x0 < -slack or y0 < -slack or x0 + width > dem_w + slack or y0 + height > dem_h + slack:
+        raise SceneError(
+            scene_file,
+            key,
+            f"a crop inside the DEM extent x in [0, {dem_w:g}] m, y in [0, {dem_h:g}] m",
+            got=list(crop),
+        )
+
+    nx = sample_count(width, spacing)
+    ny = sample_count(height, spacing)
+    # Grid coordinates in the south-up DEM (+1 for the ghost border); clipped so the
+    # 1 µm of slack never reads past the ghost nodes.
+    gx = np.clip((x0 + spacing * np.arange(nx)) / cell, 0.0, dem_w / cell) + 1.0
+    gy = np.clip((y0 + spacing * np.arange(ny)) / cell, 0.0, dem_h / cell) + 1.0
+    padded = _ghost_padded(grid[::-1])
+
+    heights = np.empty((ny, nx), dtype=np.float64)
+    rows_per_chunk = max(1, _CHUNK_POINTS // nx)
+    for j0 in range(0, ny, rows_per_chunk):
+        j1 = min(ny, j0 + rows_per_chunk)
+        gxx, gyy = np.meshgrid(gx, gy[j0:j1])
+        heights[j0:j1], _, _ = bicubic(padded, gxx, gyy)
+    return heights

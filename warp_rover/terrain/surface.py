@@ -1,0 +1,145 @@
+"""Build the scene's ``HeightField`` from its terrain source and features.
+
+Sources: ``plane``, ``procedural`` (fractal hills, rocks, ditches), ``dem`` (npy + JSON
+sidecar, GeoTIFF, 16-bit PNG) and ``mesh`` (OBJ/PLY/STL/GLB, ray-cast by Warp). Every
+source is sampled at the particle spacing over the scene extent, with the crop's (or the
+map's) south-west corner at (0, 0). Procedural output depends only on the seed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..scene import Feature, Scene
+from .heightfield import HeightField
+
+__all__ = ["build_heightfield", "grid_shape"]
+
+
+def grid_shape(size: tuple[float, float], spacing: float) -> tuple[int, int]:
+    """(ny, nx) samples covering ``size`` [m]: floor(extent/spacing + 1e-9) + 1 per axis."""
+    nx = int(math.floor(size[0] / spacing + 1e-9)) + 1
+    ny = int(math.floor(size[1] / spacing + 1e-9)) + 1
+    return ny, nx
+
+
+def _tilt(slope_deg: float, direction_deg: float, x, y):
+    a = math.radians(slope_deg)
+    d = math.radians(direction_deg)
+    return math.tan(a) * (x * math.cos(d) + y * math.sin(d))
+
+
+def _plane(scene: Scene, x, y):
+    p = scene.terrain.plane
+    return _tilt(p.slope_deg, p.slope_direction_deg, x, y)
+
+
+def _procedural(scene: Scene, x, y):
+    """Sum of random plane waves, octave by octave (wavelength halves, amplitude × p)."""
+    t = scene.terrain
+    pr = t.procedural
+    rng = np.random.default_rng(t.seed)
+    z = _tilt(pr.slope_deg, pr.slope_direction_deg, x, y)
+    amp, lam = pr.hill_amplitude, pr.hill_wavelength
+    waves = 6
+    # Each octave is a sum of ``waves`` unit cosines (RMS sqrt(waves/2)); normalising the
+    # total so its standard deviation is hill_amplitude / 2 puts ±2σ at ±hill_amplitude.
+    total_rms = math.sqrt(sum(pr.persistence ** (2 * k) for k in range(pr.octaves)))
+    norm = 0.5 / (math.sqrt(waves / 2.0) * total_rms)
+    for _ in range(pr.octaves):
+        theta = rng.uniform(0.0, 2 * math.pi, waves)
+        phase = rng.uniform(0.0, 2 * math.pi, waves)
+        scale = rng.uniform(0.8, 1.25, waves)
+        for th, ph, sc in zip(theta, phase, scale):
+            k = 2 * math.pi / (lam * sc)
+            z += amp * norm * np.cos(k * (x * math.cos(th) + y * math.sin(th)) + ph)
+        amp *= pr.persistence
+        lam *= 0.5
+    w, h = float(x.max()), float(y.max())
+    for _ in range(pr.rocks):
+        c = (rng.uniform(0, w), rng.uniform(0, h))
+        rad = rng.uniform(*pr.rock_radius)
+        hgt = rng.uniform(*pr.rock_height)
+        z += _bump(x, y, c, rad, hgt)
+    for _ in range(pr.ditches):
+        c = np.array([rng.uniform(0, w), rng.uniform(0, h)])
+        a = rng.uniform(0, math.pi)
+        half = 0.5 * rng.uniform(0.3, 0.8) * max(w, h)
+        d = np.array([math.cos(a), math.sin(a)]) * half
+        z -= _ditch(x, y, c - d, c + d, pr.ditch_width, pr.ditch_depth)
+    return z
+
+
+def _bump(x, y, c, radius, height):
+    r = np.hypot(x - c[0], y - c[1]) / radius
+    return np.where(r < 1.0, height * 0.5 * (1.0 + np.cos(np.pi * np.minimum(r, 1.0))), 0.0)
+
+
+def _ditch(x, y, a, b, width, depth):
+    a = np.asarray(a, dtype=np.float64)
+    ab = np.asarray(b, dtype=np.float64) - a
+    t = np.clip(((x - a[0]) * ab[0] + (y - a[1]) * ab[1]) / max(ab @ ab, 1e-12), 0.0, 1.0)
+    d = np.hypot(x - (a[0] + t * ab[0]), y - (a[1] + t * ab[1])) / (0.5 * width)
+    return np.where(d < 1.0, depth * 0.5 * (1.0 + np.cos(np.pi * np.minimum(d, 1.0))), 0.0)
+
+
+def _step(x, y, f: Feature):
+    a = math.radians(f.angle_deg)
+    u = (x - f.center[0]) * math.cos(a) + (y - f.center[1]) * math.sin(a)
+    v = -(x - f.center[0]) * math.sin(a) + (y - f.center[1]) * math.cos(a)
+    # Distance outside the rectangle along each axis, ramped over ``edge`` metres.
+    du = np.clip((np.abs(u) - 0.5 * f.size[0]) / f.edge, 0.0, 1.0)
+    dv = np.clip((np.abs(v) - 0.5 * f.size[1]) / f.edge, 0.0, 1.0)
+    s = (1.0 - du) * (1.0 - dv)
+    return f.height * (3 * s**2 - 2 * s**3)  # smoothstep keeps the slope continuous
+
+
+def apply_features(features, x, y, z):
+    for f in features:
+        if f.kind == "bump":
+            z = z + _bump(x, y, f.center, f.radius, f.height)
+        elif f.kind == "ditch":
+            z = z - _ditch(x, y, f.start, f.end, f.width, f.depth)
+        else:
+            z = z + _step(x, y, f)
+    return z
+
+
+def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
+    """Sample the scene's terrain source at the particle spacing."""
+    t = scene.terrain
+    s = t.spacing
+    if t.source in ("plane", "procedural"):
+        ny, nx = grid_shape(t.size, s)
+        x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
+        z = _plane(scene, x, y) if t.source == "plane" else _procedural(scene, x, y)
+    elif t.source == "dem":
+        from .sources.dem import dem_extent, read_dem, resample_dem
+
+        d = t.dem
+        grid, cell = read_dem(
+            d.path,
+            cell_size=d.cell_size or None,
+            height_scale=d.height_scale or None,
+            height_offset=d.height_offset,
+            scene_file=scene.file,
+            key="terrain.dem",
+        )
+        crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
+        z = resample_dem(grid, cell, crop, s, scene_file=scene.file, key="terrain.dem.crop")
+        if d.relative:
+            z = z - float(z.min())
+        ny, nx = z.shape
+        x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
+    else:
+        from .sources.mesh import mesh_heightfield
+
+        z, _, _ = mesh_heightfield(
+            t.mesh.path, s, scene_file=scene.file, key="terrain.mesh", device=device
+        )
+        ny, nx = z.shape
+        x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
+    z = apply_features(t.features, x, y, np.asarray(z, dtype=np.float64))
+    return HeightField(z, s)
