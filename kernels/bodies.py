@@ -83,7 +83,7 @@ def vehicle_step(
     wheel_mode: wp.array2d(dtype=wp.int32),
     # State in/out (one thread owns rollout b):
     body_x: wp.array2d(dtype=wp.vec3),
-    body_r: wp.array2d(dtype=wp.quat),
+    body_quat: wp.array2d(dtype=wp.quat),
     body_v: wp.array2d(dtype=wp.vec3),
     body_w: wp.array2d(dtype=wp.vec3),
     wheel_angle_error: wp.array2d(dtype=float),
@@ -116,8 +116,8 @@ def vehicle_step(
     for c in range(connector_a.shape[0]):
         ia = connector_a[c]
         ib = connector_b[c]
-        ra = wp.quat_rotate(body_r[b, ia], connector_pa[c])
-        rb = wp.quat_rotate(body_r[b, ib], connector_pb[c])
+        ra = wp.quat_rotate(body_quat[b, ia], connector_pa[c])
+        rb = wp.quat_rotate(body_quat[b, ib], connector_pb[c])
         pa = body_x[b, ia] + ra
         pb = body_x[b, ib] + rb
         va = body_v[b, ia] + wp.cross(body_w[b, ia], ra)
@@ -128,14 +128,14 @@ def vehicle_step(
             # the chassis z axis in common mode (the suspension travel), with a preload
             # that carries the chassis at zero deflection and a stiff stop past the
             # travel; the differential part stays stiff so the axle cannot pitch.
-            zc = wp.quat_rotate(body_r[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
+            zc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
             c0 = c - c % 2
             dz_mean = float(0.0)
             vz_mean = float(0.0)
             for side in range(2):
                 cm = c0 + side
-                ram = wp.quat_rotate(body_r[b, CHASSIS], connector_pa[cm])
-                rbm = wp.quat_rotate(body_r[b, ib], connector_pb[cm])
+                ram = wp.quat_rotate(body_quat[b, CHASSIS], connector_pa[cm])
+                rbm = wp.quat_rotate(body_quat[b, ib], connector_pb[cm])
                 dz_mean += 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, CHASSIS] - ram, zc)
                 vm = body_v[b, ib] + wp.cross(body_w[b, ib], rbm)
                 vm = vm - body_v[b, CHASSIS] - wp.cross(body_w[b, CHASSIS], ram)
@@ -153,10 +153,10 @@ def vehicle_step(
         body_f[b, ib] = body_f[b, ib] - f
         body_t[b, ib] = body_t[b, ib] - wp.cross(rb, f)
     # Passive roll joints: centring spring-damper, a stiff stop past the limit.
-    xc = wp.quat_rotate(body_r[b, CHASSIS], wp.vec3(1.0, 0.0, 0.0))
+    xc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(1.0, 0.0, 0.0))
     for k in range(AXLE_COUNT):
         ax = FIRST_AXLE + k
-        ang = signed_roll(body_r[b, CHASSIS], body_r[b, ax])
+        ang = signed_roll(body_quat[b, CHASSIS], body_quat[b, ax])
         rate = wp.dot(body_w[b, ax] - body_w[b, CHASSIS], xc)
         tau = -roll_ke * ang - roll_kd * rate
         if roll_locked != 0:
@@ -174,7 +174,7 @@ def vehicle_step(
     for w in range(WHEEL_COUNT):
         iw = FIRST_WHEEL + w
         ia = FIRST_AXLE + w / 2
-        axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
+        axis = wp.quat_rotate(body_quat[b, ia], wp.vec3(0.0, 1.0, 0.0))
         rel = wp.dot(body_w[b, iw] - body_w[b, ia], axis)
         mode = wheel_mode[b, w]
         tau = float(0.0)
@@ -208,7 +208,7 @@ def vehicle_step(
     # Semi-implicit Euler: velocities first, then positions with the new velocities.
     for i in range(BODY_COUNT):
         m = body_mass[i]
-        q = body_r[b, i]
+        q = body_quat[b, i]
         w0 = body_w[b, i]
         inertia_w = world_inertia(q, body_inertia[i])
         iinv = world_inertia_inv(q, body_inertia[i])
@@ -227,4 +227,4 @@ def vehicle_step(
         body_x[b, i] = x
         body_v[b, i] = v
         body_w[b, i] = wn
-        body_r[b, i] = qn
+        body_quat[b, i] = qn

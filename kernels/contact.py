@@ -53,7 +53,7 @@ def wheel_contact(
     particle_gid: wp.array2d(dtype=wp.int32),
     # State in:
     body_x: wp.array2d(dtype=wp.vec3),
-    body_r: wp.array2d(dtype=wp.quat),
+    body_quat: wp.array2d(dtype=wp.quat),
     body_v: wp.array2d(dtype=wp.vec3),
     body_w: wp.array2d(dtype=wp.vec3),
     particle_q: wp.array2d(dtype=wp.vec3),
@@ -74,7 +74,7 @@ def wheel_contact(
         return
     iw = FIRST_WHEEL + w
     xw = body_x[b, iw]
-    qw = body_r[b, iw]
+    qw = body_quat[b, iw]
     vw = body_v[b, iw]
     ww = body_w[b, iw]
     axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))

@@ -160,7 +160,7 @@ def control_step(
     contact_check: wp.array(dtype=wp.int32),
     # State in:
     body_x: wp.array2d(dtype=wp.vec3),
-    body_r: wp.array2d(dtype=wp.quat),
+    body_quat: wp.array2d(dtype=wp.quat),
     body_v: wp.array2d(dtype=wp.vec3),
     body_w: wp.array2d(dtype=wp.vec3),
     wheel_load: wp.array2d(dtype=float),
@@ -193,7 +193,7 @@ def control_step(
     frame_count: wp.array(dtype=wp.int32),
     frame_time: wp.array2d(dtype=float),
     frame_body_x: wp.array3d(dtype=wp.vec3),
-    frame_body_r: wp.array3d(dtype=wp.quat),
+    frame_body_quat: wp.array3d(dtype=wp.quat),
     frame_velocity: wp.array2d(dtype=wp.vec3),
     frame_wheel_state: wp.array3d(dtype=wp.int32),
     frame_wheel_slip: wp.array3d(dtype=float),
@@ -207,7 +207,7 @@ def control_step(
     t = sim_time[b]
     step = sim_step[b]
     xc = body_x[b, CHASSIS]
-    qc = body_r[b, CHASSIS]
+    qc = body_quat[b, CHASSIS]
     vc = body_v[b, CHASSIS]
     zc = wp.quat_rotate(qc, wp.vec3(0.0, 0.0, 1.0))
     xa = wp.quat_rotate(qc, wp.vec3(1.0, 0.0, 0.0))
@@ -225,7 +225,7 @@ def control_step(
     for w in range(WHEEL_COUNT):
         iw = FIRST_WHEEL + w
         ia = FIRST_AXLE + w / 2
-        axis = wp.quat_rotate(body_r[b, ia], wp.vec3(0.0, 1.0, 0.0))
+        axis = wp.quat_rotate(body_quat[b, ia], wp.vec3(0.0, 1.0, 0.0))
         fwd = wp.cross(axis, wp.vec3(0.0, 0.0, 1.0))
         fl = wp.length(fwd)
         ground = float(0.0)
@@ -443,7 +443,7 @@ def control_step(
             frame_time[b, k] = t
             for i in range(BODY_COUNT):
                 frame_body_x[b, k, i] = body_x[b, i]
-                frame_body_r[b, k, i] = body_r[b, i]
+                frame_body_quat[b, k, i] = body_quat[b, i]
             frame_velocity[b, k] = vc
             frame_segment[b, k] = track_seg[b]
             frame_count[b] = k + 1

@@ -267,7 +267,7 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
     """
     v, t, p = world.vehicle, world.terrain, world.vehicle.params
     x = rb.body_x.numpy()[0].astype(np.float64)
-    q = rb.body_r.numpy()[0].astype(np.float64)
+    q = rb.body_quat.numpy()[0].astype(np.float64)
     vel = rb.body_v.numpy()[0].astype(np.float64)
     omega = rb.body_w.numpy()[0].astype(np.float64)
     energy = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())

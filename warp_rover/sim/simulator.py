@@ -119,7 +119,7 @@ class RolloutBatch:
         self.rollout_active = z(B, wp.int32)
         self.rollout_status = z(B, wp.int32)
         self.body_x = z((B, 10), wp.vec3)
-        self.body_r = z((B, 10), wp.quat)
+        self.body_quat = z((B, 10), wp.quat)
         self.body_v = z((B, 10), wp.vec3)
         self.body_w = z((B, 10), wp.vec3)
         self.body_f = z((B, 10), wp.vec3)
@@ -157,7 +157,7 @@ class RolloutBatch:
         self.frame_count = z(B, wp.int32)
         self.frame_time = z((B, F), float)
         self.frame_body_x = z((B, F, 10), wp.vec3)
-        self.frame_body_r = z((B, F, 10), wp.quat)
+        self.frame_body_quat = z((B, F, 10), wp.quat)
         self.frame_velocity = z((B, F), wp.vec3)
         self.frame_wheel_state = z((B, F, 6), wp.int32)
         self.frame_wheel_slip = z((B, F, 6), float)
@@ -223,7 +223,7 @@ class RolloutBatch:
                     self.tilt_limit,
                     self.contact_check,
                     self.body_x,
-                    self.body_r,
+                    self.body_quat,
                     self.body_v,
                     self.body_w,
                     self.wheel_load,
@@ -253,7 +253,7 @@ class RolloutBatch:
                     self.frame_count,
                     self.frame_time,
                     self.frame_body_x,
-                    self.frame_body_r,
+                    self.frame_body_quat,
                     self.frame_velocity,
                     self.frame_wheel_state,
                     self.frame_wheel_slip,
@@ -287,7 +287,7 @@ class RolloutBatch:
                     self.window_slot,
                     self.particle_gid,
                     self.body_x,
-                    self.body_r,
+                    self.body_quat,
                     self.body_v,
                     self.body_w,
                     self.particle_q[cur],
@@ -367,7 +367,7 @@ class RolloutBatch:
                     self.wheel_target,
                     self.wheel_mode,
                     self.body_x,
-                    self.body_r,
+                    self.body_quat,
                     self.body_v,
                     self.body_w,
                     self.wheel_angle_error,
@@ -453,12 +453,12 @@ class RolloutBatch:
                     raise ValueError("corridor larger than the allocated window")
                 slot[b, lj, li] = np.arange(m)
             st = s.state
-            bx[b], br[b], bv[b], bw[b] = st.body_x, st.body_q, st.body_v, st.body_w
+            bx[b], br[b], bv[b], bw[b] = st.body_x, st.body_quat, st.body_v, st.body_w
             wae[b] = st.wheel_angle_error
             yaw[b] = st.yaw_int
             # The reference continues at the speed the rover already has (no jump).
             # A change of direction (forward to reverse) starts the reference from rest.
-            fwd = float(np.dot(st.body_v[0], quat_x_axis(st.body_q[0])))
+            fwd = float(np.dot(st.body_v[0], quat_x_axis(st.body_quat[0])))
             dirn = s.segments[0][3] if s.segments else 1
             vref[b] = (
                 0.0 if dirn * fwd < -0.05 else max(min(st.speed_ref, abs(fwd) + 0.1), abs(fwd))
@@ -491,7 +491,7 @@ class RolloutBatch:
         a(self.window_origin, origin)
         a(self.window_slot, slot)
         a(self.body_x, bx)
-        a(self.body_r, br)
+        a(self.body_quat, br)
         a(self.body_v, bv)
         a(self.body_w, bw)
         a(self.wheel_angle_error, wae)
@@ -557,14 +557,14 @@ class RolloutBatch:
         fc = self.frame_count.numpy()[:n]
         ft = self.frame_time.numpy()
         fx = self.frame_body_x.numpy()
-        fr = self.frame_body_r.numpy()
+        fr = self.frame_body_quat.numpy()
         fv = self.frame_velocity.numpy()
         fs = self.frame_wheel_state.numpy()
         fsl = self.frame_wheel_slip.numpy()
         ftq = self.frame_wheel_torque.numpy()
         fl = self.frame_wheel_load.numpy()
         fseg = self.frame_segment.numpy()
-        bx, br = self.body_x.numpy(), self.body_r.numpy()
+        bx, br = self.body_x.numpy(), self.body_quat.numpy()
         bv, bw = self.body_v.numpy(), self.body_w.numpy()
         wae = self.wheel_angle_error.numpy()
         yaw, vref = self.yaw_int.numpy(), self.v_ref.numpy()
@@ -606,7 +606,7 @@ class RolloutBatch:
             )
             end = VehicleState(
                 body_x=bx[b].astype(np.float64),
-                body_q=br[b].astype(np.float64),
+                body_quat=br[b].astype(np.float64),
                 body_v=bv[b].astype(np.float64),
                 body_w=bw[b].astype(np.float64),
                 wheel_angle_error=wae[b].astype(np.float64),

@@ -84,7 +84,7 @@ class Trajectory:
     @classmethod
     def at_rest(cls, state: VehicleState) -> Trajectory:
         """One frame at t = 0 of ``state``'s body poses, at rest."""
-        pose = np.concatenate([state.body_x, state.body_q], axis=1)[None]
+        pose = np.concatenate([state.body_x, state.body_quat], axis=1)[None]
         return cls._frames(1, pose)
 
     @classmethod

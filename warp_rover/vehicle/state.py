@@ -21,7 +21,7 @@ __all__ = ["VehicleState", "rest_state"]
 class VehicleState:
     """Attributes:
     body_x: body positions [m], (10, 3).
-    body_q: body orientations (x, y, z, w), (10, 4).
+    body_quat: body orientations (x, y, z, w), (10, 4).
     body_v: linear velocities [m/s], (10, 3).
     body_w: angular velocities [rad/s], world frame, (10, 3).
     wheel_angle_error: motor PD angle error [rad], (6,).
@@ -34,7 +34,7 @@ class VehicleState:
     """
 
     body_x: np.ndarray
-    body_q: np.ndarray
+    body_quat: np.ndarray
     body_v: np.ndarray
     body_w: np.ndarray
     wheel_angle_error: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -53,7 +53,7 @@ class VehicleState:
         return (
             float(self.body_x[0, 0]),
             float(self.body_x[0, 1]),
-            float(quat_heading(self.body_q[0])),
+            float(quat_heading(self.body_quat[0])),
         )
 
     @property
