@@ -287,7 +287,6 @@ def run_plan(
     start = world.settled_state(world.scene.start)
     planner = Planner(world, physics=physics, quiet=quiet)
     result = planner.run(start)
-    result.stats["physics"] = physics
     doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
     write_json(out / "plan.json", doc)
     traj = result.validation.trajectory if result.validation is not None else None
@@ -296,7 +295,7 @@ def run_plan(
         f"{world.scene.name}: {result.status}, "
         f"{'validated' if result.validated else 'not validated'}, "
         f"cost {doc['cost'] if doc['cost'] is not None else float('nan'):.1f} s, "
-        f"{result.stats['wall_s']['total']:.0f} s wall, physics {'on' if physics else 'off'}"
+        f"{result.stats.wall_s.total:.0f} s wall, physics {'on' if physics else 'off'}"
     )
     if traj is None:
         traj = Trajectory.at_rest(start)
@@ -313,7 +312,7 @@ def run_plan(
         quiet=quiet,
     )
     if not quiet:
-        s = result.stats
+        s = result.stats.as_dict()
         print(
             f"{world.scene.name}: {result.status}, validated {result.validated}, "
             f"cost {doc['cost']}, "

@@ -67,7 +67,7 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
         }
         for e in result.edges
     ]
-    stats = dict(result.stats)
+    stats = result.stats.as_dict()
     stats["wall_s"] = {k: round(v, 4) for k, v in stats["wall_s"].items()}
     return {
         "status": result.status,
@@ -87,6 +87,6 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
             else None,
         },
         "validation_outcome": result.validation.outcome if result.validation else None,
-        "physics": result.stats.get("physics", True),
+        "physics": result.stats.physics,
         "version": __version__,
     }

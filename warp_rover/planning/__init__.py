@@ -1,16 +1,21 @@
 """The two-level planner: nominal segments (``segments``), analytic paths (``dubins``,
-``reeds_shepp``), batched edge rollouts (``rollout``) and the A* search (``search``)."""
+``reeds_shepp``), batched edge rollouts (``rollout``), and the A* search (``search``)
+over successors (``successors``), pre-physics checks (``checks``) and costs (``cost``),
+with its data in ``types``."""
 
 from .rollout import edge_corridor, edge_spec, rollout_edges
-from .search import EdgeRecord, Node, Planner, PlanResult, plan
+from .search import Planner, plan
 from .segments import Edge, Segment, nominal_duration, path_segments, sample_segments, segment_end
+from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
 __all__ = [
+    "Candidate",
     "Edge",
     "EdgeRecord",
     "Node",
     "PlanResult",
     "Planner",
+    "SearchStats",
     "Segment",
     "edge_corridor",
     "edge_spec",

@@ -1,11 +1,9 @@
 """The two-level planner: A* over (x, y, θ) with batched physical edge rollouts.
 
-Geometric level: successors of a node are circular arcs and straights (curvatures
-{-κmax, -κmax/2, 0, κmax/2, κmax} over a length L, forwards and, with a penalty, in
-reverse), started from the rover's *actual* simulated pose at the node. Each candidate is
-sampled and the rover placed on the terrain along it; a candidate that leaves the map,
-touches a keep-out zone, tilts past the static limit, loses its stability margin or its
-ground clearance, or lifts a wheel, fails with outcome ``geometry`` before any physics.
+Geometric level: successors of a node are circular arcs and straights (``successors``),
+started from the rover's *actual* simulated pose at the node. Each candidate is sampled
+and the rover placed on the terrain along it (``checks.geometric_check``); a candidate
+that fails fails with outcome ``geometry`` before any physics.
 
 Physical level: the K best open nodes are popped together, all their surviving
 successors are rolled out in one batch (``rollout_edges``), and only the edges the
@@ -15,18 +13,16 @@ search carries on with the next best candidates (the paper's backtracking).
 Reverse successors are generated on demand: for a node at least three of whose five
 forward motions failed (a manoeuvre is needed), as a later open entry with the reverse
 penalty. A rollout that fails also raises the priority of nodes near where it failed
-(``failure_penalty``), so the search leaves an area the physics keeps rejecting.
+(``cost.FailureGrid``), so the search leaves an area the physics keeps rejecting.
 
-Search order: f = g + w·h with w = ``heuristic_weight`` (1.5 by default: weighted A*,
-whose plan costs at most w times the optimum; w = 1 is plain A*). A successful analytic
-shot ends the search, as in Hybrid A*.
+Search order and heuristic: weighted A* with an admissible heuristic (``cost``). A
+successful analytic shot ends the search, as in Hybrid A*.
 
-Heuristic: straight-line distance to the goal, less the goal's position tolerance,
-divided by the rover's top speed. Every edge costs at least its simulated travel time,
-and travel time is at least distance over top speed, so it never overestimates
-(admissible), even though the simulated poses drift off the lattice. A Dubins or
-Reeds–Shepp length would be tighter, but it is not a lower bound once the goal is a
-tolerance region and the simulated rover may slide sideways.
+One batch of the search: pop up to K open entries (``_pop_batch``), expand them into
+candidates (``_expand``), drop those that fail the geometric check (``_filter``),
+simulate the survivors (``_simulate``), insert the executable ones as nodes
+(``_insert``), and queue reverse expansions (``_queue_reverse``). ``_finish`` rebuilds
+the path, validates it and fills in the statistics.
 """
 
 from __future__ import annotations
@@ -36,70 +32,91 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
-
-import numpy as np
+from typing import TYPE_CHECKING, NamedTuple
 
 from ..kernels.types import Outcome
 from ..params import cruise_speed
 from ..sim.types import RolloutResult
 from ..vehicle.state import VehicleState
-from .dubins import dubins_shortest
+from .checks import geometric_check, goal_connected, roughness
+from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, heuristic, priority
 from .rollout import edge_spec, rollout_edges
-from .segments import Edge, Segment, path_segments, sample_segments, segment_end
+from .segments import Edge, Segment, sample_segments, segment_end
+from .successors import analytic_shot, lattice_key, primitives
+from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
-__all__ = ["EdgeRecord", "Node", "PlanResult", "Planner", "plan"]
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from ..world import World
+
+__all__ = ["Planner", "plan"]
+
+# Costs within this of each other are equal: float rounding must not reopen a cell.
+_G_EPS = 1e-9
+# A node with this many failed forward successors (of five) gets a reverse expansion.
+_REVERSE_AFTER_FAILURES = 3
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+class _Entry(NamedTuple):
+    """An open entry; the heap orders by (f, tie), and tie is unique."""
+
+    f: float
+    tie: int
+    node_id: int
+    direction: int  # successors to expand: 1 forward, -1 reverse
+
+
+class _OpenList:
+    """A binary heap of open entries. Each new entry takes the next tie number, so equal
+    priorities pop in the order pushed; a re-prioritised entry keeps its number."""
+
+    def __init__(self) -> None:
+        self._heap: list[_Entry] = []
+        self._tie = 0
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def push(self, f: float, node_id: int, direction: int) -> None:
+        heapq.heappush(self._heap, _Entry(f, self._tie, node_id, direction))
+        self._tie += 1
+
+    def repush(self, entry: _Entry, f: float) -> None:
+        heapq.heappush(self._heap, entry._replace(f=f))
+
+    def pop(self) -> _Entry:
+        return heapq.heappop(self._heap)
+
+    def best_f(self) -> float:
+        return min((e.f for e in self._heap), default=float("nan"))
 
 
 @dataclass
-class Node:
-    id: int
-    pose: tuple[float, float, float]
-    state: VehicleState
-    g: float
-    parent: int | None
-    segments: list[Segment] = field(default_factory=list)  # edge from the parent
-    result: RolloutResult | None = None
-    reverse: bool = False
+class _Search:
+    """The state of one search."""
 
-
-@dataclass
-class EdgeRecord:
-    """One edge tried, for plan.json and the plots."""
-
-    src: int
-    dst: int | None
-    primitive: str
-    outcome: str
-    max_deviation_m: float
-    max_tilt_deg: float
-    duration_s: float
-    path: np.ndarray  # sampled nominal (x, y), (n, 2)
-    detail: str = ""
-
-
-@dataclass
-class PlanResult:
-    status: str
     nodes: list[Node]
-    path_nodes: list[int]
-    edges: list[EdgeRecord]
-    stats: dict
-    cost: float
-    validation: RolloutResult | None
-    validated: bool
-    goal_error: tuple[float, float]
-    start_state: VehicleState
-    segments: list[Segment]
+    open: _OpenList
+    best_g: dict[tuple[int, int, int], float]
+    closed: set[tuple[int, int]] = field(default_factory=set)  # (node id, direction)
+    failures: FailureGrid = field(default_factory=FailureGrid)
+    edges: list[EdgeRecord] = field(default_factory=list)
+    stats: SearchStats = field(default_factory=SearchStats)
+    physics_s: float = 0.0  # wall time in rollouts [s]
 
 
 class Planner:
     """A* with batched expansion over one :class:`~warp_rover.world.World`."""
 
-    def __init__(self, world, *, physics: bool = True, quiet: bool = False, log=None):
+    def __init__(
+        self,
+        world: World,
+        *,
+        physics: bool = True,
+        quiet: bool = False,
+        log: Callable[[str], None] | None = None,
+    ):
         self.world = world
         self.scene = world.scene
         self.p = world.scene.planner
@@ -109,342 +126,220 @@ class Planner:
         v = world.vehicle.params
         self.top_speed = v.max_speed
         self.cruise = cruise_speed(self.p, v)
-        self.kmax = 1.0 / self.p.min_turn_radius
-        self.heading_bin = 2 * math.pi / self.p.heading_bins
+        self.goal = Goal(world.scene.goal, *world.scene.goal_tolerance)
 
-    # ------------------------------------------------------------------ lattice
-    def key(self, pose) -> tuple[int, int, int]:
-        cs = self.p.cell_size
-        return (
-            int(math.floor(pose[0] / cs)),
-            int(math.floor(pose[1] / cs)),
-            int(round(pose[2] / self.heading_bin)) % self.p.heading_bins,
-        )
-
-    def heuristic(self, pose) -> float:
-        gx, gy, _ = self.scene.goal
-        d = math.hypot(gx - pose[0], gy - pose[1]) - self.scene.goal_tolerance[0]
-        return max(d, 0.0) / self.top_speed
-
-    def priority(self, node: Node, fail_grid: dict) -> float:
-        """f = g + w·h + the failure penalty: ``failure_penalty`` seconds for each failed
-        rollout that ended within one metre-cell of the node. The penalty makes the
-        search leave an area where the physics keeps failing (an ice patch, a slope it
-        cannot climb) instead of trying every heading in it; 0 turns it off."""
-        f = node.g + self.p.heuristic_weight * self.heuristic(node.pose)
-        if self.p.failure_penalty > 0 and fail_grid:
-            cx, cy = int(math.floor(node.pose[0])), int(math.floor(node.pose[1]))
-            count = 0
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    count += fail_grid.get((cx + dx, cy + dy), 0)
-            f += self.p.failure_penalty * count
-        return f
-
-    def at_goal(self, pose) -> bool:
-        gx, gy, gth = self.scene.goal
-        tol_p, tol_h = self.scene.goal_tolerance
-        return (
-            math.hypot(gx - pose[0], gy - pose[1]) <= tol_p and abs(_wrap(pose[2] - gth)) <= tol_h
-        )
-
-    def goal_error(self, pose) -> tuple[float, float]:
-        gx, gy, gth = self.scene.goal
-        return (math.hypot(gx - pose[0], gy - pose[1]), abs(_wrap(pose[2] - gth)))
-
-    def primitives(self, pose, dirs=(1,)) -> list[tuple[list[Segment], str, bool]]:
-        L = self.p.primitive_length
-        out = []
-        for d in dirs:
-            for f in (-1.0, -0.5, 0.0, 0.5, 1.0):
-                k = f * self.kmax
-                name = f"{'fwd' if d > 0 else 'rev'} k={k:+.3f} L={L:g}"
-                out.append(([Segment(tuple(pose), k, L, d)], name, d < 0))
-        return out
-
-    def analytic_shot(self, pose) -> list[Segment] | None:
-        path = dubins_shortest(tuple(pose), tuple(self.scene.goal), self.p.min_turn_radius)
-        return path_segments(pose, path) or None
-
-    # ------------------------------------------------------------------ geometry
-    def geometric_check(self, candidates: list[list[Segment]]) -> list[str]:
-        """'' for a candidate that passes, else the reason it fails."""
-        p = self.p
-        samples = [sample_segments(c, 0.25)[1:] for c in candidates]
-        counts = [len(s) for s in samples]
-        pl = self.world.placer.place(np.concatenate(samples))
-        out = []
-        k = 0
-        tilt_max = math.radians(p.static_tilt_max_deg)
-        for n in counts:
-            sl = slice(k, k + n)
-            k += n
-            reason = ""
-            if not pl.inside[sl].all():
-                reason = "outside the map"
-            elif pl.keep_out[sl].any():
-                reason = "keep-out zone"
-            elif (np.abs(pl.roll[sl]) > tilt_max).any() or (np.abs(pl.pitch[sl]) > tilt_max).any():
-                reason = "static tilt"
-            elif (pl.stability_deg[sl] < p.min_stability_deg).any():
-                reason = "tip-over margin"
-            elif (pl.clearance[sl] < p.min_clearance).any():
-                reason = "ground clearance"
-            elif (pl.wheels_on[sl] < 4).any():
-                reason = "fewer than four wheels on the ground"
-            out.append(reason)
-        return out
-
-    def roughness(self, segments) -> float:
-        """Std of the terrain height's deviation from a straight chord along the edge [m]."""
-        xy = sample_segments(segments, 0.2)[:, :2]
-        z, _ = self.world.terrain.heightfield.height_at(xy[:, 0], xy[:, 1])
-        s = np.linspace(0.0, 1.0, len(z))
-        return float(np.std(z - (z[0] + (z[-1] - z[0]) * s)))
-
-    # ------------------------------------------------------------------ physics
-    def simulate(self, edges: list[Edge]) -> list[RolloutResult]:
-        return rollout_edges(self.world, edges)
-
-    def edge_cost(self, segments, res: RolloutResult | None, reverse: bool) -> float:
-        p = self.p
-        if res is None:  # physics off: length over cruise speed
-            t = sum(s.length for s in segments) / self.cruise
-            tilt = 0.0
-            slip = 0.0
-        else:
-            t = res.duration
-            tilt = math.degrees(max(res.max_roll, res.max_pitch))
-            slip = res.mean_slip
-        cost = t + p.w_slip * slip * t + p.w_tilt * tilt + p.w_roughness * self.roughness(segments)
-        if reverse:
-            cost += p.reverse_penalty * t
-        return cost
-
-    def goal_connected(self, start_pose) -> bool:
-        """Necessary condition for a path: the start and goal cells are connected in the
-        free space (keep-out zones and the map border grown by half the rover's width,
-        which its footprint always covers). Lets an unreachable goal fail at once."""
-        t = self.world.terrain
-        s = t.spacing
-        step = max(1, int(round(0.2 / s)))
-        blocked = t.keep_out[::step, ::step].copy()
-        blocked[0, :] = blocked[-1, :] = blocked[:, 0] = blocked[:, -1] = True
-        cell = s * step
-        grow = 0.5 * (self.world.vehicle.params.track + self.world.vehicle.params.wheel_width)
-        r = int((grow - 1e-6) // cell)
-        if r > 0:
-            by, bx = np.nonzero(blocked)
-            grown = blocked.copy()
-            for dy in range(-r, r + 1):
-                for dx in range(-r, r + 1):
-                    if dx * dx + dy * dy <= r * r:
-                        yy = np.clip(by + dy, 0, blocked.shape[0] - 1)
-                        xx = np.clip(bx + dx, 0, blocked.shape[1] - 1)
-                        grown[yy, xx] = True
-            blocked = grown
-        ny, nx = blocked.shape
-
-        def idx(pose):
-            return (
-                min(max(int(round(pose[1] / cell)), 0), ny - 1),
-                min(max(int(round(pose[0] / cell)), 0), nx - 1),
-            )
-
-        a, g = idx(start_pose), idx(self.scene.goal)
-        if blocked[g]:
-            return False
-        seen = np.zeros_like(blocked)
-        seen[a] = True
-        frontier = seen.copy()
-        free = ~blocked
-        while frontier.any():
-            nxt = np.zeros_like(frontier)
-            nxt[1:, :] |= frontier[:-1, :]
-            nxt[:-1, :] |= frontier[1:, :]
-            nxt[:, 1:] |= frontier[:, :-1]
-            nxt[:, :-1] |= frontier[:, 1:]
-            frontier = nxt & free & ~seen
-            seen |= frontier
-            if seen[g]:
-                return True
-        return bool(seen[g])
-
-    # ------------------------------------------------------------------ search
     def run(self, start_state: VehicleState) -> PlanResult:
+        """Search from ``start_state`` to the scene's goal; see the module docstring."""
         p = self.p
         t_start = time.perf_counter()
-        if not self.goal_connected(start_state.pose):
+        if not self._goal_connected(start_state.pose):
             if not self.quiet:
                 self.log("the goal is not connected to the start in the free space: no path")
-            return PlanResult(
-                status="no_path",
-                nodes=[Node(0, start_state.pose, start_state, 0.0, None)],
-                path_nodes=[],
-                edges=[],
-                stats={
-                    "expansions": 0,
-                    "rollouts": 0,
-                    "batches": 0,
-                    "pruned": 0,
-                    "rollouts_failed": {},
-                    "reason": "goal not connected to the start",
-                    "wall_s": {
-                        "total": time.perf_counter() - t_start,
-                        "physics": 0.0,
-                        "search": time.perf_counter() - t_start,
-                        "validation": 0.0,
-                    },
-                },
-                cost=math.nan,
-                validation=None,
-                validated=False,
-                goal_error=(math.nan, math.nan),
-                start_state=start_state,
-                segments=[],
-            )
-        t_physics = 0.0
-        nodes: list[Node] = [Node(0, start_state.pose, start_state, 0.0, None)]
-        best_g = {self.key(nodes[0].pose): 0.0}
-        # Open entries: (f, tie, node id, directions to expand: 1 forward, -1 reverse).
-        open_heap = [(self.heuristic(nodes[0].pose), 0, 0, 1)]
-        closed: set[tuple[int, int]] = set()
-        fail_grid: dict[tuple[int, int], int] = {}
-        edges: list[EdgeRecord] = []
-        failed: dict[str, int] = {}
-        stats = {"expansions": 0, "rollouts": 0, "batches": 0, "pruned": 0}
+            return self._unreachable(start_state, t_start)
+        s = self._start(start_state)
         goal_node = None
-        shot_goal = None
         status = "no_path"
-        tie = 1
-        while open_heap:
-            if stats["expansions"] >= p.max_expansions:
+        while s.open:
+            if s.stats.expansions >= p.max_expansions:
                 status = "budget_exhausted"
                 break
             if time.perf_counter() - t_start > p.max_wall_s:
                 status = "budget_exhausted"
                 break
-            batch: list[tuple[Node, int]] = []
-            while open_heap and len(batch) < p.batch_nodes:
-                f, t_, nid, dirn = heapq.heappop(open_heap)
-                if (nid, dirn) in closed:
-                    continue
-                n = nodes[nid]
-                if best_g.get(self.key(n.pose), math.inf) < n.g - 1e-9:
-                    continue  # a cheaper node reached this cell since
-                if self.at_goal(n.pose):
-                    goal_node = n
-                    break
-                # Lazy re-evaluation: failures found since the push may raise f.
-                f_now = self.priority(n, fail_grid) + (p.reverse_penalty if dirn < 0 else 0.0)
-                if f_now > f + 1e-9:
-                    heapq.heappush(open_heap, (f_now, t_, nid, dirn))
-                    continue
-                closed.add((nid, dirn))
-                batch.append((n, dirn))
+            batch, goal_node = self._pop_batch(s)
             if goal_node is not None:
                 status = "found"
                 break
             if not batch:
                 continue
-            stats["expansions"] += len(batch)
-            # Candidates: primitives of every popped node, plus an analytic shot.
-            cands: list[tuple[Node, list[Segment], str, bool]] = []
-            for n, dirn in batch:
-                for segs, name, rev in self.primitives(n.pose, (dirn,)):
-                    # Duplicate pruning (as in Hybrid A*): skip a successor whose nominal
-                    # end cell is already reached more cheaply than it could be reached.
-                    lower = n.g + sum(s.length for s in segs) / self.top_speed
-                    if best_g.get(self.key(segment_end(segs[-1])), math.inf) <= lower:
-                        stats["pruned"] = stats.get("pruned", 0) + 1
-                        continue
-                    cands.append((n, segs, name, rev))
-            if p.analytic_shot_every and stats["batches"] % p.analytic_shot_every == 0:
-                n = min((b for b, _ in batch), key=lambda b: self.heuristic(b.pose))
-                if (
-                    math.hypot(self.scene.goal[0] - n.pose[0], self.scene.goal[1] - n.pose[1])
-                    <= p.analytic_shot_range
-                ):
-                    shot = self.analytic_shot(n.pose)
-                    if shot:
-                        cands.append((n, shot, "shot:dubins", False))
-            reasons = self.geometric_check([c[1] for c in cands]) if cands else []
-            survivors = []
+            s.stats.expansions += len(batch)
             forward_failures: dict[int, int] = {}
-            for c, reason in zip(cands, reasons):
-                if reason:
-                    geometry = Outcome.GEOMETRY.label
-                    edges.append(self._record(c, None, geometry, None, reason))
-                    failed[geometry] = failed.get(geometry, 0) + 1
-                    if not c[3]:
-                        forward_failures[c[0].id] = forward_failures.get(c[0].id, 0) + 1
-                else:
-                    survivors.append(c)
-            if not survivors:
-                results = []
-            elif self.physics:
-                t0 = time.perf_counter()
-                results = self.simulate([Edge(c[0].state, c[1]) for c in survivors])
-                t_physics += time.perf_counter() - t0
-                stats["rollouts"] += len(results)
-                stats["batches"] += 1
-            else:
-                results = [None] * len(survivors)
-                stats["batches"] += 1
-            for c, res in zip(survivors, results):
-                src, segs, name, rev = c
-                if res is not None and res.outcome != "ok":
-                    edges.append(self._record(c, None, res.outcome, res))
-                    failed[res.outcome] = failed.get(res.outcome, 0) + 1
-                    if not rev:
-                        forward_failures[src.id] = forward_failures.get(src.id, 0) + 1
-                    # Remember where the physics failed, to steer the search away.
-                    fx, fy, _ = res.end_state.pose
-                    cell = (int(math.floor(fx)), int(math.floor(fy)))
-                    fail_grid[cell] = fail_grid.get(cell, 0) + 1
-                    continue
-                if res is None:
-                    end_pose = segment_end(segs[-1])
-                    state = src.state  # unused without physics until validation
-                else:
-                    state = res.end_state
-                    end_pose = state.pose
-                g = src.g + self.edge_cost(segs, res, rev)
-                k = self.key(end_pose)
-                if g >= best_g.get(k, math.inf) - 1e-9:
-                    # Executable, but its cell is already reached more cheaply: no node.
-                    edges.append(self._record(c, None, "ok", res, "dominated"))
-                    continue
-                nid = len(nodes)
-                edges.append(self._record(c, nid, "ok", res))
-                best_g[k] = g
-                nodes.append(Node(nid, end_pose, state, g, src.id, segs, res, rev))
-                heapq.heappush(open_heap, (self.priority(nodes[nid], fail_grid), tie, nid, 1))
-                tie += 1
-                if name.startswith("shot") and self.at_goal(end_pose):
-                    # As in Hybrid A*, a physically checked analytic shot ends the search.
-                    shot_goal = nodes[nid]
-            # Reverse on demand: a node most of whose forward motions failed is worth a
-            # manoeuvre; its reverse successors are expanded as a later entry.
-            if p.reverse:
-                for n, dirn in batch:
-                    if dirn > 0 and forward_failures.get(n.id, 0) >= 3:
-                        f_rev = self.priority(n, fail_grid) + p.reverse_penalty
-                        heapq.heappush(open_heap, (f_rev, tie, n.id, -1))
-                        tie += 1
+            survivors = self._filter(s, self._expand(s, batch), forward_failures)
+            results = self._simulate(s, survivors)
+            shot_goal = self._insert(s, survivors, results, forward_failures)
+            self._queue_reverse(s, batch, forward_failures)
             if shot_goal is not None:
                 goal_node = shot_goal
                 status = "found"
                 break
             if not self.quiet:
-                best = min((e[0] for e in open_heap), default=float("nan"))
-                fails = ", ".join(f"{k} {v}" for k, v in sorted(failed.items())) or "none"
-                self.log(
-                    f"expansions {stats['expansions']:4d}  open {len(open_heap):5d}  "
-                    f"best f {best:7.2f}  rollouts {stats['rollouts']:5d}  failures: {fails}"
-                )
-        wall = time.perf_counter() - t_start
-        stats["rollouts_failed"] = failed
+                self._log_progress(s)
+        return self._finish(s, start_state, status, goal_node, time.perf_counter() - t_start)
+
+    def simulate(self, edges: list[Edge]) -> list[RolloutResult]:
+        """Roll out a batch of edges (the physical level)."""
+        return rollout_edges(self.world, edges)
+
+    def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
+        """Re-simulate the whole plan from the start in one continuous run."""
+        spec = edge_spec(self.world, Edge(start_state, segments), slack_s=2.0)
+        return self.world.simulator.run([spec])[0]
+
+    # ------------------------------------------------------------------ the steps
+    def _start(self, start_state: VehicleState) -> _Search:
+        """A search with the start node open, forwards."""
+        start = Node(0, start_state.pose, start_state, 0.0, None)
+        s = _Search(
+            nodes=[start],
+            open=_OpenList(),
+            best_g={lattice_key(start.pose, self.p): 0.0},
+            stats=SearchStats(physics=self.physics),
+        )
+        s.open.push(heuristic(start.pose, self.goal, self.top_speed), start.id, 1)
+        return s
+
+    def _pop_batch(self, s: _Search) -> tuple[list[tuple[Node, int]], Node | None]:
+        """Up to ``batch_nodes`` (node, direction) entries to expand, closed as they are
+        popped; or, first, a node at the goal."""
+        p = self.p
+        batch: list[tuple[Node, int]] = []
+        while s.open and len(batch) < p.batch_nodes:
+            entry = s.open.pop()
+            nid, dirn = entry.node_id, entry.direction
+            if (nid, dirn) in s.closed:
+                continue
+            n = s.nodes[nid]
+            if s.best_g.get(lattice_key(n.pose, p), math.inf) < n.g - _G_EPS:
+                continue  # a cheaper node reached this cell since
+            if at_goal(n.pose, self.goal):
+                return batch, n
+            # Lazy re-evaluation: failures found since the push may raise f.
+            f_now = self._priority(n, s.failures) + (p.reverse_penalty if dirn < 0 else 0.0)
+            if f_now > entry.f + _G_EPS:
+                s.open.repush(entry, f_now)
+                continue
+            s.closed.add((nid, dirn))
+            batch.append((n, dirn))
+        return batch, None
+
+    def _expand(self, s: _Search, batch: list[tuple[Node, int]]) -> list[Candidate]:
+        """The primitives of every popped node, less the pruned ones, plus an analytic shot
+        from the node nearest the goal every ``analytic_shot_every`` batches."""
+        p = self.p
+        cands: list[Candidate] = []
+        for n, dirn in batch:
+            for c in primitives(n, dirn, p):
+                # Duplicate pruning (as in Hybrid A*): skip a successor whose nominal
+                # end cell is already reached more cheaply than it could be reached.
+                lower = n.g + sum(seg.length for seg in c.segments) / self.top_speed
+                end_key = lattice_key(segment_end(c.segments[-1]), p)
+                if s.best_g.get(end_key, math.inf) <= lower:
+                    s.stats.pruned += 1
+                    continue
+                cands.append(c)
+        if p.analytic_shot_every and s.stats.batches % p.analytic_shot_every == 0:
+            n = min(
+                (b for b, _ in batch), key=lambda b: heuristic(b.pose, self.goal, self.top_speed)
+            )
+            gx, gy, _ = self.goal.pose
+            if math.hypot(gx - n.pose[0], gy - n.pose[1]) <= p.analytic_shot_range:
+                shot = analytic_shot(n, self.goal.pose, p.min_turn_radius)
+                if shot is not None:
+                    cands.append(shot)
+        return cands
+
+    def _filter(
+        self, s: _Search, cands: list[Candidate], forward_failures: dict[int, int]
+    ) -> list[Candidate]:
+        """The candidates that pass the geometric check; the others are recorded as
+        failed edges."""
+        if not cands:
+            return []
+        reasons = geometric_check(self.world.placer, self.p, [c.segments for c in cands])
+        geometry = Outcome.GEOMETRY.label
+        survivors = []
+        for c, reason in zip(cands, reasons):
+            if reason:
+                s.edges.append(_record(c, None, geometry, None, reason))
+                s.stats.count_failure(geometry)
+                if not c.reverse:
+                    forward_failures[c.src.id] = forward_failures.get(c.src.id, 0) + 1
+            else:
+                survivors.append(c)
+        return survivors
+
+    def _simulate(self, s: _Search, survivors: list[Candidate]) -> list[RolloutResult | None]:
+        """One rollout per survivor, in one batch; None for each without physics."""
+        if not survivors:
+            return []
+        s.stats.batches += 1
+        if not self.physics:
+            return [None] * len(survivors)
+        t0 = time.perf_counter()
+        results = self.simulate([Edge(c.src.state, c.segments) for c in survivors])
+        s.physics_s += time.perf_counter() - t0
+        s.stats.rollouts += len(results)
+        return results
+
+    def _insert(
+        self,
+        s: _Search,
+        survivors: list[Candidate],
+        results: list[RolloutResult | None],
+        forward_failures: dict[int, int],
+    ) -> Node | None:
+        """Record every rollout; each executable edge whose end cell it reaches more
+        cheaply than before becomes a node and an open entry. Returns the node of an
+        analytic shot that reached the goal, else None."""
+        ok = Outcome.OK.label
+        shot_goal = None
+        for c, res in zip(survivors, results):
+            src = c.src
+            if res is not None and res.outcome != ok:
+                s.edges.append(_record(c, None, res.outcome, res))
+                s.stats.count_failure(res.outcome)
+                if not c.reverse:
+                    forward_failures[src.id] = forward_failures.get(src.id, 0) + 1
+                # Remember where the physics failed, to steer the search away.
+                s.failures.add(res.end_state.pose)
+                continue
+            if res is None:
+                end_pose = segment_end(c.segments[-1])
+                state = src.state  # unused without physics until validation
+            else:
+                state = res.end_state
+                end_pose = state.pose
+            rough = roughness(self.world.terrain.heightfield, c.segments)
+            g = src.g + edge_cost(
+                c.segments, res, c.reverse, self.p, cruise=self.cruise, roughness_m=rough
+            )
+            k = lattice_key(end_pose, self.p)
+            if g >= s.best_g.get(k, math.inf) - _G_EPS:
+                # Executable, but its cell is already reached more cheaply: no node.
+                s.edges.append(_record(c, None, ok, res, "dominated"))
+                continue
+            nid = len(s.nodes)
+            s.edges.append(_record(c, nid, ok, res))
+            s.best_g[k] = g
+            node = Node(nid, end_pose, state, g, src.id, c.segments, res, c.reverse)
+            s.nodes.append(node)
+            s.open.push(self._priority(node, s.failures), nid, 1)
+            if c.is_shot and at_goal(end_pose, self.goal):
+                # As in Hybrid A*, a physically checked analytic shot ends the search.
+                shot_goal = node
+        return shot_goal
+
+    def _queue_reverse(
+        self, s: _Search, batch: list[tuple[Node, int]], forward_failures: dict[int, int]
+    ) -> None:
+        """Reverse on demand: a node most of whose forward motions failed is worth a
+        manoeuvre; its reverse successors are expanded as a later entry."""
+        if not self.p.reverse:
+            return
+        for n, dirn in batch:
+            if dirn > 0 and forward_failures.get(n.id, 0) >= _REVERSE_AFTER_FAILURES:
+                s.open.push(self._priority(n, s.failures) + self.p.reverse_penalty, n.id, -1)
+
+    def _finish(
+        self,
+        s: _Search,
+        start_state: VehicleState,
+        status: str,
+        goal_node: Node | None,
+        wall: float,
+    ) -> PlanResult:
+        """Rebuild the path to ``goal_node``, validate it by one re-simulation from the
+        start, and fill in the wall times (``wall``: the search's [s])."""
         path_nodes: list[int] = []
         segments: list[Segment] = []
         cost = math.nan
@@ -452,10 +347,10 @@ class Planner:
             n = goal_node
             while n is not None:
                 path_nodes.append(n.id)
-                n = nodes[n.parent] if n.parent is not None else None
+                n = s.nodes[n.parent] if n.parent is not None else None
             path_nodes.reverse()
             for i in path_nodes[1:]:
-                segments.extend(nodes[i].segments)
+                segments.extend(s.nodes[i].segments)
             cost = goal_node.g
         t_val = time.perf_counter()
         validation = None
@@ -463,21 +358,21 @@ class Planner:
         goal_err = (math.nan, math.nan)
         if segments:
             validation = self.validate(start_state, segments)
-            goal_err = self.goal_error(validation.end_state.pose)
-            validated = validation.outcome == "ok" and self.at_goal(validation.end_state.pose)
+            end_pose = validation.end_state.pose
+            goal_err = goal_error(end_pose, self.goal)
+            validated = validation.outcome == Outcome.OK.label and at_goal(end_pose, self.goal)
         t_val = time.perf_counter() - t_val
-        stats["wall_s"] = {
-            "total": wall + t_val,
-            "physics": t_physics + t_val,
-            "search": wall - t_physics,
-            "validation": t_val,
-        }
+        w = s.stats.wall_s
+        w.total = wall + t_val
+        w.physics = s.physics_s + t_val
+        w.search = wall - s.physics_s
+        w.validation = t_val
         return PlanResult(
             status=status,
-            nodes=nodes,
+            nodes=s.nodes,
             path_nodes=path_nodes,
-            edges=edges,
-            stats=stats,
+            edges=s.edges,
+            stats=s.stats,
             cost=cost,
             validation=validation,
             validated=validated,
@@ -486,30 +381,70 @@ class Planner:
             segments=segments,
         )
 
-    def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
-        """Re-simulate the whole plan from the start in one continuous run."""
-        spec = edge_spec(self.world, Edge(start_state, segments), slack_s=2.0)
-        return self.world.simulator.run([spec])[0]
+    # ------------------------------------------------------------------ helpers
+    def _priority(self, node: Node, failures: FailureGrid) -> float:
+        """The open-list priority f of ``node`` [s] (``cost.priority``)."""
+        return priority(node, failures, self.goal, self.p, self.top_speed)
 
-    def _record(self, cand, dst, outcome, res, detail=""):
-        src, segs, name, _ = cand
-        xy = sample_segments(segs, 0.25)[:, :2]
-        return EdgeRecord(
-            src=src.id,
-            dst=dst,
-            primitive=name,
-            outcome=outcome,
-            max_deviation_m=float(res.max_deviation) if res is not None else 0.0,
-            max_tilt_deg=float(math.degrees(max(res.max_roll, res.max_pitch)))
-            if res is not None
-            else 0.0,
-            duration_s=float(res.duration) if res is not None else 0.0,
-            path=xy,
-            detail=detail,
+    def _goal_connected(self, start_pose) -> bool:
+        """``checks.goal_connected`` with the rover's half width (track plus a wheel)."""
+        v = self.world.vehicle.params
+        return goal_connected(
+            self.world.terrain,
+            start_pose,
+            self.goal.pose,
+            half_width=0.5 * (v.track + v.wheel_width),
+        )
+
+    def _unreachable(self, start_state: VehicleState, t_start: float) -> PlanResult:
+        """The result for a goal not connected to the start: no search at all."""
+        stats = SearchStats(physics=self.physics, reason="goal not connected to the start")
+        stats.wall_s.total = time.perf_counter() - t_start
+        stats.wall_s.search = time.perf_counter() - t_start
+        return PlanResult(
+            status="no_path",
+            nodes=[Node(0, start_state.pose, start_state, 0.0, None)],
+            path_nodes=[],
+            edges=[],
+            stats=stats,
+            cost=math.nan,
+            validation=None,
+            validated=False,
+            goal_error=(math.nan, math.nan),
+            start_state=start_state,
+            segments=[],
+        )
+
+    def _log_progress(self, s: _Search) -> None:
+        """One line per batch: expansions, open entries, best f, rollouts, failures."""
+        failed = s.stats.rollouts_failed
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(failed.items())) or "none"
+        self.log(
+            f"expansions {s.stats.expansions:4d}  open {len(s.open):5d}  "
+            f"best f {s.open.best_f():7.2f}  rollouts {s.stats.rollouts:5d}  failures: {fails}"
         )
 
 
-def plan(world, *, physics: bool = True, quiet: bool = False) -> PlanResult:
+def _record(
+    c: Candidate, dst: int | None, outcome: str, res: RolloutResult | None, detail: str = ""
+) -> EdgeRecord:
+    """The plan.json record of candidate ``c`` tried with ``outcome``."""
+    return EdgeRecord(
+        src=c.src.id,
+        dst=dst,
+        primitive=c.primitive,
+        outcome=outcome,
+        max_deviation_m=float(res.max_deviation) if res is not None else 0.0,
+        max_tilt_deg=float(math.degrees(max(res.max_roll, res.max_pitch)))
+        if res is not None
+        else 0.0,
+        duration_s=float(res.duration) if res is not None else 0.0,
+        path=sample_segments(c.segments, 0.25)[:, :2],
+        detail=detail,
+    )
+
+
+def plan(world: World, *, physics: bool = True, quiet: bool = False) -> PlanResult:
     """Plan from the scene's start to its goal (the start state is settled first)."""
     start = world.settled_state(world.scene.start)
     return Planner(world, physics=physics, quiet=quiet).run(start)

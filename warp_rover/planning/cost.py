@@ -1,0 +1,128 @@
+"""Costs and the goal test: the edge cost, the heuristic, the search priority with its
+failure penalty, and the goal region.
+
+Search order: f = g + w·h with w = ``heuristic_weight`` (1.5 by default: weighted A*,
+whose plan costs at most w times the optimum; w = 1 is plain A*).
+
+Heuristic: straight-line distance to the goal, less the goal's position tolerance,
+divided by the rover's top speed. Every edge costs at least its simulated travel time,
+and travel time is at least distance over top speed, so it never overestimates
+(admissible), even though the simulated poses drift off the lattice. A Dubins or
+Reeds–Shepp length would be tighter, but it is not a lower bound once the goal is a
+tolerance region and the simulated rover may slide sideways.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..params import PlannerParams
+from ..sim.types import RolloutResult
+from .segments import Segment
+from .types import Node
+
+__all__ = ["FailureGrid", "Goal", "at_goal", "edge_cost", "goal_error", "heuristic", "priority"]
+
+
+def _wrap(a: float) -> float:
+    """Angle wrapped to [-π, π) [rad]."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Goal:
+    """The goal region: within ``position_tol`` [m] of ``pose``'s (x [m], y [m]) and
+    ``heading_tol`` [rad] of its heading θ [rad]."""
+
+    pose: tuple[float, float, float]
+    position_tol: float
+    heading_tol: float
+
+
+def goal_error(pose, goal: Goal) -> tuple[float, float]:
+    """Distance [m] and absolute heading error [rad] of vehicle pose ``pose`` to the goal."""
+    gx, gy, gth = goal.pose
+    return (math.hypot(gx - pose[0], gy - pose[1]), abs(_wrap(pose[2] - gth)))
+
+
+def at_goal(pose, goal: Goal) -> bool:
+    """Whether vehicle pose ``pose`` (x [m], y [m], θ [rad]) lies in the goal region."""
+    gx, gy, gth = goal.pose
+    return (
+        math.hypot(gx - pose[0], gy - pose[1]) <= goal.position_tol
+        and abs(_wrap(pose[2] - gth)) <= goal.heading_tol
+    )
+
+
+def heuristic(pose, goal: Goal, top_speed: float) -> float:
+    """Lower bound of the cost [s] from ``pose`` to the goal region at ``top_speed``
+    [m/s] (see the module docstring)."""
+    gx, gy, _ = goal.pose
+    d = math.hypot(gx - pose[0], gy - pose[1]) - goal.position_tol
+    return max(d, 0.0) / top_speed
+
+
+@dataclass
+class FailureGrid:
+    """Failed rollouts counted per 1 m × 1 m cell of where they ended."""
+
+    counts: dict[tuple[int, int], int] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return bool(self.counts)
+
+    def add(self, pose) -> None:
+        """Count a failed rollout that ended at ``pose`` (x [m], y [m], …)."""
+        cell = (int(math.floor(pose[0])), int(math.floor(pose[1])))
+        self.counts[cell] = self.counts.get(cell, 0) + 1
+
+    def near(self, pose) -> int:
+        """Failures that ended in the cell of ``pose`` or one of its eight neighbours."""
+        cx, cy = int(math.floor(pose[0])), int(math.floor(pose[1]))
+        count = 0
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                count += self.counts.get((cx + dx, cy + dy), 0)
+        return count
+
+
+def priority(
+    node: Node, failures: FailureGrid, goal: Goal, params: PlannerParams, top_speed: float
+) -> float:
+    """f = g + w·h + the failure penalty [s]: ``failure_penalty`` seconds for each failed
+    rollout that ended within one metre-cell of the node. The penalty makes the search
+    leave an area where the physics keeps failing (an ice patch, a slope it cannot climb)
+    instead of trying every heading in it; 0 turns it off."""
+    f = node.g + params.heuristic_weight * heuristic(node.pose, goal, top_speed)
+    if params.failure_penalty > 0 and failures:
+        f += params.failure_penalty * failures.near(node.pose)
+    return f
+
+
+def edge_cost(
+    segments: list[Segment],
+    res: RolloutResult | None,
+    reverse: bool,
+    params: PlannerParams,
+    *,
+    cruise: float,
+    roughness_m: float,
+) -> float:
+    """Cost of an edge [s]: its travel time t, plus ``w_slip`` × mean slip × t, ``w_tilt``
+    × the largest tilt [deg] and ``w_roughness`` × ``roughness_m`` (``checks.roughness``
+    [m]), plus ``reverse_penalty`` × t in reverse. Without a rollout (``res`` None:
+    physics off), t is the length over the ``cruise`` speed [m/s], with no slip or tilt."""
+    p = params
+    if res is None:
+        t = sum(s.length for s in segments) / cruise
+        tilt = 0.0
+        slip = 0.0
+    else:
+        t = res.duration
+        tilt = math.degrees(max(res.max_roll, res.max_pitch))
+        slip = res.mean_slip
+    cost = t + p.w_slip * slip * t + p.w_tilt * tilt + p.w_roughness * roughness_m
+    if reverse:
+        cost += p.reverse_penalty * t
+    return cost

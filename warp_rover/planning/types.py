@@ -1,0 +1,193 @@
+"""The planner's data: search nodes, candidate edges, the edges tried, the statistics and
+the result of a search."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sim.types import RolloutResult
+from ..vehicle.state import VehicleState
+from .segments import Segment
+
+__all__ = ["Candidate", "EdgeRecord", "Node", "PlanResult", "SearchStats", "WallTimes"]
+
+
+@dataclass
+class Node:
+    """A search node: a state the rover reached in simulation.
+
+    Attributes:
+        id: index in the planner's node list; the start is 0.
+        pose: vehicle pose (x [m], y [m], θ [rad]) of ``state``; without physics, the
+            nominal end pose of the edge from the parent.
+        state: the full simulated state (bodies, controllers, soil near the wheels) the
+            node's successors start from; without physics, the parent's state.
+        g: cost from the start [s]: the sum of the edge costs (``cost.edge_cost``).
+        parent: id of the node this one was reached from; None for the start.
+        segments: the nominal segments of the edge from the parent; empty for the start.
+        result: the rollout of that edge; None for the start and without physics.
+        reverse: whether that edge is driven in reverse.
+    """
+
+    id: int
+    pose: tuple[float, float, float]
+    state: VehicleState
+    g: float
+    parent: int | None
+    segments: list[Segment] = field(default_factory=list)
+    result: RolloutResult | None = None
+    reverse: bool = False
+
+
+@dataclass
+class Candidate:
+    """A successor edge to check: from node ``src`` along ``segments``.
+
+    Attributes:
+        src: the node the edge starts from.
+        segments: the nominal segments, chained from ``src.pose``.
+        primitive: its name in plan.json: "fwd k=+0.333 L=1.5", "rev …" or
+            "shot:dubins".
+        reverse: whether it is driven in reverse (a failed reverse edge does not count
+            towards reverse-on-demand).
+    """
+
+    src: Node
+    segments: list[Segment]
+    primitive: str
+    reverse: bool
+
+    @property
+    def is_shot(self) -> bool:
+        """Whether this is an analytic shot at the goal."""
+        return self.primitive.startswith("shot")
+
+
+@dataclass
+class EdgeRecord:
+    """One edge tried, for plan.json and the plots.
+
+    Attributes:
+        src: id of the node it starts from.
+        dst: id of the node it created; None when it failed or was dominated.
+        primitive: the candidate's name (``Candidate.primitive``).
+        outcome: ``Outcome`` label: "ok", "geometry" or a rollout failure.
+        max_deviation_m: largest distance from the nominal segments [m] (0 untried).
+        max_tilt_deg: largest roll or pitch of the chassis [deg] (0 untried).
+        duration_s: simulated duration [s] (0 untried).
+        path: the sampled nominal (x, y) [m], (n, 2).
+        detail: why a geometric check failed, "dominated", or "".
+    """
+
+    src: int
+    dst: int | None
+    primitive: str
+    outcome: str
+    max_deviation_m: float
+    max_tilt_deg: float
+    duration_s: float
+    path: np.ndarray
+    detail: str = ""
+
+
+@dataclass
+class WallTimes:
+    """Wall-clock time of one search [s]: ``total`` = ``search`` + ``physics``, where
+    ``physics`` includes the final ``validation``."""
+
+    total: float = 0.0
+    physics: float = 0.0
+    search: float = 0.0
+    validation: float = 0.0
+
+    def as_dict(self) -> dict[str, float]:
+        """The plan.json ``stats.wall_s`` object."""
+        return {
+            "total": self.total,
+            "physics": self.physics,
+            "search": self.search,
+            "validation": self.validation,
+        }
+
+
+@dataclass
+class SearchStats:
+    """Counters of one search.
+
+    Attributes:
+        expansions: (node, direction) entries expanded [-].
+        rollouts: edges simulated [-].
+        batches: expansion batches that reached the physics (or would have, with physics
+            off) [-].
+        pruned: successors skipped before any check, their end cell already reached more
+            cheaply (duplicate pruning) [-].
+        rollouts_failed: failed edges per ``Outcome`` label, in the order first seen.
+        reason: why the search ended early (an unreachable goal); None otherwise.
+        wall_s: the wall-clock times.
+        physics: whether edges were simulated (False: the geometric ablation).
+    """
+
+    expansions: int = 0
+    rollouts: int = 0
+    batches: int = 0
+    pruned: int = 0
+    rollouts_failed: dict[str, int] = field(default_factory=dict)
+    reason: str | None = None
+    wall_s: WallTimes = field(default_factory=WallTimes)
+    physics: bool = True
+
+    def count_failure(self, outcome: str) -> None:
+        """Count one failed edge with the ``outcome`` label."""
+        self.rollouts_failed[outcome] = self.rollouts_failed.get(outcome, 0) + 1
+
+    def as_dict(self) -> dict:
+        """The plan.json ``stats`` object (keys in the order plan.json has always had)."""
+        out: dict = {
+            "expansions": self.expansions,
+            "rollouts": self.rollouts,
+            "batches": self.batches,
+            "pruned": self.pruned,
+            "rollouts_failed": dict(self.rollouts_failed),
+        }
+        if self.reason is not None:
+            out["reason"] = self.reason
+        out["wall_s"] = self.wall_s.as_dict()
+        out["physics"] = self.physics
+        return out
+
+
+@dataclass
+class PlanResult:
+    """The result of one search.
+
+    Attributes:
+        status: "found", "no_path" (the open list ran empty, or the goal is not
+            connected to the start) or "budget_exhausted" (``max_expansions`` or
+            ``max_wall_s`` reached).
+        nodes: every node created, indexed by ``Node.id``.
+        path_nodes: ids of the nodes from the start to the goal; empty unless found.
+        edges: every edge tried, in the order tried.
+        stats: the counters and wall times.
+        cost: the goal node's cost g [s]; NaN unless found.
+        validation: the whole plan re-simulated from the start in one run; None unless
+            found.
+        validated: the validation ended "ok" inside the goal tolerance.
+        goal_error: the validation's end pose against the goal: distance [m] and
+            absolute heading error [rad]; NaN without a validation.
+        start_state: the settled state the search started from.
+        segments: the nominal segments of the plan, start to goal; empty unless found.
+    """
+
+    status: str
+    nodes: list[Node]
+    path_nodes: list[int]
+    edges: list[EdgeRecord]
+    stats: SearchStats
+    cost: float
+    validation: RolloutResult | None
+    validated: bool
+    goal_error: tuple[float, float]
+    start_state: VehicleState
+    segments: list[Segment]
