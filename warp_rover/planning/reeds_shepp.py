@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from warp_rover.planning.dubins import NominalPath, PathSegment, _as_pose, _check_radius
+from .dubins import NominalPath, PathSegment, _as_pose, _check_radius
 
 __all__ = ["reeds_shepp_candidates", "reeds_shepp_length", "reeds_shepp_shortest"]
 
