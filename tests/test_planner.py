@@ -67,9 +67,12 @@ def test_keep_out_zone_is_avoided(obstacle_plans):
     """A keep-out zone between start and goal is avoided: no sample of the re-simulated
     trajectory, chassis centre or corner wheel, lies inside it."""
     zone = _obstacle_scene(8).keep_out
+    assert len(zone) == 1
+    assert sorted(obstacle_plans) == [1, 8]
     for r in obstacle_plans.values():
         assert r.status == "found" and r.validated
         pose = r.validation.trajectory.body_pose
+        assert len(pose) > 0
         pts = pose[:, [0, 4, 5, 8, 9], :2].reshape(-1, 2)  # chassis and corner wheels
         assert not keep_out_mask(zone, pts[:, 0], pts[:, 1]).any()
 
@@ -126,9 +129,10 @@ def test_same_scene_same_plan(tmp_path):
 def test_batched_expansion_k1_and_k8(obstacle_plans):
     """K = 1 and K = 8 both find plans around the obstacle, and K = 8 needs fewer physics
     batches than K = 1."""
+    assert sorted(obstacle_plans) == [1, 8]
     for r in obstacle_plans.values():
         assert r.status == "found"
-    b1, b8 = obstacle_plans[1].stats["batches"], obstacle_plans[8].stats["batches"]
+    b1, b8 = obstacle_plans[1].stats.batches, obstacle_plans[8].stats.batches
     assert b8 < b1, (b1, b8)
 
 
@@ -167,9 +171,11 @@ def test_physics_in_the_loop_avoids_slippery_patch():
     on = _plan(w, physics=True)
     assert on.status == "found" and on.validated
     p = on.validation.trajectory.body_pose[:, 0, :2]
+    assert len(p) > 0
     assert (friction_map(s.terrain.default_mu, s.friction, p[:, 0], p[:, 1]) > 0.2).all()
     off = _plan(w, physics=False)
     assert off.status == "found"
+    assert len(off.segments) > 0
     nominal = np.array([seg.start[:2] for seg in off.segments])
     mu = friction_map(s.terrain.default_mu, s.friction, nominal[:, 0], nominal[:, 1])
     assert (mu < 0.2).any(), "the geometric plan should go straight over the ice"
