@@ -53,10 +53,13 @@ def primitives(node: Node, direction: int, params: PlannerParams) -> list[Candid
     return out
 
 
-def dubins_segments(start, goal, min_turn_radius: float) -> list[Segment]:
+def dubins_segments(
+    start, goal, min_turn_radius: float, *, csc_only: bool = False
+) -> list[Segment]:
     """The shortest Dubins path from pose ``start`` to pose ``goal`` (x [m], y [m],
-    θ [rad]) with turning radius ``min_turn_radius`` [m], as segments."""
-    path = dubins_shortest(tuple(start), tuple(goal), min_turn_radius)
+    θ [rad]) with turning radius ``min_turn_radius`` [m], as segments; with ``csc_only``
+    the shortest arc-straight-arc path (the form of the controller's re-hypothesis)."""
+    path = dubins_shortest(tuple(start), tuple(goal), min_turn_radius, csc_only=csc_only)
     return path_segments(start, path)
 
 

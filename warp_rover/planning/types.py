@@ -119,8 +119,8 @@ class SearchStats:
     Attributes:
         expansions: (node, direction) entries expanded [-].
         rollouts: edges simulated [-].
-        batches: expansion batches that reached the physics (or would have, with physics
-            off) [-].
+        batches: expansion batches with at least one candidate past the geometric check:
+            rollout batches, or with physics off the batches that would have been [-].
         pruned: successors skipped before any check, their end cell already reached more
             cheaply (duplicate pruning) [-].
         rollouts_failed: failed edges per ``Outcome`` label, in the order first seen.
