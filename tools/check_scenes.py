@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from warp_rover import World, bundled_scene_names, load_scene
-from warp_rover.cli.commands import run_plan
+from warp_rover.cli.plan import run_plan
 from warp_rover.errors import SceneError
 from warp_rover.scene.expect import check_expectations
 

@@ -505,7 +505,7 @@ def _worker_world(job: BatchJob, device: str, threads: int | None):
 
 
 def _worker_plan(world, job: BatchJob, out_dir: Path, opts: dict) -> dict:
-    from ..cli.commands import run_plan
+    from ..cli.plan import run_plan
 
     def rad(p):
         return (p[0], p[1], math.radians(p[2]))

@@ -298,7 +298,7 @@ def _planner_scenes(names, quick: bool) -> list:
 
 
 def _plan_once(world, physics: bool) -> dict:
-    from ..cli.commands import run_plan
+    from ..cli.plan import run_plan
 
     with tempfile.TemporaryDirectory(prefix="warp-rover-bench-") as tmp:
         t0 = time.perf_counter()
@@ -491,7 +491,7 @@ def run_bench(
     """
     # Load every module the sections use now: a long run then uses one version of the
     # code even if the files change while it runs.
-    from ..cli import commands  # noqa: F401
+    from ..cli import plan  # noqa: F401
     from ..planning import search  # noqa: F401
 
     log = log or (lambda _line: None)

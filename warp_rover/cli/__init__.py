@@ -45,7 +45,7 @@ def _check_device(args):
 
 
 def _cmd_simulate(args) -> int:
-    from .commands import parse_program, run_simulate
+    from .simulate import parse_program, run_simulate
 
     program = parse_program(args.program)
     if args.duration is not None and not (0 < args.duration <= 3600):
@@ -65,7 +65,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_plan(args) -> int:
-    from .commands import run_plan
+    from .plan import run_plan
 
     _check_device(args)
     world = _world(args)

@@ -1,7 +1,8 @@
-"""The ``simulate`` and ``plan`` jobs behind the CLI: run, then write every output.
+"""``warp-rover simulate``: settle the rover at the start pose, run one control program,
+write trajectory.json, the USD and simulate.png.
 
 Everything is computed before the first file is written, and each file is written
-atomically, so a failed job leaves no half-written output.
+atomically, so a failed run leaves no half-written output.
 """
 
 from __future__ import annotations
@@ -21,19 +22,27 @@ from ..io.documents import controls_doc, trajectory_doc
 from ..kernels.types import Outcome
 from ..planning.rollout import edge_spec
 from ..planning.segments import Edge, Segment, path_segments, sample_segments, segment_end
-from ..sim.types import RolloutSpec, Trajectory, record_rate_hz
-from ..vehicle.model import BODY_NAMES
-from ..vehicle.quat import roll_pitch
+from ..sim.types import RolloutSpec, record_rate_hz
+from .visuals import write_simulation_plot, write_visuals
 
 if TYPE_CHECKING:
     from ..world import World
 
-__all__ = ["Program", "parse_program", "run_plan", "run_simulate", "write_visuals"]
+__all__ = ["Program", "parse_program", "run_simulate"]
 
 
 @dataclass
 class Program:
-    kind: str  # "hold" | "drive" | "path"
+    """A control program of ``simulate``, as parsed from ``--program``.
+
+    Attributes:
+        kind: "hold", "drive" or "path".
+        text: the ``--program`` text, echoed in trajectory.json.
+        drive: (speed [m/s], yaw rate [rad/s], seconds [s]) of a ``drive``.
+        waypoints: (x [m], y [m], heading [rad]) of a ``path``, start excluded.
+    """
+
+    kind: str
     text: str
     drive: tuple[float, float, float] = (0.0, 0.0, 0.0)
     waypoints: list | None = None
@@ -100,14 +109,15 @@ def _path_segments(world: World, start_pose, waypoints) -> list[Segment]:
     return segs
 
 
-def _check_inside(world, poses, what: str):
+def _check_inside(world: World, poses: np.ndarray, what: str) -> None:
+    """Raise InputError unless every (x, y) [m] of ``poses`` lies 0.5 m inside the map."""
     inside = world.terrain.heightfield.contains(poses[:, 0], poses[:, 1], margin=0.5)
     if not np.all(inside):
         raise InputError(f"{world.scene.file}: {what}: expected a motion that stays inside the map")
 
 
 def run_simulate(
-    world,
+    world: World,
     program: Program,
     out: Path,
     *,
@@ -115,9 +125,23 @@ def run_simulate(
     usda: bool = False,
     usd: bool = True,
     plot: bool = True,
-    quiet=False,
+    quiet: bool = False,
 ) -> int:
-    """Settle the rover at the start pose, run the program, write the outputs."""
+    """Settle the rover at the start pose, run the program, write the outputs in ``out``.
+
+    Args:
+        duration: simulated time [s]; None: 5 s for ``hold``, the drive's seconds + 2 s,
+            or the path's edge time limit (the planner's ``timeout_factor`` × its nominal
+            duration, plus 2 s).
+        usda: write text USD (trajectory.usda) instead of trajectory.usd.
+        usd, plot: write the USD file and simulate.png.
+
+    Returns:
+        The exit code: 0 when the rollout's outcome is ``ok``, else 1.
+
+    Raises:
+        InputError: a motion that leaves the map, or a duration outside (0, 3600] s.
+    """
     scene = world.scene
     start = world.settled_state(scene.start)
     tip = world.vehicle.static_tip_angle_deg() + 5.0
@@ -132,13 +156,14 @@ def run_simulate(
         dur = duration if duration is not None else sec + 2.0
         corr = world.drive_corridor(start.pose, v, om, min(sec, dur))
         spec = RolloutSpec(start, "drive", dur, corr, drive=(v, om, sec), tilt_limit_deg=tip)
-        cruise = np.linspace(0, min(sec, dur), 20)
+        # Sample times [s] of the commanded motion, for the check that it stays on the map.
+        drive_t = np.linspace(0, min(sec, dur), 20)
         _check_inside(
             world,
             np.stack(
                 [
-                    start.pose[0] + v * cruise * np.cos(start.pose[2] + om * cruise),
-                    start.pose[1] + v * cruise * np.sin(start.pose[2] + om * cruise),
+                    start.pose[0] + v * drive_t * np.cos(start.pose[2] + om * drive_t),
+                    start.pose[1] + v * drive_t * np.sin(start.pose[2] + om * drive_t),
                 ],
                 -1,
             ),
@@ -174,11 +199,10 @@ def run_simulate(
     write_json(out / "trajectory.json", doc)
     write_visuals(world, out, res.trajectory, nominal, usda=usda, usd=usd, plot=False, quiet=quiet)
     if plot:
-        _plot_simulation(
+        write_simulation_plot(
             out / "simulate.png",
             res.trajectory,
             f"{scene.name}: {program.text} ({res.outcome})",
-            quiet,
         )
     if not quiet:
         p = res.trajectory.body_pose[-1, 0, :3] if len(res.trajectory) else start.body_x[0]
@@ -189,137 +213,3 @@ def run_simulate(
             file=sys.stderr,
         )
     return 0 if res.outcome == Outcome.OK.label else 1
-
-
-def _plot_simulation(path, traj: Trajectory, title, quiet):
-    try:
-        from ..io.plot import plot_simulation
-    except ImportError as e:  # pragma: no cover - matplotlib is an extra
-        print(f"warp-rover: {e}; skipping {path.name}", file=sys.stderr)
-        return
-    try:
-        roll, pitch = roll_pitch(traj.body_pose[:, 0, 3:])
-        plot_simulation(
-            path,
-            t=traj.t,
-            speed=np.linalg.norm(traj.velocity, axis=1),
-            wheel_slip=traj.wheel_slip,
-            roll=roll,
-            pitch=pitch,
-            title=title,
-        )
-    except ImportError as e:
-        print(f"warp-rover: {e}; skipping {path.name}", file=sys.stderr)
-
-
-def _lift(world, xy: np.ndarray, dz: float) -> np.ndarray:
-    z, _ = world.terrain.heightfield.height_at(xy[:, 0], xy[:, 1])
-    return np.column_stack([xy[:, 0], xy[:, 1], z + dz])
-
-
-def write_visuals(
-    world,
-    out: Path,
-    traj: Trajectory,
-    nominal,
-    *,
-    usda=False,
-    usd=True,
-    plot=True,
-    edges=None,
-    title="",
-    quiet=False,
-):
-    """trajectory.usd(a) (always possible: usd-core is a dependency) and plan.png."""
-    t = world.terrain
-    if usd and len(traj) >= 1:
-        from ..io.usd import write_usd
-
-        nominal_xyz = (
-            _lift(world, nominal[:, :2], 0.05) if nominal is not None and len(nominal) > 1 else None
-        )
-        executed = traj.body_pose[:, 0, :3] if len(traj) > 1 else None
-        explored = None
-        if edges:
-            explored = [(_lift(world, e.path, 0.08), e.outcome) for e in edges if len(e.path) > 1]
-        write_usd(
-            out / ("trajectory.usda" if usda else "trajectory.usd"),
-            heights=t.heightfield.heights,
-            spacing=t.spacing,
-            mu=t.mu_grid(),
-            rate_hz=record_rate_hz(world.scene.simulation),
-            body_names=list(BODY_NAMES),
-            body_shapes=world.vehicle.body_shapes(),
-            body_pose=traj.body_pose,
-            nominal_path=nominal_xyz,
-            executed_path=executed,
-            explored_edges=explored,
-            usda=usda,
-        )
-    if plot:
-        try:
-            from ..io.plot import plot_plan
-
-            s = world.scene
-            plot_plan(
-                out / "plan.png",
-                heights=t.heightfield.heights,
-                spacing=t.spacing,
-                mu=t.mu_grid(),
-                keep_out_mask=t.keep_out,
-                edges=[(e.path, e.outcome) for e in (edges or [])],
-                executed_xy=traj.body_pose[:, 0, :2] if len(traj) else None,
-                start=s.start,
-                goal=s.goal,
-                goal_tolerance_m=s.goal_tolerance[0],
-                title=title,
-            )
-        except ImportError as e:
-            print(f"warp-rover: {e}; plan.json and the USD are still written", file=sys.stderr)
-
-
-def run_plan(
-    world, out: Path, *, physics: bool = True, usda=False, usd=True, plot=True, quiet=False
-) -> int:
-    from ..io.documents import plan_doc
-    from ..planning.search import Planner
-
-    start = world.settled_state(world.scene.start)
-    planner = Planner(world, physics=physics, quiet=quiet)
-    result = planner.run(start)
-    result.stats["physics"] = physics
-    doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
-    write_json(out / "plan.json", doc)
-    traj = result.validation.trajectory if result.validation is not None else None
-    nominal = sample_segments(result.segments, 0.1) if result.segments else None
-    title = (
-        f"{world.scene.name}: {result.status}, "
-        f"{'validated' if result.validated else 'not validated'}, "
-        f"cost {doc['cost'] if doc['cost'] is not None else float('nan'):.1f} s, "
-        f"{result.stats['wall_s']['total']:.0f} s wall, physics {'on' if physics else 'off'}"
-    )
-    if traj is None:
-        traj = Trajectory.at_rest(start)
-    write_visuals(
-        world,
-        out,
-        traj,
-        nominal,
-        usda=usda,
-        usd=usd,
-        plot=plot,
-        edges=result.edges,
-        title=title,
-        quiet=quiet,
-    )
-    if not quiet:
-        s = result.stats
-        print(
-            f"{world.scene.name}: {result.status}, validated {result.validated}, "
-            f"cost {doc['cost']}, "
-            f"goal error {doc['goal_error']['position_m']} m; {s['expansions']} expansions, "
-            f"{s['rollouts']} rollouts in {s['batches']} batches, {s['wall_s']['total']:.1f} s "
-            f"({s['wall_s']['physics']:.1f} s physics) -> {out}",
-            file=sys.stderr,
-        )
-    return 0 if result.status == "found" else 1
