@@ -1,0 +1,186 @@
+"""Batch summary: one row per query, and ``summary.csv`` / ``summary.json``.
+
+A row is built from a query's plan.json (:func:`row_from_plan`), from a failure the
+worker pool records (:func:`row`: ``crashed`` or ``timeout``), or read back on resume
+(:func:`resumed_row`): a query is skipped when its folder holds a plan.json whose
+``scene.sha256`` and ``query`` block (name, start, goal, physics) match. The ``query``
+block is added to plan.json after every output of the query is written, so it also marks
+the query as complete: an interrupted query is planned again.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+from pathlib import Path
+
+from ..io.atomic import atomic_path, write_json
+from ..kernels.types import Outcome
+from .queries import CSV_COLUMNS, BatchJob
+
+__all__ = [
+    "FAILURE_REASONS",
+    "BatchResult",
+    "resumed_row",
+    "row",
+    "row_from_plan",
+    "write_summary",
+]
+
+#: Edge outcomes that fail (DESIGN.md, plan.json ``edges``); one summary.csv column each.
+FAILURE_REASONS = tuple(
+    o.label
+    for o in sorted(
+        set(Outcome) - {Outcome.RUNNING, Outcome.OK}, key=lambda o: (o != Outcome.GEOMETRY, o)
+    )
+)
+#: Worlds a worker keeps loaded; each holds a whole terrain model, so keep this small.
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """Rows of the summary (see ``summary.json``), in job order, and the batch wall time."""
+
+    rows: list[dict]
+    wall_s: float
+    summary_csv: Path
+    summary_json: Path
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every query found a plan, else 1."""
+        return 0 if all(r["exit_code"] == 0 for r in self.rows) else 1
+
+
+def row(job: BatchJob, physics: bool, out_dir: Path, **kw) -> dict:
+    """A summary row of ``job`` with every key, the unknown ones None; ``kw`` sets some
+    (a failure: ``status`` and ``exit_code`` "crashed" or "timeout", ``wall_s`` [s],
+    ``message``)."""
+    out = {
+        "scene": job.scene,
+        "query": job.query,
+        "status": None,
+        "validated": None,
+        "cost": None,
+        "exit_code": None,
+        "wall_s": None,
+        "expansions": None,
+        "rollouts": None,
+        "batches": None,
+        "rollouts_failed": {},
+        "resumed": False,
+        "message": "",
+        "start": list(job.start),
+        "goal": list(job.goal),
+        "physics": physics,
+        "scene_sha256": job.scene_sha256,
+        "out": str(job.out(out_dir)),
+    }
+    out.update(kw)
+    return out
+
+
+def row_from_plan(job: BatchJob, doc: dict, physics: bool, out_dir: Path, **kw) -> dict:
+    """The summary row of a query from its plan.json document ``doc``."""
+    stats = doc.get("stats", {})
+    status = doc.get("status")
+    return row(
+        job,
+        physics,
+        out_dir,
+        status=status,
+        validated=doc.get("validated"),
+        cost=doc.get("cost"),
+        exit_code=0 if status == "found" else 1,
+        wall_s=stats.get("wall_s", {}).get("total"),
+        expansions=stats.get("expansions"),
+        rollouts=stats.get("rollouts"),
+        batches=stats.get("batches"),
+        rollouts_failed=dict(stats.get("rollouts_failed", {})),
+        message=str(stats.get("reason", "")),
+        **kw,
+    )
+
+
+def resumed_row(job: BatchJob, physics: bool, out_dir: Path) -> dict | None:
+    """The row of a query already complete in ``out_dir`` (``resumed`` true): its
+    plan.json is readable and its ``scene.sha256`` and ``query`` block match; else None."""
+    try:
+        doc = json.loads((job.out(out_dir) / "plan.json").read_text(encoding="utf-8"))
+        q = doc["query"]
+        same = (
+            doc["scene"]["sha256"] == job.scene_sha256
+            and q["name"] == job.query
+            and q["physics"] == physics
+            and all(
+                math.isclose(a, b, rel_tol=0, abs_tol=1e-9)
+                for a, b in zip([*q["start"], *q["goal"]], [*job.start, *job.goal])
+            )
+            and len(q["start"]) == len(q["goal"]) == 3
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return row_from_plan(job, doc, physics, out_dir, resumed=True) if same else None
+
+
+def _csv_value(v):
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return v
+
+
+def write_summary(rows: list[dict], out_dir: Path, wall_s: float) -> tuple[Path, Path]:
+    """summary.json (the rows as they are) and summary.csv (one column per failure
+    reason, poses split into columns), both written atomically."""
+    out_dir = Path(out_dir)
+    counts = {
+        "queries": len(rows),
+        "found": sum(r["exit_code"] == 0 for r in rows),
+        "not_found": sum(r["exit_code"] == 1 for r in rows),
+        "crashed": sum(r["exit_code"] == "crashed" for r in rows),
+        "timeout": sum(r["exit_code"] == "timeout" for r in rows),
+        "resumed": sum(bool(r["resumed"]) for r in rows),
+    }
+    json_path = write_json(
+        out_dir / "summary.json", {**counts, "wall_s": round(wall_s, 3), "rows": rows}
+    )
+    extra = sorted({k for r in rows for k in r["rollouts_failed"]} - set(FAILURE_REASONS))
+    reasons = [*FAILURE_REASONS, *extra]
+    head = [
+        "scene",
+        "query",
+        "status",
+        "validated",
+        "cost",
+        "exit_code",
+        "wall_s",
+        "expansions",
+        "rollouts",
+        "batches",
+        *(f"failed_{k}" for k in reasons),
+        "resumed",
+        "message",
+        *CSV_COLUMNS[1:],
+        "physics",
+        "scene_sha256",
+        "out",
+    ]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for r in rows:
+        flat = {k: v for k, v in r.items() if k not in ("rollouts_failed", "start", "goal")}
+        flat.update({f"failed_{k}": r["rollouts_failed"].get(k, 0) for k in reasons})
+        flat.update(zip(CSV_COLUMNS[1:], [*r["start"], *r["goal"]]))
+        w.writerow([_csv_value(flat[k]) for k in head])
+    csv_path = out_dir / "summary.csv"
+    with atomic_path(csv_path) as tmp:
+        tmp.write_text(buf.getvalue(), encoding="utf-8")
+    return csv_path, json_path
