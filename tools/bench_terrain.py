@@ -3,7 +3,7 @@
     python tools/bench_terrain.py            # 1e4, 1e5 and 1e6 particles
     python tools/bench_terrain.py --quick    # small sizes, a CI smoke run
 
-See ``warp_rover.bench.measure_terrain`` for what is measured.
+See ``warp_rover.bench.terrain.measure_terrain`` for what is measured.
 """
 
 from __future__ import annotations
@@ -21,12 +21,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", default="cpu", help="Warp device (default: cpu)")
     parser.add_argument("--seed", type=int, default=0, help="corridor placement seed")
     args = parser.parse_args(argv)
-    # Before Warp initialises: keep its banner off stdout (``quiet`` in older Warp,
-    # ``log_level`` in newer ones).
-    wp.config.quiet = True
-    if hasattr(wp, "LOG_WARNING"):
+    # Before Warp initialises: keep its banner off stdout, which holds the JSON.
+    if wp.config.log_level < wp.LOG_WARNING:
         wp.config.log_level = wp.LOG_WARNING
-    from warp_rover.bench import measure_terrain
+    from warp_rover.bench.terrain import measure_terrain
 
     result = measure_terrain(args.quick, device=args.device, seed=args.seed)
     json.dump(result, sys.stdout, indent=2)
