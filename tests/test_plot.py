@@ -97,9 +97,15 @@ def test_plot_plan_legend_lists_only_present_outcomes(tmp_path, monkeypatch):
 
 
 def test_plot_plan_without_optional_layers(tmp_path):
-    """No keep-out mask, no edges and no executed path still give a valid PNG."""
+    """No keep-out mask, no edges and no executed path still give a valid PNG of the
+    same size as the full plot, not a blank image."""
     kwargs = plan_kwargs() | {"keep_out_mask": None, "edges": [], "executed_xy": None}
-    png_size(plot_plan(tmp_path / "bare.png", **kwargs).read_bytes())
+    out = plot_plan(tmp_path / "bare.png", **kwargs)
+    width, height = png_size(out.read_bytes())
+    assert width >= 800 and height >= 500
+    import matplotlib.image
+
+    assert matplotlib.image.imread(out)[..., :3].std() > 0.05
 
 
 def test_plot_simulation_writes_a_png(tmp_path):

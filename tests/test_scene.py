@@ -6,7 +6,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -566,18 +565,21 @@ def test_bad_dem_content(tmp_path, text, key, expected):
     assert "\n" not in str(info.value)
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root reads any file")
+@pytest.mark.skipif(not Path("/proc/self/mem").is_file(), reason="needs Linux /proc")
 def test_unreadable_dem(tmp_path):
-    """A DEM file without read permission is a SceneError on terrain.dem.path."""
+    """A DEM file that exists but cannot be read is a SceneError on terrain.dem.path when
+    the terrain is built. After the scene is loaded, the file is replaced by a link to
+    /proc/self/mem: a regular file whose first bytes no process can read (EIO, for root
+    too, where a file without read permission would still be readable, so this runs in
+    root CI). Before loading, the link would not do: the loader resolves the path."""
     dem = write_dem(tmp_path)
-    dem.chmod(0)
-    try:
-        scene = load_scene(write_scene(tmp_path, _dem_scene('path = "dem.npy"')))
-        with pytest.raises(SceneError) as info:
-            build_heightfield(scene)
-        assert info.value.key == "terrain.dem.path"
-    finally:
-        dem.chmod(0o644)
+    scene = load_scene(write_scene(tmp_path, _dem_scene('path = "dem.npy"')))
+    dem.unlink()
+    dem.symlink_to("/proc/self/mem")
+    with pytest.raises(SceneError) as info:
+        build_heightfield(scene)
+    assert info.value.key == "terrain.dem.path"
+    assert info.value.expected.startswith("a readable .npy array")
 
 
 @pytest.mark.parametrize(
@@ -613,8 +615,7 @@ def test_bundled_scenes_resolve_by_name(tmp_path, monkeypatch):
     """Every bundled scene loads by its bare name from any working directory, and is
     named after its file."""
     names = bundled_scene_names()
-    if not names:
-        pytest.skip("no bundled scenes in warp_rover/scenes yet")
+    assert "flat" in names
     monkeypatch.chdir(tmp_path)
     shared = Path(__file__).resolve().parents[2] / "shared" / "terrain"
     for name in names:
