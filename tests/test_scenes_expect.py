@@ -1,0 +1,33 @@
+"""Bundled scenes as runnable examples: planned as a user plans them, each checked against
+its own ``[expect]`` table (``warp_rover.scene.expect.check_expectations``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from warp_rover.scene import load_scene
+from warp_rover.scene.expect import check_expectations
+
+
+def test_flat_plans_and_meets_its_expect_table(tmp_path):
+    """``warp-rover plan flat --out DIR``, default settings, in a process of its own
+    (``python -m warp_rover.cli`` runs the console script's ``main`` with the Python under
+    test): exit code 0, the default outputs (plan.json, trajectory.usd, plan.png) written,
+    and the plan meets every entry of flat's ``[expect]`` table (status found, validated)."""
+    scene = load_scene("flat")
+    assert scene.expect, "flat has an [expect] table, or this test checks nothing"
+    out = tmp_path / "flat"
+    proc = subprocess.run(
+        [sys.executable, "-m", "warp_rover.cli", "plan", "flat", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert {"plan.json", "trajectory.usd", "plan.png"} <= {p.name for p in out.iterdir()}
+    plan = json.loads((out / "plan.json").read_text(encoding="utf-8"))
+    assert plan["scene"]["sha256"] == scene.sha256
+    assert check_expectations(scene, plan) == []
