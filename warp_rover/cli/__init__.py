@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]
 
 
 def _cmd_terrain(args) -> int:
@@ -107,6 +107,7 @@ def _cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``warp-rover`` and its subcommands; building it imports no Warp."""
     p = argparse.ArgumentParser(
         prog="warp-rover",
         description="Physics-in-the-loop motion planning for a six-wheeled off-road rover.",
@@ -176,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``warp-rover`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
