@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]
 
 
 def _cmd_terrain(args) -> int:
@@ -45,7 +45,7 @@ def _check_device(args):
 
 
 def _cmd_simulate(args) -> int:
-    from .commands import parse_program, run_simulate
+    from .simulate import parse_program, run_simulate
 
     program = parse_program(args.program)
     if args.duration is not None and not (0 < args.duration <= 3600):
@@ -65,7 +65,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_plan(args) -> int:
-    from .commands import run_plan
+    from .plan import run_plan
 
     _check_device(args)
     world = _world(args)
@@ -107,6 +107,7 @@ def _cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``warp-rover`` and its subcommands; building it imports no Warp."""
     p = argparse.ArgumentParser(
         prog="warp-rover",
         description="Physics-in-the-loop motion planning for a six-wheeled off-road rover.",
@@ -176,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``warp-rover`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
