@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .device import init_warp
 from .scene import Scene, load_scene
 from .sim.simulator import Simulator
 from .sim.types import RolloutSpec
@@ -39,6 +40,7 @@ class World:
         threads: int | None = None,
         roll_locked: bool = False,
     ):
+        init_warp(device)  # before any array: quiet on a CPU machine
         self.scene = scene
         self.device = device
         self.terrain: TerrainModel = build_terrain(scene, device=device)
