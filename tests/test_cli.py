@@ -27,9 +27,12 @@ TERRAIN_KEYS = {
     "covering_max_error_m",
     "mu_range",
     "connector_count",
+    "height_datum_m",
 }
 # Keys terrain.json writes beyond DESIGN.md today; a new one must be added here on purpose.
 EXTRA_TERRAIN_KEYS = {"envelope_max_error_m", "sphere_radius_m", "particle_mass_kg"}
+# DESIGN.md's datum keys that a georeferenced DEM (or a mesh) adds.
+OPTIONAL_TERRAIN_KEYS = {"source_origin_m", "source_crs"}
 
 SLOPE_DEG, SLOPE_DIRECTION_DEG = 8.0, 30.0
 PLANE = f"""\

@@ -50,6 +50,7 @@ def run_plan(
     planner = Planner(world, physics=physics, quiet=quiet)
     result = planner.run(start)
     doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
+    doc.update(world.terrain.heightfield.datum.as_dict())  # where the plan lies on the map
     write_json(out / "plan.json", doc)
     traj = result.validation.trajectory if result.validation is not None else None
     nominal = sample_segments(result.segments, 0.1) if result.segments else None

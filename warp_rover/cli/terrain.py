@@ -16,7 +16,8 @@ __all__ = ["run_terrain", "terrain_summary"]
 
 
 def terrain_summary(scene: Scene, model: TerrainModel) -> dict:
-    """The ``terrain.json`` document of DESIGN.md (plus the envelope error)."""
+    """The ``terrain.json`` document of DESIGN.md (plus the envelope error), with the
+    terrain's datum keys."""
     hf = model.heightfield
     return {
         "scene": scene.name,
@@ -31,6 +32,7 @@ def terrain_summary(scene: Scene, model: TerrainModel) -> dict:
         "particle_mass_kg": model.particle_mass,
         "mu_range": [float(model.mu.min()), float(model.mu.max())],
         "connector_count": model.connector_count,
+        **hf.datum.as_dict(),
     }
 
 

@@ -8,10 +8,11 @@ the same interpolant inside kernels.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from .datum import HeightDatum
 from .interp import bicubic
 
 __all__ = ["HeightField"]
@@ -26,16 +27,30 @@ class HeightField:
             column i at x = origin_x + i·spacing (row 0 is the south edge).
         spacing: grid spacing [m].
         origin: (x, y) [m] of sample (0, 0); the scene's south-west corner is (0, 0).
+        datum: where z = 0 and (0, 0) lie on the terrain's source (DEM shift, crop
+            corner, CRS).
+        friction: friction coefficient the source itself gives at each sample (a USD
+            mesh's ``friction`` primvar), shape (ny, nx); None: the scene's
+            ``default_mu``. The scene's ``[[friction]]`` patches are painted over it.
     """
 
     heights: np.ndarray
     spacing: float
     origin: tuple[float, float] = (0.0, 0.0)
+    datum: HeightDatum = field(default_factory=HeightDatum)
+    friction: np.ndarray | None = None
 
     def __post_init__(self):
         self.heights = np.ascontiguousarray(self.heights, dtype=np.float64)
         if self.heights.ndim != 2 or min(self.heights.shape) < 2:
             raise ValueError("heights must be a 2-D grid of at least 2 x 2")
+        if self.friction is not None:
+            self.friction = np.ascontiguousarray(self.friction, dtype=np.float64)
+            if self.friction.shape != self.heights.shape:
+                raise ValueError(
+                    f"friction shape {self.friction.shape} differs from heights "
+                    f"{self.heights.shape}"
+                )
 
     @property
     def shape(self) -> tuple[int, int]:

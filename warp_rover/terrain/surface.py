@@ -1,7 +1,8 @@
 """Build the scene's ``HeightField`` from its terrain source and features.
 
 Sources: ``plane``, ``procedural`` (fractal hills, rocks, ditches), ``dem`` (npy + JSON
-sidecar, GeoTIFF, 16-bit PNG) and ``mesh`` (OBJ/PLY/STL/GLB, ray-cast by Warp). Every
+sidecar, GeoTIFF, 16-bit PNG), ``mesh`` (OBJ/PLY/STL/GLB, ray-cast by Warp) and ``usd``
+(a UsdGeom.Mesh, ray-cast the same way, with its ``friction`` primvar). Every
 source is sampled at the particle spacing over the scene extent, with the crop's (or the
 map's) south-west corner at (0, 0). Procedural output depends only on the seed.
 """
@@ -13,6 +14,7 @@ import math
 import numpy as np
 
 from ..scene import Feature, Scene
+from .datum import HeightDatum
 from .heightfield import HeightField
 
 __all__ = ["build_heightfield", "grid_shape"]
@@ -108,38 +110,71 @@ def apply_features(features, x, y, z):
 
 
 def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
-    """Sample the scene's terrain source at the particle spacing."""
+    """Sample the scene's terrain source at the particle spacing.
+
+    The result carries the source's :class:`~warp_rover.terrain.datum.HeightDatum` (a
+    DEM's height shift, crop corner and CRS; a mesh's south-west corner) and, for a USD
+    mesh with a ``friction`` primvar, the source's friction at every node.
+    """
     t = scene.terrain
     s = t.spacing
+    datum = HeightDatum()
+    friction = None
     if t.source in ("plane", "procedural"):
         ny, nx = grid_shape(t.size, s)
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
         z = _plane(scene, x, y) if t.source == "plane" else _procedural(scene, x, y)
     elif t.source == "dem":
-        from .sources.dem import dem_extent, read_dem, resample_dem
+        z, datum = _dem(scene)
+        ny, nx = z.shape
+        x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
+    elif t.source == "usd":
+        from .sources.usd import usd_heightfield
 
-        d = t.dem
-        grid, cell = read_dem(
-            d.path,
-            cell_size=d.cell_size or None,
-            height_scale=d.height_scale or None,
-            height_offset=d.height_offset,
-            scene_file=scene.file,
-            key="terrain.dem",
+        z, friction, _, corner = usd_heightfield(
+            t.usd.path, s, prim=t.usd.prim, scene_file=scene.file, key="terrain.usd", device=device
         )
-        crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
-        z = resample_dem(grid, cell, crop, s, scene_file=scene.file, key="terrain.dem.crop")
-        if d.relative:
-            z = z - float(z.min())
+        datum = HeightDatum(source_origin_m=corner)
         ny, nx = z.shape
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
     else:
         from .sources.mesh import mesh_heightfield
 
-        z, _, _ = mesh_heightfield(
+        z, _, corner = mesh_heightfield(
             t.mesh.path, s, scene_file=scene.file, key="terrain.mesh", device=device
         )
+        datum = HeightDatum(source_origin_m=corner)
         ny, nx = z.shape
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
     z = apply_features(t.features, x, y, np.asarray(z, dtype=np.float64))
-    return HeightField(z, s)
+    return HeightField(z, s, datum=datum, friction=friction)
+
+
+def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
+    """The DEM crop's heights (shifted when ``relative``) and its datum."""
+    from .sources.dem import dem_extent, read_dem, resample_dem
+    from .sources.georef import crop_origin, read_georeference
+
+    d = scene.terrain.dem
+    grid, cell = read_dem(
+        d.path,
+        cell_size=d.cell_size or None,
+        height_scale=d.height_scale or None,
+        height_offset=d.height_offset,
+        scene_file=scene.file,
+        key="terrain.dem",
+    )
+    crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
+    z = resample_dem(
+        grid, cell, crop, scene.terrain.spacing, scene_file=scene.file, key="terrain.dem.crop"
+    )
+    shift = float(z.min()) if d.relative else 0.0
+    if shift:
+        z = z - shift
+    geo = read_georeference(d.path, grid.shape[0], scene_file=scene.file, key="terrain.dem")
+    datum = HeightDatum(
+        height_datum_m=shift,
+        source_origin_m=crop_origin(geo, cell, crop),
+        source_crs=geo.crs if geo is not None else None,
+    )
+    return z, datum
