@@ -36,12 +36,9 @@ def _world(args):
 
 
 def _check_device(args):
-    import warp as wp
+    from ..device import check_device
 
-    if args.device != "cpu" and not wp.is_cuda_available():
-        raise InputError(
-            f"--device: expected cpu here, no CUDA device is available ({args.device!r})"
-        )
+    check_device(args.device)
 
 
 def _cmd_simulate(args) -> int:
@@ -78,6 +75,13 @@ def _cmd_plan(args) -> int:
         plot=not args.no_plot,
         quiet=args.quiet,
     )
+
+
+def _cmd_scene(args) -> int:
+    from .scene import run_scene
+
+    _check_device(args)
+    return run_scene(_world(args), Path(args.out), usda=args.usda, quiet=args.quiet)
 
 
 def _cmd_batch(args) -> int:
@@ -145,6 +149,15 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--program", required=True, help="hold | drive:V,OMEGA,SECONDS | path:FILE")
     si.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     si.set_defaults(func=_cmd_simulate)
+
+    sc = sub.add_parser("scene", help="write the scene as scene.usd, for review before planning")
+    sc.add_argument("scene", help="scene file or bundled scene name")
+    sc.add_argument("--out", default="out", help="output folder (default: out)")
+    sc.add_argument("--device", default="cpu", help="Warp device: cpu or cuda")
+    sc.add_argument("--seed", type=int, default=None, help="override the terrain seed")
+    sc.add_argument("--usda", action="store_true", help="write text USD (scene.usda)")
+    sc.add_argument("--quiet", action="store_true", help="no summary line on stderr")
+    sc.set_defaults(func=_cmd_scene)
 
     from ..batch import add_arguments as add_batch_arguments
 

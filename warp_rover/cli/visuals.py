@@ -21,7 +21,13 @@ if TYPE_CHECKING:
     from ..planning import EdgeRecord
     from ..world import World
 
-__all__ = ["write_simulation_plot", "write_visuals"]
+__all__ = ["stage_layer_data", "write_simulation_plot", "write_visuals"]
+
+
+def stage_layer_data(world: World) -> dict:
+    """The USD stages' ``customLayerData``: the scene's name and the terrain's datum keys
+    (``height_datum_m``, and ``source_origin_m`` / ``source_crs`` when known)."""
+    return {"scene": world.scene.name, **world.terrain.heightfield.datum.as_dict()}
 
 
 def write_simulation_plot(path: Path, traj: Trajectory, title: str) -> None:
@@ -96,6 +102,7 @@ def write_visuals(
             executed_path=executed,
             explored_edges=explored,
             usda=usda,
+            layer_data=stage_layer_data(world),
         )
     if plot:
         try:

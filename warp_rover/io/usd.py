@@ -37,7 +37,13 @@ __all__ = [
     "FRICTION_COLOR_STOPS",
     "MAX_TERRAIN_VERTICES",
     "OUTCOME_COLORS",
+    "author_body_geom",
+    "author_curves",
+    "author_terrain",
+    "check_usd_path",
+    "export_stage",
     "friction_colors",
+    "new_stage",
     "terrain_stride",
     "write_usd",
 ]
@@ -138,7 +144,17 @@ def _vec3f_array(a: np.ndarray) -> Vt.Vec3fArray:
     return Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(a, dtype=np.float32))
 
 
-def _author_terrain(stage, heights, spacing, origin, mu) -> None:
+def author_terrain(stage, heights, spacing, origin, mu, path: str = "/World/Terrain") -> None:
+    """The heightfield as a Mesh at ``path``: quads over the (decimated) samples, Z up,
+    ``displayColor`` by friction and a per-vertex ``primvars:friction`` (μ itself).
+
+    Args:
+        heights: surface heights [m], shape (ny, nx), sample [j, i] at
+            (origin[0] + i·spacing, origin[1] + j·spacing).
+        spacing: sample spacing [m].
+        origin: (x, y) [m] of sample [0, 0].
+        mu: friction coefficient per sample, shape (ny, nx).
+    """
     ny, nx = heights.shape
     stride = terrain_stride(ny, nx)
     jj = _decimated_indices(ny, stride)
@@ -156,7 +172,7 @@ def _author_terrain(stage, heights, spacing, origin, mu) -> None:
     v = np.arange(my * mx, dtype=np.int32).reshape(my, mx)
     quads = np.stack([v[:-1, :-1], v[:-1, 1:], v[1:, 1:], v[1:, :-1]], axis=-1).reshape(-1)
 
-    mesh = UsdGeom.Mesh.Define(stage, "/World/Terrain")
+    mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(_vec3f_array(points))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray(len(quads) // 4, 4))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads))
@@ -171,7 +187,9 @@ def _author_terrain(stage, heights, spacing, origin, mu) -> None:
     ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m.ravel(), dtype=np.float32)))
 
 
-def _author_body_geom(stage, path: str, shape: dict, name: str) -> None:
+def author_body_geom(stage, path: str, shape: dict, name: str) -> None:
+    """A body's shape at ``path``: a unit Cube scaled to ``{"kind": "box", "size": [sx, sy,
+    sz]}`` [m], or a Cylinder ``{"kind": "cylinder", "radius", "height", "axis"}`` [m]."""
     kind = shape.get("kind")
     if kind == "box":
         size = np.asarray(shape.get("size", ()), dtype=np.float64)
@@ -227,11 +245,12 @@ def _author_bodies(stage, body_names, body_shapes, body_pose) -> None:
             o_attr.Set(
                 Gf.Quatf(float(qw), Gf.Vec3f(float(qx), float(qy), float(qz))), Usd.TimeCode(k)
             )
-        _author_body_geom(stage, f"/World/Rover/{name}/Geom", shape, name)
+        author_body_geom(stage, f"/World/Rover/{name}/Geom", shape, name)
 
 
-def _author_curves(stage, path, curves, colors, width) -> None:
-    """Linear BasisCurves, one curve per array in ``curves``, coloured per curve."""
+def author_curves(stage, path, curves, colors, width) -> None:
+    """Linear BasisCurves, one curve per array in ``curves`` ((n, 3) points [m]), coloured
+    per curve (``colors``: one RGB for all, or one per curve), ``width`` [m] wide."""
     points = np.concatenate(curves, axis=0)
     bc = UsdGeom.BasisCurves.Define(stage, path)
     bc.CreateTypeAttr(UsdGeom.Tokens.linear)
@@ -261,6 +280,75 @@ def _author_particles(stage, particles, radius, max_points) -> None:
     )
 
 
+def new_stage(
+    *, rate_hz: float | None = None, frame_count: int = 1, layer_data: dict | None = None
+) -> Usd.Stage:
+    """An in-memory stage with this project's conventions: Z up, ``metersPerUnit`` 1,
+    default prim ``/World`` (an Xform); with ``rate_hz`` [Hz], time codes per second and
+    frames per second = the rate and time codes 0 .. ``frame_count`` - 1. ``layer_data``
+    goes to the root layer's ``customLayerData`` (the terrain's datum keys)."""
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    if rate_hz is not None:
+        stage.SetTimeCodesPerSecond(rate_hz)
+        stage.SetFramesPerSecond(rate_hz)
+        stage.SetStartTimeCode(0)
+        stage.SetEndTimeCode(frame_count - 1)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    if layer_data:
+        stage.GetRootLayer().customLayerData = _layer_values(layer_data)
+    return stage
+
+
+def _layer_values(data: dict) -> dict:
+    """``customLayerData`` values USD can hold: lists of numbers as double arrays."""
+    out = {}
+    for k, v in data.items():
+        if isinstance(v, (list, tuple)):
+            out[k] = Vt.DoubleArray([float(x) for x in v])
+        elif isinstance(v, bool) or v is None:
+            continue
+        elif isinstance(v, (int, float)):
+            out[k] = float(v)
+        else:
+            out[k] = str(v)
+    return out
+
+
+def check_usd_path(path: Path, usda: bool) -> str:
+    """The lower-case suffix of ``path`` after checking it against ``usda``.
+
+    Raises:
+        ValueError: a suffix other than .usd/.usda/.usdc, or one that contradicts ``usda``.
+    """
+    suffix = path.suffix.lower()
+    if suffix not in (".usd", ".usda", ".usdc"):
+        raise ValueError(f"{path}: suffix must be .usd, .usda or .usdc")
+    if (suffix == ".usda" and not usda) or (suffix == ".usdc" and usda):
+        raise ValueError(f"{path}: suffix {suffix} contradicts usda={usda}")
+    return suffix
+
+
+def export_stage(stage: Usd.Stage, path: str | os.PathLike, *, usda: bool = False) -> Path:
+    """Export ``stage``'s root layer to ``path`` atomically (see :func:`check_usd_path`):
+    usdc for .usd, or usda text with ``usda``. Returns the final path."""
+    path = Path(path)
+    suffix = check_usd_path(path, usda)
+    # Sdf picks the file format from the suffix, which the temporary file keeps.
+    args = {"format": "usda" if usda else "usdc"} if suffix == ".usd" else {}
+    with atomic_path(path, suffix=suffix) as tmp:
+        if not stage.GetRootLayer().Export(str(tmp), "", args):
+            raise OSError(f"{path}: USD export failed")
+    # A layer of this path already open in this process would otherwise keep serving the
+    # old content to Usd.Stage.Open.
+    layer = Sdf.Layer.Find(str(path))
+    if layer is not None:
+        layer.Reload(force=True)
+    return path
+
+
 def _build_stage(
     *,
     heights,
@@ -277,31 +365,24 @@ def _build_stage(
     particle_radius,
     max_points,
     explored_edges,
+    layer_data,
 ) -> Usd.Stage:
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(rate_hz)
-    stage.SetFramesPerSecond(rate_hz)
-    stage.SetStartTimeCode(0)
-    stage.SetEndTimeCode(body_pose.shape[0] - 1)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
+    stage = new_stage(rate_hz=rate_hz, frame_count=body_pose.shape[0], layer_data=layer_data)
 
-    _author_terrain(stage, heights, spacing, origin, mu)
+    author_terrain(stage, heights, spacing, origin, mu)
     _author_bodies(stage, body_names, body_shapes, body_pose)
     for path, curve, color in (
         ("/World/NominalPath", nominal_path, _NOMINAL_COLOR),
         ("/World/ExecutedPath", executed_path, _EXECUTED_COLOR),
     ):
         if curve is not None and len(curve) >= 2:
-            _author_curves(stage, path, [curve], [color], _PATH_WIDTH_M)
+            author_curves(stage, path, [curve], [color], _PATH_WIDTH_M)
     if particles is not None and len(particles) > 0:
         _author_particles(stage, particles, particle_radius, max_points)
     if explored_edges:
         kept = [(pts, outcome) for pts, outcome in explored_edges if len(pts) >= 2]
         if kept:
-            _author_curves(
+            author_curves(
                 stage,
                 "/World/Explored",
                 [pts for pts, _ in kept],
@@ -329,6 +410,7 @@ def write_usd(
     max_points: int = 20000,
     explored_edges: list[tuple[np.ndarray, str]] | None = None,
     usda: bool = False,
+    layer_data: dict | None = None,
 ) -> Path:
     """Write the trajectory stage to ``path``, atomically, and return the final path.
 
@@ -357,17 +439,15 @@ def write_usd(
         explored_edges: ``(points (n, 3) [m], outcome)`` per tried edge, outcome a key of
             :data:`OUTCOME_COLORS`; edges with fewer than 2 points are skipped.
         usda: write the text format instead of the binary crate format.
+        layer_data: the root layer's ``customLayerData`` (the terrain's datum keys:
+            numbers, strings, lists of numbers).
 
     Raises:
         ValueError: inconsistent shapes, non-finite values, bad names, shapes or outcomes,
             or a suffix that contradicts ``usda``. Nothing is written then.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".usd", ".usda", ".usdc"):
-        raise ValueError(f"{path}: suffix must be .usd, .usda or .usdc")
-    if (suffix == ".usda" and not usda) or (suffix == ".usdc" and usda):
-        raise ValueError(f"{path}: suffix {suffix} contradicts usda={usda}")
+    check_usd_path(path, usda)
 
     heights = np.asarray(heights, dtype=np.float64)
     mu = np.asarray(mu, dtype=np.float64)
@@ -431,16 +511,6 @@ def write_usd(
         particle_radius=float(particle_radius),
         max_points=int(max_points),
         explored_edges=edges,
+        layer_data=layer_data,
     )
-
-    # Sdf picks the file format from the suffix, which the temporary file keeps.
-    args = {"format": "usda" if usda else "usdc"} if suffix == ".usd" else {}
-    with atomic_path(path, suffix=suffix) as tmp:
-        if not stage.GetRootLayer().Export(str(tmp), "", args):
-            raise OSError(f"{path}: USD export failed")
-    # A layer of this path already open in this process would otherwise keep serving the
-    # old content to Usd.Stage.Open.
-    layer = Sdf.Layer.Find(str(path))
-    if layer is not None:
-        layer.Reload(force=True)
-    return path
+    return export_stage(stage, path, usda=usda)
