@@ -11,6 +11,7 @@ from .schema import (
     ProceduralSpec,
     Scene,
     TerrainSpec,
+    UsdSpec,
 )
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "ProceduralSpec",
     "Scene",
     "TerrainSpec",
+    "UsdSpec",
     "bundled_scene_names",
     "load_scene",
     "parse_scene",

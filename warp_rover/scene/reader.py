@@ -23,6 +23,7 @@ from .schema import (
     MESH_KEYS,
     SHAPES,
     SOURCES,
+    USD_KEYS,
     DemSpec,
     Feature,
     MeshSpec,
@@ -31,6 +32,7 @@ from .schema import (
     ProceduralSpec,
     Scene,
     TerrainSpec,
+    UsdSpec,
 )
 
 if sys.version_info >= (3, 11):
@@ -285,11 +287,21 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
         else:
             mr.used.update(k for k in mr.table if k in MESH_KEYS)
         mr.done()
+    usd = None
+    if r.has("usd") or source == "usd":
+        ur = r.sub("usd")
+        if source == "usd":
+            usd = UsdSpec(path=_resolve(base_dir, ur, "path"), prim=ur.string("prim", None))
+            if usd.prim is not None and not usd.prim.startswith("/"):
+                raise ur.err("prim", "an absolute prim path like /World/Terrain", usd.prim)
+        else:
+            ur.used.update(k for k in ur.table if k in USD_KEYS)
+        ur.done()
     soil = _read_params(r.sub("soil"), SoilParams())
     features = tuple(_read_feature(f) for f in r.tables("features"))
     r.done()
     return TerrainSpec(
-        source, size, spacing, seed, default_mu, procedural, plane, dem, mesh, soil, features
+        source, size, spacing, seed, default_mu, procedural, plane, dem, mesh, soil, features, usd
     )
 
 

@@ -19,6 +19,7 @@ __all__ = [
     "MESH_KEYS",
     "SHAPES",
     "SOURCES",
+    "USD_KEYS",
     "DemSpec",
     "Feature",
     "MeshSpec",
@@ -27,15 +28,17 @@ __all__ = [
     "ProceduralSpec",
     "Scene",
     "TerrainSpec",
+    "UsdSpec",
 ]
 
-SOURCES = ("plane", "procedural", "dem", "mesh")
+SOURCES = ("plane", "procedural", "dem", "mesh", "usd")
 SHAPES = ("circle", "polygon", "rectangle")
 FEATURE_KINDS = ("bump", "ditch", "step")
-# Keys of [terrain.dem] and [terrain.mesh]. A table for a source that is not selected is
-# kept (so a scene can switch source by one line) but its keys are still checked.
+# Keys of [terrain.dem], [terrain.mesh] and [terrain.usd]. A table for a source that is not
+# selected is kept (so a scene can switch source by one line) but its keys are still checked.
 DEM_KEYS = ("path", "cell_size", "crop", "height_scale", "height_offset", "relative")
 MESH_KEYS = ("path",)
+USD_KEYS = ("path", "prim")
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,9 @@ class PlaneSpec:
 
 @dataclass(frozen=True)
 class DemSpec:
+    """A DEM raster. ``relative``: shift heights so the crop's lowest point is z = 0 (the
+    shift is kept as the terrain's ``height_datum_m``)."""
+
     path: Path = Path()
     cell_size: float = 0.0
     crop: tuple[float, float, float, float] | None = None
@@ -115,6 +121,15 @@ class DemSpec:
 @dataclass(frozen=True)
 class MeshSpec:
     path: Path = Path()
+
+
+@dataclass(frozen=True)
+class UsdSpec:
+    """A ``UsdGeom.Mesh`` in a USD stage; ``prim`` is its absolute path (None: the first
+    Mesh of the stage)."""
+
+    path: Path = Path()
+    prim: str | None = None
 
 
 @dataclass(frozen=True)
@@ -130,6 +145,7 @@ class TerrainSpec:
     mesh: MeshSpec | None
     soil: SoilParams
     features: tuple[Feature, ...]
+    usd: UsdSpec | None = None
 
 
 @dataclass(frozen=True)

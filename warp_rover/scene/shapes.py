@@ -41,10 +41,11 @@ def patch_contains(patch: Patch, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return _in_polygon(np.asarray(patch.points, dtype=np.float64), x, y)
 
 
-def friction_map(default_mu: float, patches, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """μ at the points (x, y): ``default_mu`` overwritten by each patch in order (later
-    patches win)."""
-    mu = np.full(np.broadcast(x, y).shape, float(default_mu))
+def friction_map(default_mu, patches, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """μ at the points (x, y): ``default_mu`` (a number, or an array of the points' shape:
+    a source's own friction) overwritten by each patch in order (later patches win)."""
+    shape = np.broadcast(x, y).shape
+    mu = np.array(np.broadcast_to(np.asarray(default_mu, dtype=np.float64), shape))
     for p in patches:
         mu[patch_contains(p, x, y)] = p.mu
     return mu

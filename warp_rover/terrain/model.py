@@ -230,7 +230,10 @@ def build_terrain(scene: Scene, hf: HeightField | None = None, *, device: str = 
     n = hf.node_normals()
     surface = np.stack([x, y, z], axis=-1)
     rest_q = (surface - r * n).reshape(-1, 3)
-    mu = friction_map(t.default_mu, scene.friction, x, y).ravel()
+    # The source's own friction (a USD mesh's primvar) replaces default_mu; the scene's
+    # patches are painted over either (later entries win).
+    base = hf.friction if hf.friction is not None else t.default_mu
+    mu = friction_map(base, scene.friction, x, y).ravel()
     keep = keep_out_mask(scene.keep_out, x, y)
     model = TerrainModel(
         heightfield=hf,

@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warp_rover.device import init_warp
 from warp_rover.errors import SceneError
 from warp_rover.kernels import raycast
 from warp_rover.terrain.sources.dem import sample_count
 
-__all__ = ["MAX_MISS_FRACTION", "fill_misses", "mesh_heightfield"]
+__all__ = ["MAX_MISS_FRACTION", "fill_misses", "mesh_heightfield", "sample_mesh"]
 
 MAX_MISS_FRACTION = 0.005
 """Largest fraction of rays that may miss the mesh before it is refused (holes, a ragged
@@ -100,15 +101,69 @@ def mesh_heightfield(
     key: str = "terrain.mesh",
     device: str = "cpu",
 ) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
-    """Sample a terrain mesh's top surface as a south-up heightfield.
+    """Sample a terrain mesh file's top surface as a south-up heightfield.
 
     Args:
         path: OBJ, PLY, STL or GLB file, coordinates in metres, +z up.
+        spacing, size, device: as for :func:`sample_mesh`.
+        scene_file: scene file named in errors (the mesh's own path when empty).
+        key: dotted key of the mesh table; errors name ``{key}.path``.
+
+    Returns:
+        (heights, (width, height), (x_min, y_min)) as :func:`sample_mesh` returns them.
+
+    Raises:
+        SceneError: missing or unreadable file, unknown extension, no faces, and the
+            errors of :func:`sample_mesh`.
+    """
+    path = Path(path)
+    where = scene_file or str(path)
+    spacing = _check_spacing(spacing, where)
+    vertices, faces = _load(path, where, key)
+    return sample_mesh(
+        vertices,
+        faces,
+        spacing,
+        size=size,
+        scene_file=where,
+        key=key,
+        label=str(path),
+        device=device,
+    )
+
+
+def _check_spacing(spacing, where: str) -> float:
+    try:
+        spacing = float(spacing)
+    except (TypeError, ValueError):
+        raise SceneError(where, _SPACING_KEY, "a positive spacing [m]", got=spacing) from None
+    if not math.isfinite(spacing) or spacing <= 0.0:
+        raise SceneError(where, _SPACING_KEY, "a positive spacing [m]", got=spacing)
+    return spacing
+
+
+def sample_mesh(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    spacing: float,
+    *,
+    size: tuple[float, float] | None = None,
+    scene_file: str = "",
+    key: str = "terrain.mesh",
+    label: str = "the mesh",
+    device: str = "cpu",
+) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
+    """Sample the top surface of a triangle mesh as a south-up heightfield, by ray casts.
+
+    Args:
+        vertices: vertex positions [m], +z up, shape (V, 3), finite.
+        faces: triangles as vertex indices, shape (T, 3).
         spacing: sample spacing [m].
         size: (width, height) [m] to sample from the south-west corner of the mesh's XY
             bounding box; the whole box when None. Must fit inside the box.
-        scene_file: scene file named in errors (the mesh's own path when empty).
-        key: dotted key of the mesh table; errors name ``{key}.path``.
+        scene_file: scene file named in errors.
+        key: dotted key of the source's table; errors name ``{key}.path``.
+        label: how errors name the mesh (its file).
         device: Warp device for the BVH and the ray casts ("cpu", "cuda:0", ...).
 
     Returns:
@@ -122,25 +177,19 @@ def mesh_heightfield(
         (:func:`fill_misses`).
 
     Raises:
-        SceneError: missing or unreadable file, unknown extension, no faces, a flat or
-            degenerate XY box, ``size`` outside the box, more than 0.5 % of rays missing.
+        SceneError: a flat or degenerate XY box, ``size`` outside the box, more than
+            0.5 % of rays missing.
     """
-    path = Path(path)
-    where = scene_file or str(path)
-    try:
-        spacing = float(spacing)
-    except (TypeError, ValueError):
-        raise SceneError(where, _SPACING_KEY, "a positive spacing [m]", got=spacing) from None
-    if not math.isfinite(spacing) or spacing <= 0.0:
-        raise SceneError(where, _SPACING_KEY, "a positive spacing [m]", got=spacing)
-
-    vertices, faces = _load(path, where, key)
+    where = scene_file or label
+    spacing = _check_spacing(spacing, where)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
     lo = vertices.min(axis=0)
     hi = vertices.max(axis=0)
     box_w, box_h = float(hi[0] - lo[0]), float(hi[1] - lo[1])
     if box_w <= 0.0 or box_h <= 0.0:
         raise SceneError(
-            where, f"{key}.path", f"a mesh with a 2-D XY extent in {path}", got=(box_w, box_h)
+            where, f"{key}.path", f"a mesh with a 2-D XY extent in {label}", got=(box_w, box_h)
         )
     if size is None:
         width, height = box_w, box_h
@@ -169,6 +218,7 @@ def mesh_heightfield(
     z_top = relief + margin
     inset = 1e-5 * max(box_w, box_h)
 
+    init_warp(device)
     with wp.ScopedDevice(device):
         mesh = wp.Mesh(
             points=wp.array(local, dtype=wp.vec3),
@@ -191,7 +241,7 @@ def mesh_heightfield(
             where,
             f"{key}.path",
             f"a mesh covering its XY box (at most {MAX_MISS_FRACTION:.1%} of the vertical rays "
-            f"missing) in {path}",
+            f"missing) in {label}",
             got=f"{misses} of {hit.size} rays missed",
         )
     heights = local_heights.astype(np.float64)
