@@ -31,8 +31,6 @@ TERRAIN_KEYS = {
 }
 # Keys terrain.json writes beyond DESIGN.md today; a new one must be added here on purpose.
 EXTRA_TERRAIN_KEYS = {"envelope_max_error_m", "sphere_radius_m", "particle_mass_kg"}
-# DESIGN.md's datum keys that a georeferenced DEM (or a mesh) adds.
-OPTIONAL_TERRAIN_KEYS = {"source_origin_m", "source_crs"}
 
 SLOPE_DEG, SLOPE_DIRECTION_DEG = 8.0, 30.0
 PLANE = f"""\
@@ -153,6 +151,8 @@ def test_terrain_plane_outputs(tmp_path, capsys):
     np.testing.assert_allclose(heights, expected, atol=1e-5)
     assert doc["height_range_m"] == pytest.approx([0.0, float(expected.max())], abs=1e-5)
     assert doc["mu_range"] == pytest.approx([0.3, 0.8])
+    assert doc["height_datum_m"] == 0.0  # nothing shifted, no source map: no other key
+    assert "source_origin_m" not in doc and "source_crs" not in doc
 
 
 def test_terrain_procedural_outputs(tmp_path, capsys):
