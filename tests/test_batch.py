@@ -1,6 +1,8 @@
-"""Batch planning (``warp_rover.batch``, ``warp-rover batch``, ``tools/batch_plan.py``):
-parallel workers, the summary, resume, crashes and timeouts recorded per query, and bad
-query files refused with exit code 2 before anything is written."""
+"""Batch planning (``warp_rover.batch``, ``warp-rover batch``, ``tools/batch_plan.py``) on
+an embedded Dask LocalCluster: the summary, resume (also after an interrupted batch),
+crashes and timeouts recorded per query, and bad input refused with exit code 2 before
+anything is written. The real ``dask scheduler`` / ``dask worker`` test is in
+test_batch_cluster.py."""
 
 from __future__ import annotations
 
@@ -72,11 +74,13 @@ def read_csv(path: Path) -> list[dict]:
 
 
 def test_batch_csv_physics_off_summary_and_resume(tmp_path, capsys):
-    """Three CSV queries on two workers, physics off: the two reachable goals are found
-    and validated by simulation, the goal inside the keep-out zone gets no plan (exit 1);
-    each query's folder holds its plan.json (with the query it answers), USD and PNG; the
-    summary CSV and JSON agree. A second run resumes every query without planning, and a
-    query whose plan.json lacks its completion mark is planned again, alone."""
+    """Three CSV queries on a LocalCluster of two workers, physics off: the two reachable
+    goals are found and validated by simulation, the goal inside the keep-out zone gets
+    no plan (exit 1); each query's folder holds exactly its plan.json (with the query it
+    answers), USD and PNG, written by the client from what the workers returned; the
+    summary CSV and JSON agree and count one attempt per query. A second run resumes
+    every query without starting a cluster, and a query whose plan.json lacks its
+    completion mark is planned again, alone."""
     scene = write(tmp_path, "plane.toml", SCENE)
     queries = write(tmp_path, "queries.csv", QUERIES)
     out = tmp_path / "out"
@@ -107,7 +111,12 @@ def test_batch_csv_physics_off_summary_and_resume(tmp_path, capsys):
             "goal": r["goal"],
             "physics": False,
         }
-        assert (folder / "trajectory.usd").is_file() and (folder / "plan.png").is_file()
+        assert sorted(p.name for p in folder.iterdir()) == [
+            "plan.json",
+            "plan.png",
+            "trajectory.usd",
+        ]
+        assert r["attempts"] == 1
     assert rows["offset"]["goal"] == [7.0, 4.0, 15.0]
 
     table = read_csv(out / "summary.csv")
@@ -141,7 +150,7 @@ def test_batch_csv_physics_off_summary_and_resume(tmp_path, capsys):
     elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert rc == 1 and elapsed < 5.0, elapsed
-    assert "3 resumed, 0 to plan" in err
+    assert "3 resumed, 0 to plan on no worker" in err
     again = json.loads((out / "summary.json").read_text())["rows"]
     assert all(r["resumed"] for r in again)
     assert [(r["status"], r["cost"]) for r in again] == [
@@ -157,7 +166,7 @@ def test_batch_csv_physics_off_summary_and_resume(tmp_path, capsys):
     third = run_batch(
         scene, out, queries=queries, workers=2, physics=False, usd=False, plot=False, progress=log
     )
-    assert "2 resumed, 1 to plan on 1 worker(s)" in log.getvalue()
+    assert "2 resumed, 1 to plan on 1 local worker(s)" in log.getvalue()
     assert [r["resumed"] for r in third.rows] == [True, True, False]
     assert "query" in json.loads(plan.read_text())
 
@@ -192,9 +201,9 @@ def test_batch_physics_on_json_query(tmp_path):
 
 
 def test_batch_crashed_query_does_not_stop_the_others(tmp_path):
-    """A scene file corrupted after the batch was prepared makes its query raise in the
-    worker: it is recorded as crashed, with the error and a traceback file, while the
-    query of the intact scene completes."""
+    """A scene file corrupted after the batch was prepared fails its query when the
+    client packs the scene: it is recorded as crashed, with the error and a traceback
+    file, while the query of the intact scene completes."""
     folder = tmp_path / "scenes"
     write(folder, "good.toml", SCENE)
     bad = write(folder, "bad.toml", SCENE)
@@ -216,36 +225,39 @@ def test_batch_crashed_query_does_not_stop_the_others(tmp_path):
     assert [t["exit_code"] for t in table] == ["crashed", "0"]
 
 
-def test_batch_timeout_kills_and_replaces_the_worker(tmp_path):
-    """On one worker, a physics-on query that plans for seconds exceeds a 1 s planning
-    timeout: it is recorded as a timeout, its worker is killed, and a fresh worker answers
-    the next query (an unreachable goal, decided before any rollout). A worker that takes
-    too long to load the scene's models times out in that phase."""
-    scene = write(tmp_path, "plane.toml", SCENE)
-    queries = write(
-        tmp_path, "q.csv", f"{HEADER}\nslow,2.5,3.0,0,7.5,3.0,0\nkeep-out,2.5,3.0,0,8.5,1.0,0\n"
+def test_batch_timeout_restarts_the_worker(tmp_path):
+    """On one worker, a query whose scene gives the planner a 0.1 s wall budget but
+    settles the rover for 10 simulated seconds first (about 0.5 s of wall time on a CPU)
+    is still running at twice its budget: it is recorded as a timeout and its worker is
+    restarted, and the restarted worker answers the next scene's query (an unreachable
+    goal, decided before any rollout). A worker that takes too long to load a scene's
+    models times out in that phase."""
+    folder = tmp_path / "scenes"
+    slow = SCENE.replace("max_wall_s = 20.0", "max_wall_s = 0.1").replace(
+        "settle_s = 0.2", "settle_s = 10.0"
     )
+    write(folder, "a-slow.toml", slow)
+    fast = SCENE.replace("pose = [7.5, 3.0, 0.0]", "pose = [8.5, 1.0, 0.0]")
+    write(folder, "b-keep-out.toml", fast)
     result = run_batch(
-        scene,
-        tmp_path / "out",
-        queries=queries,
-        workers=1,
-        timeout_s=1.0,
-        physics=True,
-        usd=False,
-        plot=False,
-        progress=None,
+        folder, tmp_path / "out", workers=1, physics=True, usd=False, plot=False, progress=None
     )
-    slow, ko = result.rows
-    assert slow["exit_code"] == slow["status"] == "timeout", slow
-    assert "planning took longer than 1 s" in slow["message"]
-    assert 1.0 <= slow["wall_s"] < 3.0
+    slow_row, ko = result.rows
+    assert slow_row["exit_code"] == slow_row["status"] == "timeout", slow_row
+    assert "planning took longer than 0.2 s (twice the planner's wall budget)" in (
+        slow_row["message"]
+    )
+    assert 0.2 <= slow_row["wall_s"] < 30.0
+    assert not (tmp_path / "out" / "a-slow" / "default" / "plan.json").exists()
     assert ko["exit_code"] == 1 and ko["status"] in ("no_path", "budget_exhausted"), ko
 
     # Loading the models has its own limit (a cold kernel compile must not eat the
     # planning time); a tiny one stops the worker before it has imported Warp.
+    queries = write(
+        tmp_path, "q.csv", f"{HEADER}\none,2.5,3.0,0,7.5,3.0,0\ntwo,2.5,3.0,0,8.5,1.0,0\n"
+    )
     result = run_batch(
-        scene,
+        folder / "b-keep-out.toml",
         tmp_path / "out2",
         queries=queries,
         workers=1,

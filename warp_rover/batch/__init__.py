@@ -1,4 +1,4 @@
-"""Batch planning: many start/goal queries over one or more scenes, in parallel processes.
+"""Batch planning: many start/goal queries over one or more scenes, on Dask distributed.
 
 ``run_batch`` plans every query of a batch and writes each query's outputs (plan.json,
 trajectory.usd, plan.png, as ``warp-rover plan`` does) under ``out_dir/<scene>/<query>/``,
@@ -10,10 +10,13 @@ The parts, in the order a batch runs them:
   and validated into :class:`BatchJob` s before anything is written;
 - :mod:`~warp_rover.batch.summary`: one row per query, resume (a query whose plan.json
   is complete and matches is not planned again), summary.csv and summary.json;
-- :mod:`~warp_rover.batch.workers`: the pool of worker processes, with a time limit per
-  query and per scene load; a query that hangs or crashes costs that query only;
+- :mod:`~warp_rover.batch.cluster`: the Dask cluster (an embedded LocalCluster, or an
+  existing scheduler), time limits, crash retries and worker restarts;
+- :mod:`~warp_rover.batch.bundle`: a scene and its data files, packed for a worker that
+  shares no filesystem with the client;
 - :mod:`~warp_rover.batch.job`: what a worker does for one query;
-- :mod:`~warp_rover.batch.progress`: the progress lines on stderr.
+- :mod:`~warp_rover.batch.outputs`: the client writing a query's returned files;
+- :mod:`~warp_rover.batch.progress`: the progress bar on stderr.
 
 With more than one worker each simulator runs on one host thread, so that the processes
 do not oversubscribe the cores.
@@ -34,7 +37,6 @@ from .job import JobOptions
 from .progress import Progress
 from .queries import CSV_COLUMNS, BatchJob, prepare_batch, read_queries
 from .summary import BatchResult, resumed_row, write_summary
-from .workers import run_pool
 
 __all__ = [
     "CSV_COLUMNS",
@@ -50,7 +52,14 @@ __all__ = [
 ]
 
 
-def _validate_options(workers, timeout_s, load_timeout_s=None, label=lambda k: k) -> None:
+def _validate_options(
+    workers,
+    timeout_s,
+    load_timeout_s=None,
+    scheduler=None,
+    scheduler_file=None,
+    label=lambda k: k,
+) -> None:
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
@@ -67,6 +76,16 @@ def _validate_options(workers, timeout_s, load_timeout_s=None, label=lambda k: k
         raise InputError(
             f"{label('load_timeout')}: expected a number of seconds > 0, got {load_timeout_s!r}"
         )
+    if scheduler is not None and scheduler_file is not None:
+        raise InputError(
+            f"{label('scheduler')}: expected either a scheduler address or a scheduler file, "
+            "not both"
+        )
+    if workers is not None and (scheduler is not None or scheduler_file is not None):
+        raise InputError(
+            f"{label('workers')}: expected only with the embedded cluster (an existing "
+            "cluster has the workers it was started with)"
+        )
 
 
 def run_jobs(
@@ -74,6 +93,8 @@ def run_jobs(
     out_dir: str | Path,
     *,
     workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | Path | None = None,
     timeout_s: float | None = None,
     load_timeout_s: float | None = 600.0,
     physics: bool = True,
@@ -86,15 +107,25 @@ def run_jobs(
     """Plan prepared jobs (see :func:`prepare_batch`) and write the summary.
 
     Args:
-        workers: worker processes (default ``os.cpu_count()``, never more than the jobs
-            to run). With more than one, each worker's simulator runs on 1 thread.
-        timeout_s: wall-clock limit [s] on planning one query; None: no limit.
+        workers: processes of the embedded Dask LocalCluster, one thread each (default
+            ``os.cpu_count()``, never more than the jobs to run).
+        scheduler: address of an existing Dask scheduler (``tcp://HOST:8786``) instead.
+        scheduler_file: or the JSON file ``dask scheduler --scheduler-file`` wrote.
+        timeout_s: the planner's wall budget per query [s] (default: each scene's
+            ``planner.max_wall_s``); a query still running at twice that has its worker
+            restarted and is recorded ``timeout``.
         load_timeout_s: wall-clock limit [s] on loading a scene's models in a worker
             (process start-up and kernel compilation included); None: no limit.
         resume: skip the queries whose plan.json is complete and matches.
-        progress: a text stream for progress lines, "stderr" (the default), or None.
+        progress: a text stream for progress, "stderr" (the default), or None.
+
+    Raises:
+        InputError: bad options, or a scheduler that cannot be reached; nothing is
+            written then.
     """
-    _validate_options(workers, timeout_s, load_timeout_s)
+    from .cluster import connect, run_cluster
+
+    _validate_options(workers, timeout_s, load_timeout_s, scheduler, scheduler_file)
     stream = sys.stderr if progress == "stderr" else progress
     out_dir = Path(out_dir)
     t0 = time.monotonic()
@@ -106,16 +137,20 @@ def run_jobs(
             todo.append((i, job))
         else:
             rows[i] = row
-    n = min(workers or os.cpu_count() or 1, len(todo))
     prog = Progress(stream, len(jobs), len(todo), len(jobs) - len(todo))
     scene_count = len({j.scene for j in jobs})
+    conn = None
+    if todo:
+        external = scheduler is not None or scheduler_file is not None
+        n = None if external else min(workers or os.cpu_count() or 1, len(todo))
+        conn = connect(workers=n, scheduler=scheduler, scheduler_file=scheduler_file)
+    where = "no worker"
+    if conn is not None:
+        kind = "local" if conn.cluster is not None else "Dask cluster"
+        where = f"{conn.worker_count} {kind} worker(s) at {conn.address}"
     prog.say(
         f"batch: {len(jobs)} queries over {scene_count} scene(s), "
-        f"{len(jobs) - len(todo)} resumed, {len(todo)} to plan on {n} worker(s) "
-        f"-> {out_dir}"
-    )
-    options = JobOptions(
-        physics=physics, usd=usd, plot=plot, device=device, threads=1 if n > 1 else None
+        f"{len(jobs) - len(todo)} resumed, {len(todo)} to plan on {where} -> {out_dir}"
     )
     last_write = [0.0]
 
@@ -127,21 +162,34 @@ def run_jobs(
             write_summary([r for r in rows if r is not None], out_dir, time.monotonic() - t0)
             last_write[0] = time.monotonic()
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if todo:
-        try:
-            run_pool(
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if conn is not None:
+            options = JobOptions(
+                physics=physics,
+                usd=usd,
+                plot=plot,
+                device=device,
+                threads=1 if conn.worker_count > 1 else None,
+                wall_budget_s=timeout_s,
+            )
+            run_cluster(
                 todo,
                 out_dir,
                 options,
-                workers=n,
-                timeout_s=timeout_s,
+                conn,
                 load_timeout_s=load_timeout_s,
                 on_row=on_row,
+                say=prog.say,
             )
-        except BaseException:  # Ctrl-C: keep the summary of the queries that finished
-            write_summary([r for r in rows if r is not None], out_dir, time.monotonic() - t0)
-            raise
+    except BaseException:  # Ctrl-C: keep the summary of the queries that finished
+        prog.close()
+        write_summary([r for r in rows if r is not None], out_dir, time.monotonic() - t0)
+        raise
+    finally:
+        if conn is not None:
+            conn.close()
+    prog.close()
     done = [r for r in rows if r is not None]
     wall = time.monotonic() - t0
     csv_path, json_path = write_summary(done, out_dir, wall)
@@ -159,6 +207,8 @@ def run_batch(
     *,
     queries: str | Path | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_file: str | Path | None = None,
     timeout_s: float | None = None,
     load_timeout_s: float | None = 600.0,
     physics: bool = True,
@@ -172,12 +222,14 @@ def run_batch(
 
     Bad input raises :class:`~warp_rover.errors.InputError` before anything is written.
     """
-    _validate_options(workers, timeout_s, load_timeout_s)
+    _validate_options(workers, timeout_s, load_timeout_s, scheduler, scheduler_file)
     jobs = prepare_batch(inputs, queries=queries)
     return run_jobs(
         jobs,
         out_dir,
         workers=workers,
+        scheduler=scheduler,
+        scheduler_file=scheduler_file,
         timeout_s=timeout_s,
         load_timeout_s=load_timeout_s,
         physics=physics,
@@ -202,13 +254,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument(
-        "--workers", type=int, default=None, help="worker processes (default: the CPU count)"
+        "--workers",
+        type=int,
+        default=None,
+        help="processes of the embedded Dask cluster, one thread each (default: the CPU count)",
+    )
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="plan on an existing Dask cluster: its scheduler's address, tcp://HOST:8786",
+    )
+    where.add_argument(
+        "--scheduler-file",
+        default=None,
+        metavar="FILE",
+        help="or the JSON file written by 'dask scheduler --scheduler-file FILE'",
     )
     p.add_argument(
         "--timeout",
         type=float,
         default=None,
-        help="seconds to plan one query (default: no limit)",
+        help="the planner's wall budget per query in seconds (default: the scene's "
+        "planner.max_wall_s); at twice that the worker is restarted and the query "
+        "recorded as a timeout",
     )
     p.add_argument(
         "--load-timeout",
@@ -234,21 +304,25 @@ def run_from_args(args: argparse.Namespace) -> int:
     """Run a batch from parsed :func:`add_arguments` options: exit code 0 when every query
     found a plan, 1 otherwise; bad input raises InputError."""
     _validate_options(
-        args.workers, args.timeout, args.load_timeout, label=lambda k: "--" + k.replace("_", "-")
+        args.workers,
+        args.timeout,
+        args.load_timeout,
+        args.scheduler,
+        args.scheduler_file,
+        label=lambda k: "--" + k.replace("_", "-"),
     )
-    if args.device != "cpu":
-        import warp as wp
+    if args.device != "cpu" and args.scheduler is None and args.scheduler_file is None:
+        from ..device import check_device  # an existing cluster's workers have their own
 
-        if not wp.is_cuda_available():
-            raise InputError(
-                f"--device: expected cpu here, no CUDA device is available ({args.device!r})"
-            )
+        check_device(args.device)
     try:
         result = run_batch(
             args.input,
             Path(args.out),
             queries=args.queries,
             workers=args.workers,
+            scheduler=args.scheduler,
+            scheduler_file=args.scheduler_file,
             timeout_s=args.timeout,
             load_timeout_s=args.load_timeout,
             physics=args.physics == "on",

@@ -1,56 +1,59 @@
-"""One batch query, planned inside a worker process: the scene's models, kept warm across
-queries, then ``run_plan`` and the completion mark.
+"""One batch query, planned inside a Dask worker: :func:`plan_query`.
 
-This is what a worker does, whoever schedules it (:mod:`warp_rover.batch.workers`
-today). A worker keeps a small cache of :class:`~warp_rover.world.World` objects, keyed
-by the scene file's sha256 and path, so a query of a scene it has loaded before skips
-building the models. An exception leaves that scene's World out of the cache: its state
-may be half-updated.
+This is what a worker does, whoever schedules it. It unpacks the query's
+:class:`~warp_rover.batch.bundle.SceneBundle`, takes the scene's
+:class:`~warp_rover.world.World` from a small per-process cache (so the second query of a
+scene skips building the models, and Warp's kernels stay loaded), plans with
+:func:`warp_rover.api.plan`, writes the outputs into a private temporary folder, and
+returns their bytes: the client writes them under ``--out``, so workers need no shared
+filesystem. plan.json carries the ``query`` block (what it answers, the completion mark
+of resume).
+
+The worker announces each phase on the Dask event topic :data:`TOPIC` (``start``: the
+query began on this worker, loading; ``planning``: its World is ready), which the
+client's time limits and crash accounting follow. Queries run one at a time per process
+(a lock), even on a worker with several threads: a World is not thread-safe.
+
+An exception is returned, not raised (``{"error", "traceback"}``): it costs that query
+only, and that scene's World leaves the cache (its state may be half-updated).
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import json
-import math
+import os
+import tempfile
+import threading
 import traceback
 from collections import OrderedDict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import InputError
-from ..io.atomic import atomic_path, write_json
-from ..scene import load_scene
+from .bundle import SceneBundle, local_scene
 from .queries import BatchJob
-from .summary import row_from_plan
 
 if TYPE_CHECKING:
     from ..world import World
 
-__all__ = [
-    "WORLD_CACHE_SIZE",
-    "JobOptions",
-    "forget_world",
-    "load_world",
-    "plan_job",
-    "record_crash",
-    "scene_key",
-]
+__all__ = ["TOPIC", "WORLD_CACHE_SIZE", "JobOptions", "forget_worlds", "plan_query", "token"]
 
 #: Worlds a worker keeps loaded; each holds a whole terrain model, so keep this small.
 WORLD_CACHE_SIZE = 2
+#: The Dask event topic of the workers' phase announcements.
+TOPIC = "warp-rover-batch"
 
 
 @dataclasses.dataclass(frozen=True)
 class JobOptions:
-    """How every query of a batch is planned (picklable: sent to each worker).
+    """How every query of a batch is planned (sent to each worker).
 
     Attributes:
         physics: plan with physics rollouts (False: the geometric-only ablation).
         usd, plot: also write trajectory.usd and plan.png.
         device: Warp device.
         threads: host threads of each simulator (None: the scene's setting).
+        wall_budget_s: the planner's wall-clock budget per query [s] (None: each
+            scene's ``planner.max_wall_s``).
     """
 
     physics: bool = True
@@ -58,95 +61,91 @@ class JobOptions:
     plot: bool = True
     device: str = "cpu"
     threads: int | None = None
+    wall_budget_s: float | None = None
 
 
 # Worker-process state: the scenes' models, kept warm across queries (least recently
-# used last out). Only ever touched inside a worker process.
-_WORLDS: OrderedDict[tuple[str, str], World] = OrderedDict()
+# used out first). Only ever touched under _LOCK.
+_WORLDS: OrderedDict[str, World] = OrderedDict()
+_LOCK = threading.Lock()
 
 
-def scene_key(job: BatchJob) -> tuple[str, str]:
-    """The key of a job's scene in a worker's World cache: (sha256, file)."""
-    return (job.scene_sha256, job.scene_file)
+def token(job: BatchJob) -> str:
+    """The query's name in events and logs: ``scene/query`` (unique in a batch)."""
+    return f"{job.scene}/{job.query}"
 
 
-def load_world(job: BatchJob, options: JobOptions) -> World:
-    """The World of ``job``'s scene: from the cache, or built (and cached).
+def _announce(event: str, job: BatchJob) -> None:
+    """Log ``event`` on :data:`TOPIC` when running in a Dask worker (else nothing)."""
+    try:
+        from distributed import get_worker
 
-    Raises:
-        InputError: the scene file changed since the batch was prepared.
-        SceneError: the scene file no longer loads.
-    """
-    from ..world import World
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return
+    worker.log_event(
+        TOPIC, {"event": event, "query": token(job), "worker": worker.address, "pid": os.getpid()}
+    )
 
-    key = scene_key(job)
+
+def _key(bundle: SceneBundle, options: JobOptions) -> str:
+    return f"{bundle.digest}:{options.device}:{options.threads}"
+
+
+def _world(bundle: SceneBundle, options: JobOptions) -> World:
+    from ..api import build_world
+
+    key = _key(bundle, options)
     if key in _WORLDS:
         _WORLDS.move_to_end(key)
         return _WORLDS[key]
-    scene = load_scene(job.scene_file)
-    if scene.sha256 != job.scene_sha256:
-        raise InputError(
-            f"{job.scene_file}: expected the scene file as it was when the batch "
-            "was prepared (it has changed since)"
-        )
-    world = World(scene, device=options.device, threads=options.threads)
+    world = build_world(local_scene(bundle), device=options.device, threads=options.threads)
     _WORLDS[key] = world
     while len(_WORLDS) > WORLD_CACHE_SIZE:
         _WORLDS.popitem(last=False)
     return world
 
 
-def forget_world(job: BatchJob) -> None:
-    """Drop ``job``'s scene from the cache (after an exception: rebuild it next time)."""
-    _WORLDS.pop(scene_key(job), None)
+def forget_worlds() -> None:
+    """Empty this process's World cache."""
+    with _LOCK:
+        _WORLDS.clear()
 
 
-def plan_job(world: World, job: BatchJob, out_dir: Path, options: JobOptions) -> dict:
-    """Plan ``job`` on ``world`` with the job's start and goal; write its outputs under
-    ``job.out(out_dir)``, then the ``query`` block of plan.json; return its summary row.
+def _plan_files(world: World, job: BatchJob, options: JobOptions) -> dict[str, bytes]:
+    from ..api import plan
 
-    Raises:
-        InputError: the start lies outside the map.
-    """
-    from ..cli.plan import run_plan
-
-    def rad(p):
-        return (p[0], p[1], math.radians(p[2]))
-
-    x, y = job.start[:2]
-    if not world.terrain.heightfield.contains(x, y):
-        w, h = world.terrain.heightfield.size
-        raise InputError(
-            f"{job.scene_file}: query {job.query!r}: start: expected a pose "
-            f"inside the map (0 <= x <= {w:g}, 0 <= y <= {h:g}), got [{x}, {y}]"
-        )
-    # The models do not depend on the start and goal: share them, swap the scene.
-    query_world = copy.copy(world)
-    query_world.scene = dataclasses.replace(world.scene, start=rad(job.start), goal=rad(job.goal))
-    out = job.out(out_dir)
-    run_plan(
-        query_world,
-        out,
+    p = plan(
+        world,
+        job.start,
+        job.goal,
         physics=options.physics,
-        usd=options.usd,
-        plot=options.plot,
-        quiet=True,
+        wall_budget_s=options.wall_budget_s,
+        name=job.query,
     )
-    plan_path = out / "plan.json"
-    doc = json.loads(plan_path.read_text(encoding="utf-8"))
-    doc["query"] = job.identity(options.physics)  # last write: marks the query complete
-    write_json(plan_path, doc)
-    (out / "error.txt").unlink(missing_ok=True)
-    return row_from_plan(job, doc, options.physics, out_dir)
+    p.doc["query"] = job.identity(options.physics)  # marks the query complete on resume
+    with tempfile.TemporaryDirectory(prefix="warp-rover-query-") as tmp:
+        p.write(tmp, usd=options.usd, plot=options.plot)
+        return {f.name: f.read_bytes() for f in sorted(Path(tmp).iterdir()) if f.is_file()}
 
 
-def record_crash(job: BatchJob, out_dir: Path, exc: BaseException) -> str:
-    """Write the traceback of ``exc`` (the exception being handled) to the query's
-    error.txt, best effort, and return the one-line message for its summary row."""
-    message = " ".join(f"{type(exc).__name__}: {exc}".split())[:500]
-    try:
-        with atomic_path(job.out(out_dir) / "error.txt") as tmp:
-            tmp.write_text(traceback.format_exc(), encoding="utf-8")
-    except OSError:
-        pass
-    return message
+def plan_query(bundle: SceneBundle, job: BatchJob, options: JobOptions) -> dict:
+    """Plan ``job`` on its scene and return its outputs.
+
+    Returns:
+        ``{"files": {name: bytes}}`` (plan.json, trajectory.usd, plan.png as written), or
+        ``{"error": one line, "traceback": text}`` when planning raised.
+    """
+    with _LOCK:
+        _announce("start", job)
+        try:
+            world = _world(bundle, options)
+            _announce("planning", job)
+            return {"files": _plan_files(world, job, options)}
+        except Exception as e:
+            _WORLDS.pop(_key(bundle, options), None)  # a half-updated World must not serve
+
+            return {
+                "error": " ".join(f"{type(e).__name__}: {e}".split())[:500],
+                "traceback": traceback.format_exc(),
+            }

@@ -1,4 +1,9 @@
-"""Progress lines of a batch on a text stream: done, failed, the query that ended, ETA."""
+"""Progress of a batch on a text stream: done, failed, the query that ended, ETA.
+
+On a terminal it is one bar redrawn in place (``batch [#####-----] 12/40 done, 1
+failed | scene/query: found, 8.1 s | ETA 0:03:10``); elsewhere (a log file, a pipe) one
+line per query that ends, so logs stay readable.
+"""
 
 from __future__ import annotations
 
@@ -7,17 +12,21 @@ from typing import TextIO
 
 __all__ = ["Progress"]
 
+_BAR_WIDTH = 24
+
 
 def _fmt_s(s: float) -> str:
+    if s != s:  # nothing planned yet
+        return "-:--:--"
     s = round(s)
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
 class Progress:
-    """Counts the queries of a batch as they end and prints a line for each.
+    """Counts the queries of a batch as they end and shows them.
 
     Args:
-        stream: where the lines go; None: nowhere (the counts are still kept).
+        stream: where the progress goes; None: nowhere (the counts are still kept).
         total: queries in the batch.
         to_run: queries to plan (the others were resumed).
         resumed: queries resumed, counted as done from the start.
@@ -29,25 +38,54 @@ class Progress:
         self.new = 0
         self.failed = 0
         self.t0 = time.monotonic()
+        isatty = getattr(stream, "isatty", None)
+        self.bar = bool(stream is not None and isatty is not None and isatty())
+        self._last = ""
 
     def say(self, text: str) -> None:
-        """Print one line, flushed."""
-        if self.stream is not None:
-            print(text, file=self.stream, flush=True)
+        """Print one line, flushed (above the bar on a terminal)."""
+        if self.stream is None:
+            return
+        if self.bar:
+            self.stream.write("\r\x1b[K")
+        print(text, file=self.stream, flush=True)
+        if self.bar and self._last:
+            self._draw(self._last)
+
+    def eta_s(self) -> float:
+        """Seconds left, assuming the queries left take as long as those planned so far."""
+        if not self.new:
+            return float("nan")
+        return (time.monotonic() - self.t0) / self.new * (self.to_run - self.new)
 
     def record(self, row: dict) -> None:
-        """Count a query that ended with summary row ``row`` and print its line; the ETA
-        [h:mm:ss] assumes the queries left take as long as those planned so far."""
+        """Count a query that ended with summary row ``row`` and show it."""
         self.done += 1
         self.new += 1
         self.failed += row["exit_code"] != 0
         if self.stream is None:
             return
-        left = self.to_run - self.new
-        eta = (time.monotonic() - self.t0) / self.new * left
         what = row["status"] if row["exit_code"] not in ("crashed", "timeout") else row["exit_code"]
         wall = f", {row['wall_s']:.1f} s" if row["wall_s"] is not None else ""
-        self.say(
-            f"batch: {self.done}/{self.total} done, {self.failed} failed | "
-            f"{row['scene']}/{row['query']}: {what}{wall} | ETA {_fmt_s(eta)}"
+        text = (
+            f"{self.done}/{self.total} done, {self.failed} failed | "
+            f"{row['scene']}/{row['query']}: {what}{wall} | ETA {_fmt_s(self.eta_s())}"
         )
+        if self.bar:
+            self._last = text
+            self._draw(text)
+        else:
+            print(f"batch: {text}", file=self.stream, flush=True)
+
+    def _draw(self, text: str) -> None:
+        filled = round(_BAR_WIDTH * self.done / max(self.total, 1))
+        bar = "#" * filled + "-" * (_BAR_WIDTH - filled)
+        self.stream.write(f"\r\x1b[Kbatch [{bar}] {text}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar's line (on a terminal)."""
+        if self.stream is not None and self.bar and self._last:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._last = ""

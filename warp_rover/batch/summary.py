@@ -1,7 +1,7 @@
 """Batch summary: one row per query, and ``summary.csv`` / ``summary.json``.
 
 A row is built from a query's plan.json (:func:`row_from_plan`), from a failure the
-worker pool records (:func:`row`: ``crashed`` or ``timeout``), or read back on resume
+cluster records (:func:`row`: ``crashed`` or ``timeout``), or read back on resume
 (:func:`resumed_row`): a query is skipped when its folder holds a plan.json whose
 ``scene.sha256`` and ``query`` block (name, start, goal, physics) match. The ``query``
 block is added to plan.json after every output of the query is written, so it also marks
@@ -37,7 +37,6 @@ FAILURE_REASONS = tuple(
         set(Outcome) - {Outcome.RUNNING, Outcome.OK}, key=lambda o: (o != Outcome.GEOMETRY, o)
     )
 )
-#: Worlds a worker keeps loaded; each holds a whole terrain model, so keep this small.
 
 
 @dataclasses.dataclass
@@ -58,7 +57,8 @@ class BatchResult:
 def row(job: BatchJob, physics: bool, out_dir: Path, **kw) -> dict:
     """A summary row of ``job`` with every key, the unknown ones None; ``kw`` sets some
     (a failure: ``status`` and ``exit_code`` "crashed" or "timeout", ``wall_s`` [s],
-    ``message``)."""
+    ``message``; ``attempts``: how many times a worker started the query in this run, 0
+    for a resumed one)."""
     out = {
         "scene": job.scene,
         "query": job.query,
@@ -72,6 +72,7 @@ def row(job: BatchJob, physics: bool, out_dir: Path, **kw) -> dict:
         "batches": None,
         "rollouts_failed": {},
         "resumed": False,
+        "attempts": 0,
         "message": "",
         "start": list(job.start),
         "goal": list(job.goal),
@@ -166,6 +167,7 @@ def write_summary(rows: list[dict], out_dir: Path, wall_s: float) -> tuple[Path,
         "batches",
         *(f"failed_{k}" for k in reasons),
         "resumed",
+        "attempts",
         "message",
         *CSV_COLUMNS[1:],
         "physics",

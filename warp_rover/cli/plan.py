@@ -8,6 +8,7 @@ written before it whole, and no half-written one.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -19,9 +20,76 @@ from ..sim.types import Trajectory, record_rate_hz
 from .visuals import write_visuals
 
 if TYPE_CHECKING:
+    from ..planning.types import PlanResult
+    from ..vehicle.state import VehicleState
     from ..world import World
 
-__all__ = ["run_plan"]
+__all__ = ["PlannedScene", "plan_scene", "run_plan", "write_plan_outputs"]
+
+
+@dataclass
+class PlannedScene:
+    """A finished search on a world and the plan.json document made from it.
+
+    Attributes:
+        world: the world planned on (its scene's start and goal).
+        start: the settled start state.
+        result: the planner's result.
+        doc: the plan.json document (DESIGN.md), with the terrain's datum keys.
+        physics: whether edges were simulated.
+    """
+
+    world: World
+    start: VehicleState
+    result: PlanResult
+    doc: dict
+    physics: bool
+
+
+def plan_scene(world: World, *, physics: bool = True, quiet: bool = False) -> PlannedScene:
+    """Settle the rover at the scene's start and plan to its goal; nothing is written."""
+    start = world.settled_state(world.scene.start)
+    planner = Planner(world, physics=physics, quiet=quiet)
+    result = planner.run(start)
+    doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
+    doc.update(world.terrain.heightfield.datum.as_dict())  # where the plan lies on the map
+    return PlannedScene(world, start, result, doc, physics)
+
+
+def write_plan_outputs(
+    planned: PlannedScene,
+    out: Path,
+    *,
+    usda: bool = False,
+    usd: bool = True,
+    plot: bool = True,
+    quiet: bool = False,
+) -> None:
+    """plan.json, then trajectory.usd(a) and plan.png, in ``out``."""
+    world, result, doc = planned.world, planned.result, planned.doc
+    write_json(out / "plan.json", doc)
+    traj = result.validation.trajectory if result.validation is not None else None
+    nominal = sample_segments(result.segments, 0.1) if result.segments else None
+    title = (
+        f"{world.scene.name}: {result.status}, "
+        f"{'validated' if result.validated else 'not validated'}, "
+        f"cost {doc['cost'] if doc['cost'] is not None else float('nan'):.1f} s, "
+        f"{result.stats.wall_s.total:.0f} s wall, physics {'on' if planned.physics else 'off'}"
+    )
+    if traj is None:
+        traj = Trajectory.at_rest(planned.start)
+    write_visuals(
+        world,
+        out,
+        traj,
+        nominal,
+        usda=usda,
+        usd=usd,
+        plot=plot,
+        edges=result.edges,
+        title=title,
+        quiet=quiet,
+    )
 
 
 def run_plan(
@@ -46,34 +114,9 @@ def run_plan(
     Returns:
         The exit code: 0 when a plan was found, else 1.
     """
-    start = world.settled_state(world.scene.start)
-    planner = Planner(world, physics=physics, quiet=quiet)
-    result = planner.run(start)
-    doc = plan_doc(world.scene, result, record_rate_hz(world.scene.simulation))
-    doc.update(world.terrain.heightfield.datum.as_dict())  # where the plan lies on the map
-    write_json(out / "plan.json", doc)
-    traj = result.validation.trajectory if result.validation is not None else None
-    nominal = sample_segments(result.segments, 0.1) if result.segments else None
-    title = (
-        f"{world.scene.name}: {result.status}, "
-        f"{'validated' if result.validated else 'not validated'}, "
-        f"cost {doc['cost'] if doc['cost'] is not None else float('nan'):.1f} s, "
-        f"{result.stats.wall_s.total:.0f} s wall, physics {'on' if physics else 'off'}"
-    )
-    if traj is None:
-        traj = Trajectory.at_rest(start)
-    write_visuals(
-        world,
-        out,
-        traj,
-        nominal,
-        usda=usda,
-        usd=usd,
-        plot=plot,
-        edges=result.edges,
-        title=title,
-        quiet=quiet,
-    )
+    planned = plan_scene(world, physics=physics, quiet=quiet)
+    write_plan_outputs(planned, out, usda=usda, usd=usd, plot=plot, quiet=quiet)
+    result, doc = planned.result, planned.doc
     if not quiet:
         s = result.stats.as_dict()
         print(

@@ -1,0 +1,287 @@
+"""The Python API for planning scripts: load or build a scene, build its world once, plan
+many start/goal pairs on it, write the outputs.
+
+    import warp_rover as wr
+
+    scene = wr.load_scene("slippery-patch")          # or wr.scene_from_dict({...})
+    world = wr.build_world(scene)                    # terrain, rover, simulator: once
+    plans = wr.plan_many(world, [((3, 15, 0), (37, 15, 0)), ((3, 5, 0), (30, 25, 90))])
+    for i, p in enumerate(plans):
+        print(p.status, p.cost)
+        p.write(f"out/{i}")                          # plan.json, trajectory.usd, plan.png
+
+Poses are (x [m], y [m], heading [deg]), as in scene files and batch query files. Plans
+are deterministic: the same scene and poses give the same plan. Importing this module
+does not start Warp; :func:`build_world` does (quietly, on a CPU).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import InputError
+from .scene import Scene, load_scene, parse_scene
+
+if TYPE_CHECKING:
+    from .cli.plan import PlannedScene
+    from .world import World
+
+__all__ = [
+    "Plan",
+    "Scene",
+    "build_world",
+    "load_scene",
+    "plan",
+    "plan_many",
+    "scene_from_dict",
+    "with_query",
+    "write_plan",
+]
+
+Pose = tuple[float, float, float]
+
+
+def scene_from_dict(data: dict, *, base_dir: str | Path = ".", name: str = "<dict>") -> Scene:
+    """A validated scene from a dict with the scene file's tables (DESIGN.md).
+
+    Args:
+        data: the document, as ``tomllib.load`` would give it.
+        base_dir: folder that relative data paths (DEM, mesh, USD) are resolved from.
+        name: how errors name the document.
+
+    Returns:
+        The scene; its ``sha256`` is that of the document as canonical JSON, so plans of
+        equal dicts carry the same scene hash.
+
+    Raises:
+        SceneError: naming ``name``, the key and what was expected.
+    """
+    try:
+        canonical = json.dumps(data, sort_keys=True, default=str).encode("utf-8")
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name}: expected a dict of scene tables ({e})") from None
+    return parse_scene(data, name, Path(base_dir).resolve(), hashlib.sha256(canonical).hexdigest())
+
+
+def build_world(
+    scene_or_name: Scene | str | Path, *, device: str = "cpu", threads: int | None = None
+) -> World:
+    """Build a scene's models once: terrain particles, rover, placement, simulator.
+
+    Args:
+        scene_or_name: a :class:`Scene`, a scene file or a bundled scene's name.
+        device: Warp device ("cpu", or "cuda:0" where there is one).
+        threads: host threads of the simulator (default: the scene's
+            ``simulation.threads``).
+
+    Raises:
+        SceneError: a bad scene file; InputError: a CUDA device this machine lacks.
+    """
+    from .device import check_device
+    from .world import World
+
+    check_device(device, key="device")
+    scene = scene_or_name if isinstance(scene_or_name, Scene) else load_scene(scene_or_name)
+    return World(scene, device=device, threads=threads)
+
+
+def _pose(value: Any, what: str) -> Pose:
+    try:
+        x, y, h = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: expected (x [m], y [m], heading [deg]), got {value!r}") from None
+    if not all(math.isfinite(v) for v in (x, y, h)):
+        raise InputError(f"{what}: expected finite numbers, got {value!r}")
+    return (x, y, h)
+
+
+def with_query(
+    world: World,
+    start: Pose | None = None,
+    goal: Pose | None = None,
+    *,
+    wall_budget_s: float | None = None,
+) -> World:
+    """A view of ``world`` that plans from ``start`` to ``goal`` (degrees; None: the
+    scene's own) with the planner's wall budget ``wall_budget_s`` [s] (None: the
+    scene's ``planner.max_wall_s``). The models are shared, not copied.
+
+    Raises:
+        InputError: a pose that is not 3 finite numbers, or a start outside the map.
+    """
+    scene = world.scene
+    kw: dict[str, Any] = {}
+    if start is not None:
+        x, y, h = _pose(start, "start")
+        if not world.terrain.heightfield.contains(x, y):
+            w, hh = world.terrain.heightfield.size
+            raise InputError(
+                f"{scene.file}: start: expected a pose inside the map "
+                f"(0 <= x <= {w:g}, 0 <= y <= {hh:g}), got [{x}, {y}]"
+            )
+        kw["start"] = (x, y, math.radians(h))
+    if goal is not None:
+        x, y, h = _pose(goal, "goal")
+        kw["goal"] = (x, y, math.radians(h))
+    if wall_budget_s is not None:
+        if not (isinstance(wall_budget_s, (int, float)) and 0 < wall_budget_s < math.inf):
+            raise InputError(f"wall_budget_s: expected seconds > 0, got {wall_budget_s!r}")
+        kw["planner"] = dataclasses.replace(scene.planner, max_wall_s=float(wall_budget_s))
+    if not kw:
+        return world
+    view = copy.copy(world)
+    view.scene = dataclasses.replace(scene, **kw)
+    return view
+
+
+@dataclasses.dataclass
+class Plan:
+    """One planned query.
+
+    Attributes:
+        name: the query's name.
+        start, goal: the poses planned between (x [m], y [m], heading [deg]).
+        status: "found", "no_path" or "budget_exhausted".
+        validated: the plan, re-simulated from the start in one run, ends in the goal
+            tolerance.
+        cost: the plan's cost [s] (None without a plan).
+        doc: the plan.json document (DESIGN.md), datum keys included.
+    """
+
+    name: str
+    start: Pose
+    goal: Pose
+    status: str
+    validated: bool
+    cost: float | None
+    doc: dict
+    _planned: PlannedScene = dataclasses.field(repr=False)
+
+    @property
+    def found(self) -> bool:
+        """True when a plan to the goal was found."""
+        return self.status == "found"
+
+    def write(
+        self, out_dir: str | Path, *, usd: bool = True, plot: bool = True, usda: bool = False
+    ) -> Path:
+        """Write plan.json, trajectory.usd (``.usda`` with ``usda``) and plan.png into
+        ``out_dir``, each atomically; return the folder."""
+        from .cli.plan import write_plan_outputs
+
+        out = Path(out_dir)
+        self._planned.doc = self.doc
+        write_plan_outputs(self._planned, out, usda=usda, usd=usd, plot=plot, quiet=True)
+        return out
+
+
+def plan(
+    world: World,
+    start: Pose | None = None,
+    goal: Pose | None = None,
+    *,
+    physics: bool = True,
+    wall_budget_s: float | None = None,
+    name: str = "plan",
+    quiet: bool = True,
+) -> Plan:
+    """Plan one query on ``world``: settle the rover at ``start``, search to ``goal``
+    (None: the scene's own poses) and validate the plan by re-simulation.
+
+    Args:
+        physics: False: the geometric-only ablation (still validated by simulation).
+        wall_budget_s: the planner's wall-clock budget [s] (None: the scene's).
+        name: the query's name.
+        quiet: no progress on stderr.
+
+    Raises:
+        InputError: a bad pose or a start outside the map.
+    """
+    from .cli.plan import plan_scene
+
+    view = with_query(world, start, goal, wall_budget_s=wall_budget_s)
+    planned = plan_scene(view, physics=physics, quiet=quiet)
+    s = view.scene
+
+    def deg(p) -> Pose:
+        return (float(p[0]), float(p[1]), math.degrees(p[2]))
+
+    return Plan(
+        name=name,
+        start=deg(s.start),
+        goal=deg(s.goal),
+        status=planned.result.status,
+        validated=bool(planned.result.validated),
+        cost=planned.doc["cost"],
+        doc=planned.doc,
+        _planned=planned,
+    )
+
+
+def _queries(queries) -> list[tuple[str, Pose, Pose]]:
+    if isinstance(queries, (str, Path)):
+        from .batch.queries import read_queries
+
+        return [(n, s, g) for n, s, g in read_queries(queries)]
+    out = []
+    for i, q in enumerate(queries):
+        if isinstance(q, dict):
+            unknown = set(q) - {"name", "start", "goal"}
+            if unknown or "start" not in q or "goal" not in q:
+                raise InputError(f"queries[{i}]: expected {{name, start, goal}}, got {q!r}")
+            n, s, g = str(q.get("name", f"q{i}")), q["start"], q["goal"]
+        elif len(q) == 2:
+            n, (s, g) = f"q{i}", q
+        elif len(q) == 3:
+            n, s, g = q
+        else:
+            raise InputError(f"queries[{i}]: expected (start, goal) or (name, start, goal)")
+        out.append((str(n), _pose(s, f"queries[{i}].start"), _pose(g, f"queries[{i}].goal")))
+    return out
+
+
+def plan_many(
+    world: World,
+    queries: Iterable | str | Path,
+    *,
+    physics: bool = True,
+    wall_budget_s: float | None = None,
+    on_plan: Callable[[Plan], None] | None = None,
+) -> list[Plan]:
+    """Plan many start/goal pairs on one world, one after another, in this process.
+
+    For many queries over many processes or machines, use :mod:`warp_rover.batch`
+    (``warp-rover batch``): the same per-query work, on Dask workers.
+
+    Args:
+        queries: ``(start, goal)`` pairs, ``(name, start, goal)`` triples, dicts
+            ``{"name", "start", "goal"}``, or the path of a CSV/JSON query file; poses
+            (x [m], y [m], heading [deg]).
+        on_plan: called with each plan as it is done (e.g. to write it and free it).
+
+    Returns:
+        The plans, in query order.
+
+    Raises:
+        InputError: a bad query (before anything is planned) or a start outside the map.
+    """
+    todo = _queries(queries)
+    plans = []
+    for n, s, g in todo:
+        p = plan(world, s, g, physics=physics, wall_budget_s=wall_budget_s, name=n)
+        if on_plan is not None:
+            on_plan(p)
+        plans.append(p)
+    return plans
+
+
+def write_plan(p: Plan, out_dir: str | Path, *, usd: bool = True, plot: bool = True) -> Path:
+    """Write a plan's outputs into ``out_dir`` (see :meth:`Plan.write`)."""
+    return p.write(out_dir, usd=usd, plot=plot)
