@@ -244,8 +244,8 @@ def test_batch_timeout_restarts_the_worker(tmp_path):
     )
     slow_row, ko = result.rows
     assert slow_row["exit_code"] == slow_row["status"] == "timeout", slow_row
-    assert "planning took longer than 0.2 s (twice the planner's wall budget)" in (
-        slow_row["message"]
+    assert (
+        "planning took longer than 0.2 s (twice the planner's wall budget)" in (slow_row["message"])
     )
     assert 0.2 <= slow_row["wall_s"] < 30.0
     assert not (tmp_path / "out" / "a-slow" / "default" / "plan.json").exists()
@@ -271,7 +271,8 @@ def test_batch_timeout_restarts_the_worker(tmp_path):
 
 def test_tool_script_plans_the_scene_own_query(tmp_path):
     """`python tools/batch_plan.py SCENE` without a query file plans the scene's own start
-    and goal as query "default" and exits 0 when it is found."""
+    and goal as query "default" and exits 0 when it is found; with --quiet its stderr
+    (the client's and the local workers') is empty: no CUDA warning on a CPU."""
     scene = write(tmp_path, "plane.toml", SCENE)
     out = tmp_path / "out"
     proc = subprocess.run(
@@ -292,6 +293,7 @@ def test_tool_script_plans_the_scene_own_query(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""  # --quiet: no progress, and no CUDA warning from the workers
     (row,) = read_csv(out / "summary.csv")
     assert (row["scene"], row["query"], row["status"]) == ("plane", "default", "found")
     assert sorted(p.name for p in (out / "plane" / "default").iterdir()) == ["plan.json"]
@@ -405,3 +407,19 @@ def test_empty_scene_folder_exit_2(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     rc = main(["batch", str(tmp_path / "empty"), "--out", str(tmp_path / "out")])
     assert rc == 2 and "scene .toml files" in capsys.readouterr().err
+
+
+def test_bench_batch_tool_reports_rates():
+    """``tools/bench_batch.py --queries 2 --physics off`` prints a JSON report with the
+    loop's and the 1- and 2-worker batches' queries per minute, every query found."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "bench_batch.py"), "--queries", "2", "--physics",
+         "off"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    for part in ("loop", "batch_1_workers", "batch_2_workers"):
+        assert report[part]["found"] == 2 and report[part]["queries_per_min"] > 0, report
+    assert set(report["speedup_vs_loop"]) == {"1_workers", "2_workers"}
+    assert "CUDA" not in proc.stderr and "Port" not in proc.stderr

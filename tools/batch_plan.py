@@ -1,7 +1,8 @@
-"""Plan many start/goal queries in parallel worker processes (``warp-rover batch``).
+"""Plan many start/goal queries on Dask workers (``warp-rover batch``).
 
     python tools/batch_plan.py scenes/ --out out/batch
     python tools/batch_plan.py slippery-patch --queries queries.csv --out out/q --workers 2
+    python tools/batch_plan.py scenes/ --out out/batch --scheduler tcp://HOST:8786
 
 Outputs go under ``OUT/<scene>/<query>/``, with ``summary.csv`` and ``summary.json`` in
 OUT. Exit code 0 when every query found a plan, 1 otherwise, 2 for bad input. See
@@ -31,5 +32,5 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
-if __name__ == "__main__":  # spawned workers re-import this file: keep the guard
+if __name__ == "__main__":  # the LocalCluster's spawned workers re-import this file
     sys.exit(main())

@@ -171,6 +171,9 @@ def connect(
             processes=True,
             host="127.0.0.1",
             dashboard_address=None,
+            # The scheduler's HTTP routes (health, metrics) would take port 8787, which
+            # another cluster's dashboard may hold: any free port will do.
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.CRITICAL,
         )
         client = Client(cluster)
@@ -340,7 +343,10 @@ def run_cluster(
                     if q.t_first is None:
                         q.t_first = now
                     if q.attempts > MAX_ATTEMPTS:
-                        q.future.cancel()
+                        # The scheduler started it a third time: stop that run too (a
+                        # cancelled task would otherwise run on to its end).
+                        stop(q)
+                        q.attempts = MAX_ATTEMPTS
                         failed(
                             q,
                             "crashed",
