@@ -47,52 +47,58 @@ def signed_roll(chassis_q: wp.quat, axle_q: wp.quat) -> float:
     return wp.atan2(wp.dot(ya, zc), wp.dot(ya, yc))
 
 
+@wp.struct
+class BodyParams:
+    """Settings of ``vehicle_step``: joints, suspension, roll joints, motors, gravity."""
+
+    joint_ke: float  # point-pair connector stiffness [N/m]
+    joint_kd: float  # point-pair connector damping [N·s/m]
+    joint_angular_kd: float  # damping of rotation across a joint axis [N·m·s/rad]
+    susp_ke: float  # common-mode stiffness of an axle pivot along chassis z [N/m]
+    susp_kd: float  # [N·s/m]
+    susp_preload: float  # force each pivot point carries at zero deflection [N]
+    susp_travel: float  # travel each way before the stop [m]
+    roll_ke: float  # centring spring of a roll joint [N·m/rad]
+    roll_kd: float  # [N·m·s/rad]
+    roll_limit: float  # roll-joint stop [rad]
+    roll_limit_ke: float  # stop spring past the limit [N·m/rad]
+    roll_locked: int  # 1: the roll joints are held by the stop spring (no articulation)
+    motor_kp: float  # wheel angle gain of the speed PD [N·m/rad]
+    motor_kd: float  # wheel speed gain of the speed PD [N·m·s/rad]
+    brake_kp: float  # wheel angle gain of a held brake [N·m/rad]
+    motor_limit: float  # motor torque limit [N·m]
+    brake_limit: float  # brake torque limit [N·m]
+    gravity: float  # [m/s²], along -z
+    dt: float  # time step [s]
+
+
 @wp.kernel
 def vehicle_step(
     # Model:
-    body_mass: wp.array(dtype=float),
-    body_inertia: wp.array(dtype=wp.vec3),
-    connector_a: wp.array(dtype=wp.int32),
-    connector_b: wp.array(dtype=wp.int32),
-    connector_pa: wp.array(dtype=wp.vec3),
-    connector_pb: wp.array(dtype=wp.vec3),
-    joint_ke: float,
-    joint_kd: float,
-    joint_angular_kd: float,
-    susp_ke: float,
-    susp_kd: float,
-    susp_preload: float,
-    susp_travel: float,
-    roll_ke: float,
-    roll_kd: float,
-    roll_limit: float,
-    roll_limit_ke: float,
-    roll_locked: int,
-    motor_kp: float,
-    motor_kd: float,
-    brake_kp: float,
-    motor_limit: float,
-    brake_limit: float,
-    gravity: float,
-    dt: float,
+    params: BodyParams,
+    body_mass: wp.array[float],
+    body_inertia: wp.array[wp.vec3],
+    connector_a: wp.array[wp.int32],
+    connector_b: wp.array[wp.int32],
+    connector_pa: wp.array[wp.vec3],
+    connector_pb: wp.array[wp.vec3],
     # In:
-    rollout_active: wp.array(dtype=wp.int32),
-    wheel_f: wp.array2d(dtype=wp.vec3),
-    wheel_t: wp.array2d(dtype=wp.vec3),
-    wheel_target: wp.array2d(dtype=float),
-    wheel_mode: wp.array2d(dtype=wp.int32),
+    rollout_active: wp.array[wp.int32],
+    wheel_f: wp.array2d[wp.vec3],
+    wheel_t: wp.array2d[wp.vec3],
+    wheel_target: wp.array2d[float],
+    wheel_mode: wp.array2d[wp.int32],
     # State in/out (one thread owns rollout b):
-    body_x: wp.array2d(dtype=wp.vec3),
-    body_quat: wp.array2d(dtype=wp.quat),
-    body_v: wp.array2d(dtype=wp.vec3),
-    body_w: wp.array2d(dtype=wp.vec3),
-    wheel_angle_error: wp.array2d(dtype=float),
-    # Scratch (per rollout):
-    body_f: wp.array2d(dtype=wp.vec3),
-    body_t: wp.array2d(dtype=wp.vec3),
-    # Out:
-    wheel_torque_out: wp.array2d(dtype=float),
-    rollout_work_out: wp.array(dtype=float),
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    wheel_angle_error: wp.array2d[float],
+    rollout_work: wp.array[float],
+    # Out (total force [N] and torque [N·m] on each body this step, summed here):
+    body_f_out: wp.array2d[wp.vec3],
+    body_t_out: wp.array2d[wp.vec3],
+    wheel_torque_out: wp.array2d[float],
 ):
     """Advance rollout b's bodies by one step.
 
@@ -106,12 +112,12 @@ def vehicle_step(
     if rollout_active[b] == 0:
         return
     for i in range(BODY_COUNT):
-        body_f[b, i] = wp.vec3(0.0, 0.0, -body_mass[i] * gravity)
-        body_t[b, i] = wp.vec3(0.0)
+        body_f_out[b, i] = wp.vec3(0.0, 0.0, -body_mass[i] * params.gravity)
+        body_t_out[b, i] = wp.vec3(0.0)
     # Wheel–terrain contact (computed by kernels.contact, torques about wheel centres).
     for w in range(WHEEL_COUNT):
-        body_f[b, FIRST_WHEEL + w] = body_f[b, FIRST_WHEEL + w] + wheel_f[b, w]
-        body_t[b, FIRST_WHEEL + w] = body_t[b, FIRST_WHEEL + w] + wheel_t[b, w]
+        body_f_out[b, FIRST_WHEEL + w] = body_f_out[b, FIRST_WHEEL + w] + wheel_f[b, w]
+        body_t_out[b, FIRST_WHEEL + w] = body_t_out[b, FIRST_WHEEL + w] + wheel_t[b, w]
     # Point-pair connectors of every joint.
     for c in range(connector_a.shape[0]):
         ia = connector_a[c]
@@ -122,7 +128,7 @@ def vehicle_step(
         pb = body_x[b, ib] + rb
         va = body_v[b, ia] + wp.cross(body_w[b, ia], ra)
         vb = body_v[b, ib] + wp.cross(body_w[b, ib], rb)
-        f = joint_ke * (pb - pa) + joint_kd * (vb - va)
+        f = params.joint_ke * (pb - pa) + params.joint_kd * (vb - va)
         if ia == CHASSIS:
             # Axle pivot on the chassis (connectors 2k, 2k+1 belong to axle k): soft along
             # the chassis z axis in common mode (the suspension travel), with a preload
@@ -142,33 +148,33 @@ def vehicle_step(
                 vz_mean += 0.5 * wp.dot(vm, zc)
             dz = wp.dot(pb - pa, zc)
             vz = wp.dot(vb - va, zc)
-            fz = joint_ke * (dz - dz_mean) + joint_kd * (vz - vz_mean)
-            fz += susp_ke * dz_mean + susp_kd * vz_mean + susp_preload
-            excess = wp.abs(dz_mean) - susp_travel
+            fz = params.joint_ke * (dz - dz_mean) + params.joint_kd * (vz - vz_mean)
+            fz += params.susp_ke * dz_mean + params.susp_kd * vz_mean + params.susp_preload
+            excess = wp.abs(dz_mean) - params.susp_travel
             if excess > 0.0:
-                fz += wp.sign(dz_mean) * joint_ke * excess
+                fz += wp.sign(dz_mean) * params.joint_ke * excess
             f = f - wp.dot(f, zc) * zc + fz * zc
-        body_f[b, ia] = body_f[b, ia] + f
-        body_t[b, ia] = body_t[b, ia] + wp.cross(ra, f)
-        body_f[b, ib] = body_f[b, ib] - f
-        body_t[b, ib] = body_t[b, ib] - wp.cross(rb, f)
+        body_f_out[b, ia] = body_f_out[b, ia] + f
+        body_t_out[b, ia] = body_t_out[b, ia] + wp.cross(ra, f)
+        body_f_out[b, ib] = body_f_out[b, ib] - f
+        body_t_out[b, ib] = body_t_out[b, ib] - wp.cross(rb, f)
     # Passive roll joints: centring spring-damper, a stiff stop past the limit.
     xc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(1.0, 0.0, 0.0))
     for k in range(AXLE_COUNT):
         ax = FIRST_AXLE + k
         ang = signed_roll(body_quat[b, CHASSIS], body_quat[b, ax])
         rate = wp.dot(body_w[b, ax] - body_w[b, CHASSIS], xc)
-        tau = -roll_ke * ang - roll_kd * rate
-        if roll_locked != 0:
-            tau = -roll_limit_ke * ang - roll_kd * rate
-        excess = wp.abs(ang) - roll_limit
+        tau = -params.roll_ke * ang - params.roll_kd * rate
+        if params.roll_locked != 0:
+            tau = -params.roll_limit_ke * ang - params.roll_kd * rate
+        excess = wp.abs(ang) - params.roll_limit
         if excess > 0.0:
-            tau -= wp.sign(ang) * roll_limit_ke * excess
+            tau -= wp.sign(ang) * params.roll_limit_ke * excess
         # Damp the rotation across the joint axis (the connectors' stiff tilt modes).
         wrel = body_w[b, ax] - body_w[b, CHASSIS]
-        damp = -joint_angular_kd * (wrel - wp.dot(wrel, xc) * xc)
-        body_t[b, ax] = body_t[b, ax] + tau * xc + damp
-        body_t[b, CHASSIS] = body_t[b, CHASSIS] - tau * xc - damp
+        damp = -params.joint_angular_kd * (wrel - wp.dot(wrel, xc) * xc)
+        body_t_out[b, ax] = body_t_out[b, ax] + tau * xc + damp
+        body_t_out[b, CHASSIS] = body_t_out[b, CHASSIS] - tau * xc - damp
     # Motors: wheel about the axle's y axis; the reaction goes to the axle.
     work = float(0.0)
     for w in range(WHEEL_COUNT):
@@ -180,31 +186,31 @@ def vehicle_step(
         tau = float(0.0)
         if mode == WheelMode.SPEED or mode == WheelMode.BRAKE:
             target = wheel_target[b, w]
-            limit = motor_limit
-            kp = motor_kp
+            limit = params.motor_limit
+            kp = params.motor_kp
             if mode == WheelMode.BRAKE:
                 target = 0.0
-                limit = brake_limit
-                kp = brake_kp
-            err = wheel_angle_error[b, w] + (target - rel) * dt
+                limit = params.brake_limit
+                kp = params.brake_kp
+            err = wheel_angle_error[b, w] + (target - rel) * params.dt
             # Anti-windup: the angle term alone never asks for more than the limit.
             if kp > 0.0:
                 err = wp.clamp(err, -limit / kp, limit / kp)
             wheel_angle_error[b, w] = err
-            tau = wp.clamp(kp * err + motor_kd * (target - rel), -limit, limit)
+            tau = wp.clamp(kp * err + params.motor_kd * (target - rel), -limit, limit)
         elif mode == WheelMode.TORQUE:
-            tau = wp.clamp(wheel_target[b, w], -motor_limit, motor_limit)
+            tau = wp.clamp(wheel_target[b, w], -params.motor_limit, params.motor_limit)
             wheel_angle_error[b, w] = 0.0
         else:
             wheel_angle_error[b, w] = 0.0
         wheel_torque_out[b, w] = tau
         if mode != WheelMode.BRAKE:
-            work += wp.abs(tau * rel) * dt
+            work += wp.abs(tau * rel) * params.dt
         wrel = body_w[b, iw] - body_w[b, ia]
-        damp = -joint_angular_kd * (wrel - wp.dot(wrel, axis) * axis)
-        body_t[b, iw] = body_t[b, iw] + tau * axis + damp
-        body_t[b, ia] = body_t[b, ia] - tau * axis - damp
-    rollout_work_out[b] = rollout_work_out[b] + work
+        damp = -params.joint_angular_kd * (wrel - wp.dot(wrel, axis) * axis)
+        body_t_out[b, iw] = body_t_out[b, iw] + tau * axis + damp
+        body_t_out[b, ia] = body_t_out[b, ia] - tau * axis - damp
+    rollout_work[b] = rollout_work[b] + work
     # Semi-implicit Euler: velocities first, then positions with the new velocities.
     for i in range(BODY_COUNT):
         m = body_mass[i]
@@ -212,16 +218,16 @@ def vehicle_step(
         w0 = body_w[b, i]
         inertia_w = world_inertia(q, body_inertia[i])
         iinv = world_inertia_inv(q, body_inertia[i])
-        v = body_v[b, i] + body_f[b, i] * (dt / m)
-        wn = w0 + iinv * (body_t[b, i] - wp.cross(w0, inertia_w * w0)) * dt
-        x = body_x[b, i] + v * dt
+        v = body_v[b, i] + body_f_out[b, i] * (params.dt / m)
+        wn = w0 + iinv * (body_t_out[b, i] - wp.cross(w0, inertia_w * w0)) * params.dt
+        x = body_x[b, i] + v * params.dt
         dq = wp.quat(wn[0], wn[1], wn[2], 0.0) * q
         qn = wp.normalize(
             wp.quat(
-                q[0] + 0.5 * dt * dq[0],
-                q[1] + 0.5 * dt * dq[1],
-                q[2] + 0.5 * dt * dq[2],
-                q[3] + 0.5 * dt * dq[3],
+                q[0] + 0.5 * params.dt * dq[0],
+                q[1] + 0.5 * params.dt * dq[1],
+                q[2] + 0.5 * params.dt * dq[2],
+                q[3] + 0.5 * params.dt * dq[3],
             )
         )
         body_x[b, i] = x

@@ -29,46 +29,55 @@ from .types import FIRST_WHEEL, ContactState
 wp.set_module_options({"enable_backward": False})
 
 
+@wp.struct
+class ContactParams:
+    """Settings of ``wheel_contact``: the grid, the wheel's shape and the contact laws."""
+
+    grid_nx: int  # particles per grid row
+    grid_ny: int  # grid rows
+    spacing: float  # grid spacing [m]
+    sphere_radius: float  # particle shell radius [m]
+    wheel_radius: float  # [m]
+    wheel_half_width: float  # half the wheel width [m]
+    contact_ke: float  # normal stiffness [N/m]
+    contact_kd: float  # normal damping [N·s/m]
+    tangent_ke: float  # least GRIP stiffness [N/m]
+    grip_length: float  # GRIP displacement at the friction limit per unit μ [m]
+    tangent_kd: float  # GRIP damping [N·s/m]
+    regrip_speed: float  # SLIDE -> GRIP below this sliding speed [m/s]
+    dt: float  # time step [s]
+
+
 @wp.kernel
 def wheel_contact(
     # Model:
-    particle_mu: wp.array(dtype=float),
-    grid_nx: int,
-    grid_ny: int,
-    spacing: float,
-    sphere_radius: float,
-    wheel_radius: float,
-    wheel_half_width: float,
-    contact_ke: float,
-    contact_kd: float,
-    tangent_ke: float,
-    grip_length: float,
-    tangent_kd: float,
-    regrip_speed: float,
-    dt: float,
+    params: ContactParams,
+    particle_mu: wp.array[float],
     # Batch:
-    rollout_active: wp.array(dtype=wp.int32),
-    window_origin: wp.array(dtype=wp.vec2i),
-    window_slot: wp.array3d(dtype=wp.int32),
-    particle_gid: wp.array2d(dtype=wp.int32),
+    rollout_active: wp.array[wp.int32],
+    window_origin: wp.array[wp.vec2i],
+    window_slot: wp.array3d[wp.int32],
+    particle_gid: wp.array2d[wp.int32],
     # State in:
-    body_x: wp.array2d(dtype=wp.vec3),
-    body_quat: wp.array2d(dtype=wp.quat),
-    body_v: wp.array2d(dtype=wp.vec3),
-    body_w: wp.array2d(dtype=wp.vec3),
-    particle_q: wp.array2d(dtype=wp.vec3),
-    particle_qd: wp.array2d(dtype=wp.vec3),
-    # State in/out:
-    contact_state: wp.array2d(dtype=wp.int32),
-    contact_delta: wp.array2d(dtype=wp.vec3),
-    contact_owner: wp.array2d(dtype=wp.int32),
-    # Out:
-    particle_f: wp.array2d(dtype=wp.vec3),
-    wheel_f_out: wp.array2d(dtype=wp.vec3),
-    wheel_t_out: wp.array2d(dtype=wp.vec3),
-    wheel_load_out: wp.array2d(dtype=float),
-    wheel_state_out: wp.array2d(dtype=wp.int32),
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    particle_q: wp.array2d[wp.vec3],
+    particle_qd: wp.array2d[wp.vec3],
+    # State in/out (the automaton of each corridor particle):
+    contact_state: wp.array2d[wp.int32],
+    contact_delta: wp.array2d[wp.vec3],
+    contact_owner: wp.array2d[wp.int32],
+    # Out (particle_f_out accumulates: the terrain step clears it after use):
+    particle_f_out: wp.array2d[wp.vec3],
+    wheel_f_out: wp.array2d[wp.vec3],
+    wheel_t_out: wp.array2d[wp.vec3],
+    wheel_load_out: wp.array2d[float],
+    wheel_state_out: wp.array2d[wp.int32],
 ):
+    """Contact forces on wheel w of rollout b [N, N·m about the wheel centre], its normal
+    load [N] and its dominant automaton state; the reactions go to the particles."""
     b, w = wp.tid()
     if rollout_active[b] == 0:
         return
@@ -78,12 +87,15 @@ def wheel_contact(
     vw = body_v[b, iw]
     ww = body_w[b, iw]
     axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))
-    bound = wp.sqrt(wheel_radius * wheel_radius + wheel_half_width * wheel_half_width)
-    reach = bound + sphere_radius
-    i0 = wp.max(int(wp.floor((xw[0] - reach) / spacing)), 0)
-    i1 = wp.min(int(wp.ceil((xw[0] + reach) / spacing)), grid_nx - 1)
-    j0 = wp.max(int(wp.floor((xw[1] - reach) / spacing)), 0)
-    j1 = wp.min(int(wp.ceil((xw[1] + reach) / spacing)), grid_ny - 1)
+    bound = wp.sqrt(
+        params.wheel_radius * params.wheel_radius
+        + params.wheel_half_width * params.wheel_half_width
+    )
+    reach = bound + params.sphere_radius
+    i0 = wp.max(int(wp.floor((xw[0] - reach) / params.spacing)), 0)
+    i1 = wp.min(int(wp.ceil((xw[0] + reach) / params.spacing)), params.grid_nx - 1)
+    j0 = wp.max(int(wp.floor((xw[1] - reach) / params.spacing)), 0)
+    j1 = wp.min(int(wp.ceil((xw[1] + reach) / params.spacing)), params.grid_ny - 1)
     org = window_origin[b]
     wy = window_slot.shape[1]
     wx = window_slot.shape[2]
@@ -119,21 +131,21 @@ def wheel_contact(
             a = wp.dot(d, axis)
             radial = d - a * axis
             rho = wp.length(radial)
-            ac = wp.clamp(a, -wheel_half_width, wheel_half_width)
+            ac = wp.clamp(a, -params.wheel_half_width, params.wheel_half_width)
             rdir = wp.vec3(0.0, 0.0, -1.0)
             if rho > 1.0e-9:
                 rdir = radial / rho
             pen = float(0.0)
             n = rdir  # from the wheel toward the particle
-            qpt = xw + ac * axis + wp.min(rho, wheel_radius) * rdir
-            if rho <= wheel_radius and wp.abs(a) <= wheel_half_width:
+            qpt = xw + ac * axis + wp.min(rho, params.wheel_radius) * rdir
+            if rho <= params.wheel_radius and wp.abs(a) <= params.wheel_half_width:
                 # Centre inside the cylinder: push out radially.
-                pen = sphere_radius + (wheel_radius - rho)
-                qpt = xw + a * axis + wheel_radius * rdir
+                pen = params.sphere_radius + (params.wheel_radius - rho)
+                qpt = xw + a * axis + params.wheel_radius * rdir
             else:
                 gap = c - qpt
                 dist = wp.length(gap)
-                pen = sphere_radius - dist
+                pen = params.sphere_radius - dist
                 if dist > 1.0e-9:
                     n = gap / dist
             if pen <= 0.0:
@@ -144,7 +156,7 @@ def wheel_contact(
             ng = -n  # ground normal, pushing the wheel away from the particle
             vrel = vw + wp.cross(ww, qpt - xw) - particle_qd[b, slot]
             vn = wp.dot(vrel, ng)
-            fn = wp.max(contact_ke * pen - contact_kd * vn, 0.0)
+            fn = wp.max(params.contact_ke * pen - params.contact_kd * vn, 0.0)
             vt = vrel - vn * ng
             mu = particle_mu[particle_gid[b, slot]]
             state = contact_state[b, slot]
@@ -156,11 +168,11 @@ def wheel_contact(
                 # particle is rare): slide against it without touching that state.
                 speed = wp.length(vt)
                 if speed > 1.0e-9:
-                    ft = -(wp.min(mu * fn, tangent_kd * speed) / speed) * vt
+                    ft = -(wp.min(mu * fn, params.tangent_kd * speed) / speed) * vt
                 f = fn * ng + ft
                 f_sum += f
                 t_sum += wp.cross(qpt - xw, f)
-                wp.atomic_add(particle_f, b, slot, -f)
+                wp.atomic_add(particle_f_out, b, slot, -f)
                 load += fn
                 load_slide += fn
                 continue
@@ -171,22 +183,22 @@ def wheel_contact(
             # GRIP stiffness proportional to the normal force: every contact of a patch
             # then reaches mu*F_n at the same displacement (mu * grip_length), so a wheel
             # holds up to the friction limit and slides as a whole past it.
-            kt = wp.max(tangent_ke, fn / grip_length)
+            kt = wp.max(params.tangent_ke, fn / params.grip_length)
             if state == ContactState.SLIDE:
                 speed = wp.length(vt)
-                # delta holds friction / tangent_ke, so it points along the last sliding
+                # delta holds friction / kt, so it points along the last sliding
                 # velocity. A velocity that turned against it has passed through zero
                 # within the step: the slide stopped, even if an explicit step overshot.
-                if speed < regrip_speed or wp.dot(vt, delta) <= 0.0:
-                    # New anchor: delta already holds the friction force / tangent_ke.
+                if speed < params.regrip_speed or wp.dot(vt, delta) <= 0.0:
+                    # New anchor: delta already holds the friction force / kt.
                     state = ContactState.GRIP
                 else:
                     ft = -(mu * fn / speed) * vt
                     delta = -ft / kt
             if state == ContactState.GRIP:
                 # Keep the anchor in the current tangent plane, then stretch it.
-                delta = delta - wp.dot(delta, ng) * ng + vt * dt
-                ft = -kt * delta - tangent_kd * vt
+                delta = delta - wp.dot(delta, ng) * ng + vt * params.dt
+                ft = -kt * delta - params.tangent_kd * vt
                 limit = mu * fn
                 mag = wp.length(ft)
                 if mag > limit:
@@ -202,7 +214,7 @@ def wheel_contact(
             f = fn * ng + ft
             f_sum += f
             t_sum += wp.cross(qpt - xw, f)
-            wp.atomic_add(particle_f, b, slot, -f)
+            wp.atomic_add(particle_f_out, b, slot, -f)
             load += fn
             if state == ContactState.GRIP:
                 load_grip += fn

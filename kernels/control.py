@@ -43,31 +43,35 @@ PI = wp.constant(3.141592653589793)
 
 @wp.struct
 class ControlParams:
-    dt: float
-    wheel_radius: float
-    track: float
-    max_wheel_speed: float
-    cruise_speed: float
-    accel: float
-    k_x: float
-    k_y: float
-    k_theta: float
-    yaw_ff: float
-    yaw_kp: float
-    yaw_ki: float
-    yaw_int_max: float
-    yaw_rate_max: float
-    replan_period: float
-    replan_min_remaining: float
-    d_max: float
-    heading_dev_max: float
-    subgoal_tolerance: float
-    subgoal_heading: float
-    contact_lost_s: float
-    speed_bound: float
-    spin_bound: float
-    record_every: int
-    frame_capacity: int
+    """Settings of ``control_step``: the rover's drive geometry, the TRACK controller's
+    gains (``params.TrackingGains``), the planner's failure limits and the recording."""
+
+    dt: float  # time step [s]
+    wheel_radius: float  # [m]
+    track: float  # lateral distance between left and right wheels [m]
+    max_wheel_speed: float  # clamp of the wheel speed targets [rad/s]
+    cruise_speed: float  # reference speed along nominal paths [m/s]
+    min_turn_radius: float  # r_min of the Dubins re-hypothesis [m]
+    accel: float  # reference speed ramp [m/s²]
+    k_x: float  # Kanayama along-track gain [1/s]
+    k_y: float  # Kanayama cross-track gain [1/m²]
+    k_theta: float  # Kanayama heading gain [1/m]
+    yaw_ff: float  # yaw-rate feedforward factor [-]
+    yaw_kp: float  # yaw-rate loop proportional gain [-]
+    yaw_ki: float  # yaw-rate loop integral gain [1/s]
+    yaw_int_max: float  # yaw-rate integrator clamp [rad/s]
+    yaw_rate_max: float  # the reference slows so ω_r stays below this [rad/s]
+    replan_period: float  # Dubins re-hypothesis period [s]
+    replan_min_remaining: float  # no re-hypothesis with less sub-path left [m]
+    d_max: float  # SLIP: deviation from the nominal segment [m]
+    heading_dev_max: float  # SLIP: heading error [rad]
+    subgoal_tolerance: float  # sub-goal neighbourhood radius [m]
+    subgoal_heading: float  # sub-goal heading tolerance [rad]
+    contact_lost_s: float  # CONTACT_LOST after this long with fewer than 4 wheels down [s]
+    speed_bound: float  # DIVERGED: a body faster than this [m/s]
+    spin_bound: float  # DIVERGED: a body spinning faster than this [rad/s]
+    record_every: int  # steps between recorded frames
+    frame_capacity: int  # F, frames each rollout can record
 
 
 @wp.func
@@ -143,83 +147,44 @@ def segment_radius(shape: wp.vec3, r_min: float) -> float:
     return r
 
 
-@wp.kernel
-def control_step(
-    # Model:
-    cp: ControlParams,
-    r_min: float,
-    # Program (per rollout):
-    ctrl_mode: wp.array(dtype=wp.int32),
-    program_start: wp.array(dtype=float),
-    drive_cmd: wp.array(dtype=wp.vec3),
-    seg_start: wp.array2d(dtype=wp.vec3),
-    seg_shape: wp.array2d(dtype=wp.vec3),
-    seg_count: wp.array(dtype=wp.int32),
-    time_limit: wp.array(dtype=float),
-    tilt_limit: wp.array(dtype=float),
-    contact_check: wp.array(dtype=wp.int32),
-    # State in:
-    body_x: wp.array2d(dtype=wp.vec3),
-    body_quat: wp.array2d(dtype=wp.quat),
-    body_v: wp.array2d(dtype=wp.vec3),
-    body_w: wp.array2d(dtype=wp.vec3),
-    wheel_load: wp.array2d(dtype=float),
-    wheel_state: wp.array2d(dtype=wp.int32),
-    wheel_torque: wp.array2d(dtype=float),
-    # Controller state (in/out):
-    sim_time: wp.array(dtype=float),
-    sim_step: wp.array(dtype=wp.int32),
-    track_seg: wp.array(dtype=wp.int32),
-    dub_origin: wp.array(dtype=wp.vec3),
-    dub_path: wp.array(dtype=wp.vec4),
-    dub_radius: wp.array(dtype=float),
-    dub_s: wp.array(dtype=float),
-    replan_time: wp.array(dtype=float),
-    v_ref: wp.array(dtype=float),
-    yaw_int: wp.array(dtype=float),
-    low_contact_time: wp.array(dtype=float),
-    # Out:
-    rollout_active: wp.array(dtype=wp.int32),
-    rollout_status: wp.array(dtype=wp.int32),
-    wheel_target: wp.array2d(dtype=float),
-    wheel_mode: wp.array2d(dtype=wp.int32),
-    metric_max_dev: wp.array(dtype=float),
-    metric_max_heading_dev: wp.array(dtype=float),
-    metric_max_roll: wp.array(dtype=float),
-    metric_max_pitch: wp.array(dtype=float),
-    metric_slip_sum: wp.array(dtype=float),
-    metric_slip_count: wp.array(dtype=float),
-    # Recording out:
-    frame_count: wp.array(dtype=wp.int32),
-    frame_time: wp.array2d(dtype=float),
-    frame_body_x: wp.array3d(dtype=wp.vec3),
-    frame_body_quat: wp.array3d(dtype=wp.quat),
-    frame_velocity: wp.array2d(dtype=wp.vec3),
-    frame_wheel_state: wp.array3d(dtype=wp.int32),
-    frame_wheel_slip: wp.array3d(dtype=float),
-    frame_wheel_torque: wp.array3d(dtype=float),
-    frame_wheel_load: wp.array3d(dtype=float),
-    frame_segment: wp.array2d(dtype=wp.int32),
-):
-    b = wp.tid()
-    if rollout_active[b] == 0:
-        return
-    t = sim_time[b]
-    step = sim_step[b]
-    xc = body_x[b, CHASSIS]
-    qc = body_quat[b, CHASSIS]
-    vc = body_v[b, CHASSIS]
-    zc = wp.quat_rotate(qc, wp.vec3(0.0, 0.0, 1.0))
-    xa = wp.quat_rotate(qc, wp.vec3(1.0, 0.0, 0.0))
-    ya = wp.quat_rotate(qc, wp.vec3(0.0, 1.0, 0.0))
+@wp.func
+def chassis_attitude(q: wp.quat, w: wp.vec3):
+    """(pitch, roll, heading θ [rad], yaw rate [rad/s]) of a chassis of orientation q
+    spinning at w; upside down counts as fully rolled over (roll = π/2)."""
+    zc = wp.quat_rotate(q, wp.vec3(0.0, 0.0, 1.0))
+    xa = wp.quat_rotate(q, wp.vec3(1.0, 0.0, 0.0))
+    ya = wp.quat_rotate(q, wp.vec3(0.0, 1.0, 0.0))
     pitch = wp.asin(wp.clamp(xa[2], -1.0, 1.0))
     roll = wp.asin(wp.clamp(ya[2], -1.0, 1.0))
     if zc[2] < 0.0:
-        roll = PI / 2.0  # upside down counts as fully rolled over
+        roll = PI / 2.0
     theta = wp.atan2(xa[1], xa[0])
-    yaw_rate = wp.dot(body_w[b, CHASSIS], zc)
+    yaw_rate = wp.dot(w, zc)
+    return pitch, roll, theta, yaw_rate
 
-    # Per-wheel slip ratio: (surface speed - ground speed) / the larger of the two.
+
+@wp.func
+def wheel_slips(
+    params: ControlParams,
+    b: int,
+    step: int,
+    # State in:
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    wheel_load: wp.array2d[float],
+    wheel_state: wp.array2d[wp.int32],
+    wheel_torque: wp.array2d[float],
+    frame_count: wp.array[wp.int32],
+    # Recording out:
+    frame_wheel_state_out: wp.array3d[wp.int32],
+    frame_wheel_slip_out: wp.array3d[float],
+    frame_wheel_torque_out: wp.array3d[float],
+    frame_wheel_load_out: wp.array3d[float],
+):
+    """Slip ratio of each wheel, (surface speed - ground speed) / the larger of the two,
+    recorded with its contact state, torque and load on a recording step. Returns (sum of
+    |slip| over the wheels in contact, wheels in contact)."""
     slip_total = float(0.0)
     contacts = int(0)
     for w in range(WHEEL_COUNT):
@@ -231,7 +196,7 @@ def control_step(
         ground = float(0.0)
         if fl > 1.0e-6:
             ground = wp.dot(body_v[b, iw], fwd / fl)
-        surface = wp.dot(body_w[b, iw] - body_w[b, ia], axis) * cp.wheel_radius
+        surface = wp.dot(body_w[b, iw] - body_w[b, ia], axis) * params.wheel_radius
         denom = wp.max(wp.abs(surface), wp.abs(ground))
         slip = float(0.0)
         if denom > 0.02:
@@ -239,28 +204,451 @@ def control_step(
         if wheel_load[b, w] > 0.0:
             contacts += 1
             slip_total += wp.abs(slip)
-        if step % cp.record_every == 0:
+        if step % params.record_every == 0:
             k = frame_count[b]
-            if k < cp.frame_capacity:
-                frame_wheel_slip[b, k, w] = slip
-                frame_wheel_state[b, k, w] = wheel_state[b, w]
-                frame_wheel_torque[b, k, w] = wheel_torque[b, w]
-                frame_wheel_load[b, k, w] = wheel_load[b, w]
+            if k < params.frame_capacity:
+                frame_wheel_slip_out[b, k, w] = slip
+                frame_wheel_state_out[b, k, w] = wheel_state[b, w]
+                frame_wheel_torque_out[b, k, w] = wheel_torque[b, w]
+                frame_wheel_load_out[b, k, w] = wheel_load[b, w]
+    return slip_total, contacts
 
-    status = Outcome.RUNNING
-    # Divergence: NaN, or a body faster than physically plausible.
+
+@wp.func
+def diverged(
+    params: ControlParams,
+    b: int,
+    body_x: wp.array2d[wp.vec3],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+) -> int:
+    """1 if any body of rollout b is NaN or faster than physically plausible."""
     bad = int(0)
     for i in range(BODY_COUNT):
         v = body_v[b, i]
         wv = body_w[b, i]
         s = wp.length(v)
-        if not (s < cp.speed_bound) or not (wp.length(wv) < cp.spin_bound):
+        if not (s < params.speed_bound) or not (wp.length(wv) < params.spin_bound):
             bad = 1
         if wp.isnan(body_x[b, i][2]):
             bad = 1
-    if bad != 0:
+    return bad
+
+
+@wp.func
+def track_deviation(
+    params: ControlParams,
+    b: int,
+    k: int,
+    p: wp.vec2,
+    theta: float,
+    status: int,
+    # Program:
+    seg_start: wp.array2d[wp.vec3],
+    seg_shape: wp.array2d[wp.vec3],
+    seg_count: wp.array[wp.int32],
+    # In/out (running maxima):
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+) -> int:
+    """Deviation of the chassis at p (heading θ) from nominal segment k, or the next one
+    near the transition, into the running maxima; SLIP past ``d_max`` or the heading
+    limit. Returns the status."""
+    dev = segment_deviation(p, seg_start[b, k], seg_shape[b, k])
+    if k + 1 < seg_count[b]:
+        dev_next = segment_deviation(p, seg_start[b, k + 1], seg_shape[b, k + 1])
+        if dev_next[0] < dev[0]:
+            dev = dev_next
+    hdev = wp.abs(wrap_angle(theta - dev[1]))
+    metric_max_dev[b] = wp.max(metric_max_dev[b], dev[0])
+    metric_max_heading_dev[b] = wp.max(metric_max_heading_dev[b], hdev)
+    result = status
+    if dev[0] > params.d_max or hdev > params.heading_dev_max:
+        result = Outcome.SLIP
+    return result
+
+
+@wp.func
+def hypothesise_subpath(
+    params: ControlParams,
+    b: int,
+    k: int,
+    t: float,
+    xc: wp.vec3,
+    theta: float,
+    start: wp.vec3,
+    shape: wp.vec3,
+    goal: wp.vec3,
+    flip: float,
+    # Controller state in/out:
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_radius: wp.array[float],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+):
+    """The CSC sub-path towards segment k's sub-goal: on a new segment its own arc or
+    straight (or, after the first segment, a sub-path from the actual pose), else a
+    re-hypothesis from the actual pose every replan period unless that is a loop.
+    Returns (path, radius [m]) in ``dubins`` encoding."""
+    r = dub_radius[b]
+    path = dub_path[b]
+    remaining = path[1] + path[2] + path[3] - dub_s[b]
+    if replan_time[b] < 0.0:
+        # A new segment: its own arc or straight is the first sub-path, taken from
+        # the segment's start (in the flipped frame for reverse travel).
+        dirn = shape[2]
+        r = segment_radius(shape, params.min_turn_radius)
+        kv = shape[0] * dirn
+        path = wp.vec4(0.0, 0.0, shape[1], 0.0)
+        if kv > 1.0e-6:
+            path = wp.vec4(0.0, shape[1], 0.0, 0.0)
+        elif kv < -1.0e-6:
+            path = wp.vec4(1.0, shape[1], 0.0, 0.0)
+        origin = wp.vec3(start[0], start[1], start[2] + flip)
+        if k > 0:
+            # Later segments of a continuous run: hypothesise the sub-path from where
+            # the rover really is, unless that needs a loop.
+            th_v = theta + flip
+            alt = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r)
+            if alt[1] + alt[2] + alt[3] < shape[1] + 0.5:
+                path = alt
+                origin = wp.vec3(xc[0], xc[1], th_v)
+        dub_origin[b] = origin
+        dub_path[b] = path
+        dub_radius[b] = r
+        dub_s[b] = 0.0
+        replan_time[b] = t
+    elif t - replan_time[b] >= params.replan_period and remaining > params.replan_min_remaining:
+        r_new = segment_radius(shape, params.min_turn_radius)
+        th_v = theta + flip
+        new_path = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r_new)
+        new_len = new_path[1] + new_path[2] + new_path[3]
+        # A loop (a sub-path much longer than what is left) is not a correction.
+        if new_len < remaining + 0.5:
+            dub_origin[b] = wp.vec3(xc[0], xc[1], th_v)
+            dub_path[b] = new_path
+            dub_radius[b] = r_new
+            dub_s[b] = 0.0
+            path = new_path
+            r = r_new
+        replan_time[b] = t
+    return path, r
+
+
+@wp.func
+def kanayama(
+    params: ControlParams,
+    ref: wp.vec4,
+    xc: wp.vec3,
+    th_v: float,
+    vr: float,
+):
+    """Kanayama's tracking law for a forward vehicle at (xc, θ_v) and the reference pose
+    ``ref`` = (x, y, θ, κ) moving at v_r: returns (v [m/s], ω [rad/s])."""
+    dx = ref[0] - xc[0]
+    dy = ref[1] - xc[1]
+    ex = wp.cos(th_v) * dx + wp.sin(th_v) * dy
+    ey = -wp.sin(th_v) * dx + wp.cos(th_v) * dy
+    eth = wrap_angle(ref[2] - th_v)
+    vv = vr * wp.cos(eth) + params.k_x * ex
+    ww = vr * ref[3] + vr * (params.k_y * ey + params.k_theta * wp.sin(eth))
+    return vv, ww
+
+
+@wp.func
+def track_segments(
+    params: ControlParams,
+    b: int,
+    t: float,
+    xc: wp.vec3,
+    theta: float,
+    status: int,
+    # Program:
+    seg_start: wp.array2d[wp.vec3],
+    seg_shape: wp.array2d[wp.vec3],
+    seg_count: wp.array[wp.int32],
+    # Controller state in/out:
+    track_seg: wp.array[wp.int32],
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_radius: wp.array[float],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+    v_ref: wp.array[float],
+    # In/out (running maxima):
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+):
+    """The TRACK program for one step: deviation monitor, sub-path (re-)hypothesis, the
+    reference's advance, Kanayama's law (reverse segments as a forward rover flipped by
+    π) and the sub-goal test. Returns (v [m/s], ω [rad/s], status)."""
+    k = track_seg[b]
+    start = seg_start[b, k]
+    shape = seg_shape[b, k]
+    dirn = shape[2]
+    goal = segment_end(start, shape)
+    flip = float(0.0)
+    if dirn < 0.0:
+        flip = PI
+    p = wp.vec2(xc[0], xc[1])
+    result = track_deviation(
+        params, b, k, p, theta, status, seg_start, seg_shape, seg_count,
+        metric_max_dev, metric_max_heading_dev,
+    )  # fmt: skip
+    path, r = hypothesise_subpath(
+        params, b, k, t, xc, theta, start, shape, goal, flip,
+        dub_origin, dub_path, dub_radius, dub_s, replan_time,
+    )  # fmt: skip
+    length = path[1] + path[2] + path[3]
+    # Slow down on tight nominal arcs: a skid-steered rover cannot yaw fast.
+    o = dub_origin[b]
+    v_cap = params.cruise_speed
+    if wp.abs(shape[0]) > 1.0e-6:
+        v_cap = wp.min(v_cap, params.yaw_rate_max / wp.abs(shape[0]))
+    vr = wp.min(v_ref[b] + params.accel * params.dt, v_cap)
+    s_new = dub_s[b] + vr * params.dt
+    if s_new >= length:
+        # The reference waits at the sub-goal; its speed stays as feedforward so the
+        # rover keeps moving through the sub-goal into the next segment.
+        s_new = length
+    v_ref[b] = vr
+    dub_s[b] = s_new
+    ref = dubins_pose(o[0], o[1], o[2], path, r, s_new)
+    vv, w_cmd = kanayama(params, ref, xc, theta + flip, vr)
+    v_cmd = vv
+    if dirn < 0.0:
+        v_cmd = -vv
+    # Sub-goal reached: crossed its line, or the reference has stopped at it.
+    gdir = wp.vec2(wp.cos(goal[2] + flip), wp.sin(goal[2] + flip))
+    past = wp.dot(p - wp.vec2(goal[0], goal[1]), gdir)
+    dist = wp.length(p - wp.vec2(goal[0], goal[1]))
+    gh = wp.abs(wrap_angle(theta - goal[2]))
+    if past >= 0.0 or (s_new >= length and dist < 0.5 * params.subgoal_tolerance):
+        if dist <= params.subgoal_tolerance and gh <= params.subgoal_heading:
+            if k + 1 < seg_count[b]:
+                track_seg[b] = k + 1
+                replan_time[b] = -1.0
+                dub_s[b] = 0.0
+                if seg_shape[b, k + 1][2] != dirn:
+                    v_ref[b] = 0.0  # a cusp: stop before driving the other way
+            else:
+                result = Outcome.OK
+        else:
+            result = Outcome.SLIP
+    return v_cmd, w_cmd, result
+
+
+@wp.func
+def monitors(
+    params: ControlParams,
+    b: int,
+    status: int,
+    mode: int,
+    t: float,
+    t_prog: float,
+    roll: float,
+    pitch: float,
+    contacts: int,
+    slip_total: float,
+    # Program:
+    time_limit: wp.array[float],
+    tilt_limit: wp.array[float],
+    contact_check: wp.array[wp.int32],
+    # In/out (timer, running maxima and sums):
+    low_contact_time: wp.array[float],
+    metric_max_roll: wp.array[float],
+    metric_max_pitch: wp.array[float],
+    metric_slip_sum: wp.array[float],
+    metric_slip_count: wp.array[float],
+) -> int:
+    """Monitors of every program: tip-over, lost contact, the time limit (TIMEOUT for
+    TRACK; an open-loop program simply ends OK), and the roll, pitch and slip metrics.
+    Returns the status."""
+    result = status
+    metric_max_roll[b] = wp.max(metric_max_roll[b], wp.abs(roll))
+    metric_max_pitch[b] = wp.max(metric_max_pitch[b], wp.abs(pitch))
+    if result == Outcome.RUNNING and (
+        wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]
+    ):
+        result = Outcome.TIPOVER
+    if contacts < 4 and contact_check[b] != 0 and t_prog >= 0.0:
+        low_contact_time[b] = low_contact_time[b] + params.dt
+    else:
+        low_contact_time[b] = 0.0
+    if result == Outcome.RUNNING and low_contact_time[b] > params.contact_lost_s:
+        result = Outcome.CONTACT_LOST
+    if result == Outcome.RUNNING and t >= time_limit[b]:
+        result = Outcome.TIMEOUT
+        if mode != Mode.TRACK:
+            result = Outcome.OK  # open-loop programs simply end
+    if t_prog >= 0.0 and contacts > 0:
+        metric_slip_sum[b] = metric_slip_sum[b] + slip_total / float(contacts)
+        metric_slip_count[b] = metric_slip_count[b] + 1.0
+    return result
+
+
+@wp.func
+def skid_steer(
+    params: ControlParams,
+    b: int,
+    mode: int,
+    t_prog: float,
+    v_cmd: float,
+    w_cmd: float,
+    yaw_rate: float,
+    brake: int,
+    free: int,
+    # Controller state in/out:
+    yaw_int: wp.array[float],
+    # Out:
+    wheel_target_out: wp.array2d[float],
+    wheel_mode_out: wp.array2d[wp.int32],
+):
+    """Skid steering with a yaw-rate PI loop: (v, ω) to left and right wheel speed
+    targets for the motor PD, or brakes, free wheels, or TORQUE's loaded targets."""
+    err = w_cmd - yaw_rate
+    if brake != 0 or free != 0:
+        yaw_int[b] = 0.0
+        err = 0.0
+    else:
+        yaw_int[b] = wp.clamp(
+            yaw_int[b] + params.yaw_ki * err * params.dt, -params.yaw_int_max, params.yaw_int_max
+        )
+    # Feedforward: a skid-steered rover yaws at only part of the kinematic rate.
+    w_eff = params.yaw_ff * w_cmd + params.yaw_kp * err + yaw_int[b]
+    half = 0.5 * params.track
+    for w in range(WHEEL_COUNT):
+        side = float(1.0)  # left wheels (even index) are at +y
+        if w % 2 == 1:
+            side = -1.0
+        target = (v_cmd - side * w_eff * half) / params.wheel_radius
+        if mode == Mode.TORQUE and t_prog >= 0.0:
+            wheel_mode_out[b, w] = WheelMode.TORQUE
+        elif free != 0:
+            wheel_mode_out[b, w] = WheelMode.FREE
+        elif brake != 0:
+            wheel_mode_out[b, w] = WheelMode.BRAKE
+            wheel_target_out[b, w] = 0.0
+        else:
+            wheel_mode_out[b, w] = WheelMode.SPEED
+            wheel_target_out[b, w] = wp.clamp(
+                target, -params.max_wheel_speed, params.max_wheel_speed
+            )
+
+
+@wp.func
+def record_frame(
+    params: ControlParams,
+    b: int,
+    step: int,
+    t: float,
+    # State in:
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    track_seg: wp.array[wp.int32],
+    # In/out:
+    frame_count: wp.array[wp.int32],
+    # Recording out:
+    frame_time_out: wp.array2d[float],
+    frame_body_x_out: wp.array3d[wp.vec3],
+    frame_body_quat_out: wp.array3d[wp.quat],
+    frame_velocity_out: wp.array2d[wp.vec3],
+    frame_segment_out: wp.array2d[wp.int32],
+):
+    """One frame of the trajectory on a recording step (an integer frame counter), while
+    there is room."""
+    if step % params.record_every == 0:
+        k = frame_count[b]
+        if k < params.frame_capacity:
+            frame_time_out[b, k] = t
+            for i in range(BODY_COUNT):
+                frame_body_x_out[b, k, i] = body_x[b, i]
+                frame_body_quat_out[b, k, i] = body_quat[b, i]
+            frame_velocity_out[b, k] = body_v[b, CHASSIS]
+            frame_segment_out[b, k] = track_seg[b]
+            frame_count[b] = k + 1
+
+
+@wp.kernel
+def control_step(
+    # Model:
+    params: ControlParams,
+    # Program (per rollout):
+    ctrl_mode: wp.array[wp.int32],
+    program_start: wp.array[float],
+    drive_cmd: wp.array[wp.vec3],
+    seg_start: wp.array2d[wp.vec3],
+    seg_shape: wp.array2d[wp.vec3],
+    seg_count: wp.array[wp.int32],
+    time_limit: wp.array[float],
+    tilt_limit: wp.array[float],
+    contact_check: wp.array[wp.int32],
+    # State in:
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    wheel_load: wp.array2d[float],
+    wheel_state: wp.array2d[wp.int32],
+    wheel_torque: wp.array2d[float],
+    # Controller state in/out:
+    sim_time: wp.array[float],
+    sim_step: wp.array[wp.int32],
+    track_seg: wp.array[wp.int32],
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_radius: wp.array[float],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+    v_ref: wp.array[float],
+    yaw_int: wp.array[float],
+    low_contact_time: wp.array[float],
+    rollout_active: wp.array[wp.int32],
+    # Metrics in/out (running maxima and sums) and the frame counter:
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+    metric_max_roll: wp.array[float],
+    metric_max_pitch: wp.array[float],
+    metric_slip_sum: wp.array[float],
+    metric_slip_count: wp.array[float],
+    frame_count: wp.array[wp.int32],
+    # Out:
+    rollout_status_out: wp.array[wp.int32],
+    wheel_target_out: wp.array2d[float],
+    wheel_mode_out: wp.array2d[wp.int32],
+    # Recording out:
+    frame_time_out: wp.array2d[float],
+    frame_body_x_out: wp.array3d[wp.vec3],
+    frame_body_quat_out: wp.array3d[wp.quat],
+    frame_velocity_out: wp.array2d[wp.vec3],
+    frame_wheel_state_out: wp.array3d[wp.int32],
+    frame_wheel_slip_out: wp.array3d[float],
+    frame_wheel_torque_out: wp.array3d[float],
+    frame_wheel_load_out: wp.array3d[float],
+    frame_segment_out: wp.array2d[wp.int32],
+):
+    """One control step of rollout b: slip ratios, divergence check, the program's
+    (v, ω) command, the monitors, wheel targets and recording. A rollout whose status
+    leaves RUNNING is deactivated."""
+    b = wp.tid()
+    if rollout_active[b] == 0:
+        return
+    t = sim_time[b]
+    step = sim_step[b]
+    xc = body_x[b, CHASSIS]
+    pitch, roll, theta, yaw_rate = chassis_attitude(body_quat[b, CHASSIS], body_w[b, CHASSIS])
+    slip_total, contacts = wheel_slips(
+        params, b, step, body_quat, body_v, body_w, wheel_load, wheel_state, wheel_torque,
+        frame_count, frame_wheel_state_out, frame_wheel_slip_out, frame_wheel_torque_out,
+        frame_wheel_load_out,
+    )  # fmt: skip
+    status = Outcome.RUNNING
+    if diverged(params, b, body_x, body_v, body_w) != 0:
         status = Outcome.DIVERGED
 
+    # Program dispatch.
     mode = ctrl_mode[b]
     t_prog = t - program_start[b]
     if t_prog < 0.0:
@@ -281,174 +669,28 @@ def control_step(
         else:
             brake = 1
     elif mode == Mode.TRACK and status == Outcome.RUNNING:
-        k = track_seg[b]
-        start = seg_start[b, k]
-        shape = seg_shape[b, k]
-        dirn = shape[2]
-        goal = segment_end(start, shape)
-        flip = float(0.0)
-        if dirn < 0.0:
-            flip = PI
-        p = wp.vec2(xc[0], xc[1])
-        # Deviation from the nominal segment (and the next one near the transition).
-        dev = segment_deviation(p, start, shape)
-        if k + 1 < seg_count[b]:
-            dev_next = segment_deviation(p, seg_start[b, k + 1], seg_shape[b, k + 1])
-            if dev_next[0] < dev[0]:
-                dev = dev_next
-        hdev = wp.abs(wrap_angle(theta - dev[1]))
-        metric_max_dev[b] = wp.max(metric_max_dev[b], dev[0])
-        metric_max_heading_dev[b] = wp.max(metric_max_heading_dev[b], hdev)
-        if dev[0] > cp.d_max or hdev > cp.heading_dev_max:
-            status = Outcome.SLIP
-        # Re-hypothesise the CSC sub-path from the actual pose every replan period.
-        r = dub_radius[b]
-        path = dub_path[b]
-        remaining = path[1] + path[2] + path[3] - dub_s[b]
-        if replan_time[b] < 0.0:
-            # A new segment: its own arc or straight is the first sub-path, taken from
-            # the segment's start (in the flipped frame for reverse travel).
-            r = segment_radius(shape, r_min)
-            kv = shape[0] * dirn
-            path = wp.vec4(0.0, 0.0, shape[1], 0.0)
-            if kv > 1.0e-6:
-                path = wp.vec4(0.0, shape[1], 0.0, 0.0)
-            elif kv < -1.0e-6:
-                path = wp.vec4(1.0, shape[1], 0.0, 0.0)
-            origin = wp.vec3(start[0], start[1], start[2] + flip)
-            if k > 0:
-                # Later segments of a continuous run: hypothesise the sub-path from where
-                # the rover really is, unless that needs a loop.
-                th_v = theta + flip
-                alt = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r)
-                if alt[1] + alt[2] + alt[3] < shape[1] + 0.5:
-                    path = alt
-                    origin = wp.vec3(xc[0], xc[1], th_v)
-            dub_origin[b] = origin
-            dub_path[b] = path
-            dub_radius[b] = r
-            dub_s[b] = 0.0
-            replan_time[b] = t
-        elif t - replan_time[b] >= cp.replan_period and remaining > cp.replan_min_remaining:
-            r_new = segment_radius(shape, r_min)
-            th_v = theta + flip
-            new_path = dubins_csc(xc[0], xc[1], th_v, goal[0], goal[1], goal[2] + flip, r_new)
-            new_len = new_path[1] + new_path[2] + new_path[3]
-            # A loop (a sub-path much longer than what is left) is not a correction.
-            if new_len < remaining + 0.5:
-                dub_origin[b] = wp.vec3(xc[0], xc[1], th_v)
-                dub_path[b] = new_path
-                dub_radius[b] = r_new
-                dub_s[b] = 0.0
-                path = new_path
-                r = r_new
-            replan_time[b] = t
-        length = path[1] + path[2] + path[3]
-        # Slow down on tight nominal arcs: a skid-steered rover cannot yaw fast.
-        o = dub_origin[b]
-        v_cap = cp.cruise_speed
-        if wp.abs(shape[0]) > 1.0e-6:
-            v_cap = wp.min(v_cap, cp.yaw_rate_max / wp.abs(shape[0]))
-        vr = wp.min(v_ref[b] + cp.accel * cp.dt, v_cap)
-        s_new = dub_s[b] + vr * cp.dt
-        if s_new >= length:
-            # The reference waits at the sub-goal; its speed stays as feedforward so the
-            # rover keeps moving through the sub-goal into the next segment.
-            s_new = length
-        v_ref[b] = vr
-        dub_s[b] = s_new
-        ref = dubins_pose(o[0], o[1], o[2], path, r, s_new)
-        th_v = theta + flip
-        dx = ref[0] - xc[0]
-        dy = ref[1] - xc[1]
-        ex = wp.cos(th_v) * dx + wp.sin(th_v) * dy
-        ey = -wp.sin(th_v) * dx + wp.cos(th_v) * dy
-        eth = wrap_angle(ref[2] - th_v)
-        # Kanayama's tracking law, for the (possibly flipped) forward vehicle.
-        vv = vr * wp.cos(eth) + cp.k_x * ex
-        ww = vr * ref[3] + vr * (cp.k_y * ey + cp.k_theta * wp.sin(eth))
-        v_cmd = vv
-        if dirn < 0.0:
-            v_cmd = -vv
-        w_cmd = ww
-        # Sub-goal reached: crossed its line, or the reference has stopped at it.
-        gdir = wp.vec2(wp.cos(goal[2] + flip), wp.sin(goal[2] + flip))
-        past = wp.dot(p - wp.vec2(goal[0], goal[1]), gdir)
-        dist = wp.length(p - wp.vec2(goal[0], goal[1]))
-        gh = wp.abs(wrap_angle(theta - goal[2]))
-        if past >= 0.0 or (s_new >= length and dist < 0.5 * cp.subgoal_tolerance):
-            if dist <= cp.subgoal_tolerance and gh <= cp.subgoal_heading:
-                if k + 1 < seg_count[b]:
-                    track_seg[b] = k + 1
-                    replan_time[b] = -1.0
-                    dub_s[b] = 0.0
-                    if seg_shape[b, k + 1][2] != dirn:
-                        v_ref[b] = 0.0  # a cusp: stop before driving the other way
-                else:
-                    status = Outcome.OK
-            else:
-                status = Outcome.SLIP
+        v_cmd, w_cmd, status = track_segments(
+            params, b, t, xc, theta, status, seg_start, seg_shape, seg_count, track_seg,
+            dub_origin, dub_path, dub_radius, dub_s, replan_time, v_ref,
+            metric_max_dev, metric_max_heading_dev,
+        )  # fmt: skip
 
-    # Monitors that apply to every program.
-    metric_max_roll[b] = wp.max(metric_max_roll[b], wp.abs(roll))
-    metric_max_pitch[b] = wp.max(metric_max_pitch[b], wp.abs(pitch))
-    if status == Outcome.RUNNING and (
-        wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]
-    ):
-        status = Outcome.TIPOVER
-    if contacts < 4 and contact_check[b] != 0 and t_prog >= 0.0:
-        low_contact_time[b] = low_contact_time[b] + cp.dt
-    else:
-        low_contact_time[b] = 0.0
-    if status == Outcome.RUNNING and low_contact_time[b] > cp.contact_lost_s:
-        status = Outcome.CONTACT_LOST
-    if status == Outcome.RUNNING and t >= time_limit[b]:
-        status = Outcome.TIMEOUT
-        if mode != Mode.TRACK:
-            status = Outcome.OK  # open-loop programs simply end
-    if t_prog >= 0.0 and contacts > 0:
-        metric_slip_sum[b] = metric_slip_sum[b] + slip_total / float(contacts)
-        metric_slip_count[b] = metric_slip_count[b] + 1.0
-
-    # Skid steering with a yaw-rate PI loop; wheel speed targets for the motor PD.
-    err = w_cmd - yaw_rate
-    if brake != 0 or free != 0:
-        yaw_int[b] = 0.0
-        err = 0.0
-    else:
-        yaw_int[b] = wp.clamp(yaw_int[b] + cp.yaw_ki * err * cp.dt, -cp.yaw_int_max, cp.yaw_int_max)
-    # Feedforward: a skid-steered rover yaws at only part of the kinematic rate.
-    w_eff = cp.yaw_ff * w_cmd + cp.yaw_kp * err + yaw_int[b]
-    half = 0.5 * cp.track
-    for w in range(WHEEL_COUNT):
-        side = float(1.0)  # left wheels (even index) are at +y
-        if w % 2 == 1:
-            side = -1.0
-        target = (v_cmd - side * w_eff * half) / cp.wheel_radius
-        if mode == Mode.TORQUE and t_prog >= 0.0:
-            wheel_mode[b, w] = WheelMode.TORQUE
-        elif free != 0:
-            wheel_mode[b, w] = WheelMode.FREE
-        elif brake != 0:
-            wheel_mode[b, w] = WheelMode.BRAKE
-            wheel_target[b, w] = 0.0
-        else:
-            wheel_mode[b, w] = WheelMode.SPEED
-            wheel_target[b, w] = wp.clamp(target, -cp.max_wheel_speed, cp.max_wheel_speed)
-
-    # Recording at the record rate (integer frame counter).
-    if step % cp.record_every == 0:
-        k = frame_count[b]
-        if k < cp.frame_capacity:
-            frame_time[b, k] = t
-            for i in range(BODY_COUNT):
-                frame_body_x[b, k, i] = body_x[b, i]
-                frame_body_quat[b, k, i] = body_quat[b, i]
-            frame_velocity[b, k] = vc
-            frame_segment[b, k] = track_seg[b]
-            frame_count[b] = k + 1
+    status = monitors(
+        params, b, status, mode, t, t_prog, roll, pitch, contacts, slip_total,
+        time_limit, tilt_limit, contact_check, low_contact_time,
+        metric_max_roll, metric_max_pitch, metric_slip_sum, metric_slip_count,
+    )  # fmt: skip
+    skid_steer(
+        params, b, mode, t_prog, v_cmd, w_cmd, yaw_rate, brake, free,
+        yaw_int, wheel_target_out, wheel_mode_out,
+    )  # fmt: skip
+    record_frame(
+        params, b, step, t, body_x, body_quat, body_v, track_seg, frame_count,
+        frame_time_out, frame_body_x_out, frame_body_quat_out, frame_velocity_out,
+        frame_segment_out,
+    )  # fmt: skip
     if status != Outcome.RUNNING:
-        rollout_status[b] = status
+        rollout_status_out[b] = status
         rollout_active[b] = 0
-    sim_time[b] = t + cp.dt
+    sim_time[b] = t + params.dt
     sim_step[b] = step + 1

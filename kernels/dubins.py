@@ -168,11 +168,11 @@ def dubins_pose(x0: float, y0: float, th0: float, path: wp.vec4, r: float, s: fl
 @wp.kernel
 def eval_dubins_csc(
     # In:
-    query: wp.array2d(dtype=float),
-    sample_s: wp.array2d(dtype=float),
+    query: wp.array2d[float],
+    sample_s: wp.array2d[float],
     # Out:
-    path_out: wp.array(dtype=wp.vec4),
-    pose_out: wp.array2d(dtype=wp.vec4),
+    path_out: wp.array[wp.vec4],
+    pose_out: wp.array2d[wp.vec4],
 ):
     """Shortest CSC path per query and poses along it; one thread per query.
 

@@ -35,7 +35,7 @@ def _cr_dw(t: float, k: int) -> float:
 
 
 @wp.func
-def height_normal(heights: wp.array2d(dtype=float), spacing: float, x: float, y: float) -> wp.vec4:
+def height_normal(heights: wp.array2d[float], spacing: float, x: float, y: float) -> wp.vec4:
     """Surface height [m] and unit normal at (x, y) [m], as (nx, ny, nz, z).
 
     ``heights[j, i]`` is the height at x = i·spacing, y = j·spacing.
@@ -70,13 +70,13 @@ def height_normal(heights: wp.array2d(dtype=float), spacing: float, x: float, y:
 @wp.kernel
 def sample_heights(
     # Model:
-    heights: wp.array2d(dtype=float),
+    heights: wp.array2d[float],
     spacing: float,
     # In:
-    xy: wp.array(dtype=wp.vec2),
+    xy: wp.array[wp.vec2],
     # Out:
-    out: wp.array(dtype=wp.vec4),
+    height_normal_out: wp.array[wp.vec4],
 ):
     """Evaluate ``height_normal`` at many points (used by tests and exporters)."""
     i = wp.tid()
-    out[i] = height_normal(heights, spacing, xy[i][0], xy[i][1])
+    height_normal_out[i] = height_normal(heights, spacing, xy[i][0], xy[i][1])

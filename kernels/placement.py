@@ -13,6 +13,7 @@ whether the footprint is inside the map and outside the keep-out zones.
 import warp as wp
 
 from .heightfield import height_normal
+from .types import AXLE_COUNT, BODY_COUNT, FIRST_AXLE, FIRST_WHEEL, WHEEL_COUNT
 
 wp.set_module_options({"enable_backward": False})
 
@@ -22,7 +23,7 @@ WHEEL_CONTACT_GAP = wp.constant(0.05)
 
 @wp.func
 def wheel_rest_height(
-    heights: wp.array2d(dtype=float),
+    heights: wp.array2d[float],
     spacing: float,
     p: wp.vec2,
     fwd: wp.vec2,
@@ -67,33 +68,47 @@ def edge_stability(a: wp.vec3, b: wp.vec3, com: wp.vec3) -> float:
     return wp.atan2(-wp.dot(wp.cross(gp, l), e), wp.dot(gp, l))
 
 
+@wp.struct
+class PlacementParams:
+    """Settings of ``place_configurations``: the grid, the rover's shape and limits."""
+
+    spacing: float  # height grid spacing [m]
+    chassis_size: wp.vec3  # chassis box (length, width, height) [m]
+    wheel_radius: float  # [m]
+    wheel_half_width: float  # half the wheel width [m]
+    roll_limit: float  # axle roll-joint limit [rad]
+    susp_travel: float  # suspension travel each way [m]
+    map_margin: float  # the footprint must stay this far inside the map [m]
+
+
 @wp.kernel
 def place_configurations(
     # Model:
-    heights: wp.array2d(dtype=float),
-    spacing: float,
-    keep_out: wp.array2d(dtype=wp.int32),
-    body_mass: wp.array(dtype=float),
-    body_offset: wp.array(dtype=wp.vec3),
-    chassis_size: wp.vec3,
-    wheel_radius: float,
-    wheel_half_width: float,
-    roll_limit: float,
-    susp_travel: float,
-    map_margin: float,
+    params: PlacementParams,
+    heights: wp.array2d[float],
+    keep_out_mask: wp.array2d[wp.int32],
+    body_mass: wp.array[float],
+    body_offset: wp.array[wp.vec3],
     # In:
-    config: wp.array(dtype=wp.vec3),
+    config: wp.array[wp.vec3],
     # Out:
-    chassis_x_out: wp.array(dtype=wp.vec3),
-    chassis_q_out: wp.array(dtype=wp.quat),
-    axle_roll_out: wp.array(dtype=wp.vec3),
-    stability_out: wp.array(dtype=float),
-    clearance_out: wp.array(dtype=float),
-    wheel_gap_out: wp.array(dtype=float),
-    wheels_on_out: wp.array(dtype=wp.int32),
-    inside_out: wp.array(dtype=wp.int32),
-    keep_out_hit_out: wp.array(dtype=wp.int32),
+    chassis_x_out: wp.array[wp.vec3],
+    chassis_q_out: wp.array[wp.quat],
+    axle_roll_out: wp.array[wp.vec3],
+    stability_out: wp.array[float],
+    clearance_out: wp.array[float],
+    wheel_gap_out: wp.array[float],
+    wheels_on_out: wp.array[wp.int32],
+    inside_out: wp.array[wp.int32],
+    keep_out_hit_out: wp.array[wp.int32],
 ):
+    """The rover resting at configuration n = (x [m], y [m], θ [rad]): chassis pose, axle
+    rolls relative to the chassis [rad], force-angle stability [deg], ground clearance
+    [m], largest wheel gap [m], wheels touching, inside the map, keep-out hit."""
+    spacing = params.spacing
+    chassis_size = params.chassis_size
+    wheel_radius = params.wheel_radius
+    wheel_half_width = params.wheel_half_width
     n = wp.tid()
     q = config[n]
     c = wp.cos(q[2])
@@ -101,19 +116,19 @@ def place_configurations(
     fwd = wp.vec2(c, s)
     left = wp.vec2(-s, c)
     centre = wp.vec2(q[0], q[1])
-    track = body_offset[4][1] - body_offset[5][1]
-    hc = -body_offset[1][2]
+    track = body_offset[FIRST_WHEEL][1] - body_offset[FIRST_WHEEL + 1][1]
+    hc = -body_offset[FIRST_AXLE][2]
     rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
     x = wp.vec3(q[0], q[1], 0.0)
-    zw = wp.vector(length=6, dtype=float)
+    zw = wp.vector(length=WHEEL_COUNT, dtype=float)
     rel = wp.vec3(0.0)
     max_gap = float(0.0)
     # Two passes: the wheels sit under the *tilted* chassis, so their horizontal
     # positions depend on the tilt found in the first pass (14 cm on a 35° slope).
     for it in range(2):
         # Wheel centre heights, then per-axle height and world roll.
-        for w in range(6):
-            ow = wp.quat_rotate(rot, body_offset[4 + w])
+        for w in range(WHEEL_COUNT):
+            ow = wp.quat_rotate(rot, body_offset[FIRST_WHEEL + w])
             p = centre + wp.vec2(ow[0], ow[1])
             zw[w] = wheel_rest_height(
                 heights, spacing, p, fwd, left, wheel_radius, wheel_half_width
@@ -125,9 +140,9 @@ def place_configurations(
             tilt_angle(zw[4] - zw[5], track, it),
         )
         # Upper support line through the axle heights at x_f > x_m > x_r (chassis frame).
-        xf = body_offset[1][0]
-        xm = body_offset[2][0]
-        xr = body_offset[3][0]
+        xf = body_offset[FIRST_AXLE][0]
+        xm = body_offset[FIRST_AXLE + 1][0]
+        xr = body_offset[FIRST_AXLE + 2][0]
         slope = (za[0] - za[2]) / (xf - xr)
         z0 = za[2] + slope * (0.0 - xr)
         gaps = wp.vec3(0.0)
@@ -150,18 +165,18 @@ def place_configurations(
         rel = phi - wp.vec3(roll_c)
         max_gap = 0.0
         wheels_on = int(6)
-        for k in range(3):
+        for k in range(AXLE_COUNT):
             # Past its roll limit an axle cannot follow: its high wheel lifts off.
-            excess = wp.max(wp.abs(rel[k]) - roll_limit, 0.0)
+            excess = wp.max(wp.abs(rel[k]) - params.roll_limit, 0.0)
             # The suspension takes up to its travel of a gap under a hanging axle.
-            hang = wp.max(gaps[k] - susp_travel, 0.0)
+            hang = wp.max(gaps[k] - params.susp_travel, 0.0)
             lift = track * wp.sin(excess)
             max_gap = wp.max(max_gap, hang + lift)
             if hang > WHEEL_CONTACT_GAP:
                 wheels_on -= 2
             elif lift > WHEEL_CONTACT_GAP:
                 wheels_on -= 1
-            rel[k] = wp.clamp(rel[k], -roll_limit, roll_limit)
+            rel[k] = wp.clamp(rel[k], -params.roll_limit, params.roll_limit)
         rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
         rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
         rot = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), roll_c)
@@ -176,7 +191,7 @@ def place_configurations(
     # Centre of mass and the support polygon of the corner wheels (FL, RL, RR, FR: CCW).
     com = wp.vec3(0.0)
     mass = float(0.0)
-    for i in range(10):
+    for i in range(BODY_COUNT):
         com += body_mass[i] * (x + wp.quat_rotate(rot, body_offset[i]))
         mass += body_mass[i]
     com = com / mass
@@ -185,8 +200,8 @@ def place_configurations(
     for e in range(4):
         wa = corner[e]
         wb = corner[(e + 1) % 4]
-        pa = x + wp.quat_rotate(rot, body_offset[4 + wa])
-        pb = x + wp.quat_rotate(rot, body_offset[4 + wb])
+        pa = x + wp.quat_rotate(rot, body_offset[FIRST_WHEEL + wa])
+        pb = x + wp.quat_rotate(rot, body_offset[FIRST_WHEEL + wb])
         pa = wp.vec3(pa[0], pa[1], zw[wa] - wheel_radius)
         pb = wp.vec3(pb[0], pb[1], zw[wb] - wheel_radius)
         margin = wp.min(margin, edge_stability(pa, pb, com))
@@ -216,13 +231,13 @@ def place_configurations(
         u = float(k % 5) / 4.0 - 0.5
         v = float(k / 5) / 2.0 - 0.5
         p = centre + (2.0 * u * (half_l + wheel_radius)) * fwd + (2.0 * v * half_w) * left
-        if p[0] < map_margin or p[1] < map_margin or p[0] > w_map - map_margin:
+        if p[0] < params.map_margin or p[1] < params.map_margin or p[0] > w_map - params.map_margin:
             inside = 0
-        if p[1] > h_map - map_margin:
+        if p[1] > h_map - params.map_margin:
             inside = 0
         i = wp.clamp(int(wp.round(p[0] / spacing)), 0, nx - 1)
         j = wp.clamp(int(wp.round(p[1] / spacing)), 0, ny - 1)
-        if keep_out[j, i] != 0:
+        if keep_out_mask[j, i] != 0:
             hit = 1
     inside_out[n] = inside
     keep_out_hit_out[n] = hit

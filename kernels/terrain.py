@@ -4,8 +4,8 @@ Each rollout b owns up to ``P`` corridor particles. Particle p of rollout b is l
 its rest position (the soil below) and to each of its 8 grid neighbours by spring–dampers.
 A neighbour outside the corridor is held at its rest position; a neighbour outside the map
 does not exist. Rest lengths come from the rest positions (precomputed per connector), and
-the anchor
-carries the particle's weight, so the rest configuration is an equilibrium under gravity.
+the anchor carries the particle's weight, so the rest configuration is an equilibrium under
+gravity.
 
 Sleeping: with ``wake_radius`` > 0, a particle farther than that from every wheel centre
 (horizontally), within 20 µm of its rest position and slower than 1 mm/s keeps its state
@@ -43,36 +43,43 @@ ROVER_REACH = wp.constant(1.5)
 PARTICLES_PER_THREAD = wp.constant(4)
 
 
+@wp.struct
+class TerrainParams:
+    """Settings of ``terrain_step``: the particle model and the sleeping radius."""
+
+    grid_nx: int  # particles per grid row
+    particle_mass: float  # [kg]
+    anchor_ke: float  # spring to the rest position [N/m]
+    anchor_kd: float  # [N·s/m]
+    neighbor_ke: float  # spring to each grid neighbour [N/m]
+    neighbor_kd: float  # [N·s/m]
+    dt: float  # time step [s]
+    wake_radius: float  # sleeping radius around the wheels [m]; <= 0 integrates every particle
+
+
 @wp.func
 def _step_particle(
     b: int,
     p: int,
     # Model:
-    rest_q: wp.array(dtype=wp.vec3),
-    grid_nx: int,
-    particle_mass: float,
-    anchor_ke: float,
-    anchor_kd: float,
-    neighbor_ke: float,
-    neighbor_kd: float,
-    dt: float,
+    params: TerrainParams,
+    rest_q: wp.array[wp.vec3],
     # Batch:
-    particle_gid: wp.array2d(dtype=wp.int32),
-    particle_neighbor: wp.array3d(dtype=wp.int32),
-    particle_rest_length: wp.array3d(dtype=float),
-    particle_count: wp.array(dtype=wp.int32),
-    rollout_active: wp.array(dtype=wp.int32),
-    # Sleeping (wake_radius <= 0 integrates every particle):
-    body_x: wp.array2d(dtype=wp.vec3),
-    wake_radius: float,
+    particle_gid: wp.array2d[wp.int32],
+    particle_neighbor: wp.array3d[wp.int32],
+    particle_rest_length: wp.array3d[float],
+    particle_count: wp.array[wp.int32],
+    rollout_active: wp.array[wp.int32],
+    # In (where the wheels are, for sleeping):
+    body_x: wp.array2d[wp.vec3],
     # State in:
-    particle_q_in: wp.array2d(dtype=wp.vec3),
-    particle_qd_in: wp.array2d(dtype=wp.vec3),
-    # In (contact reactions, cleared here after use):
-    particle_f: wp.array2d(dtype=wp.vec3),
+    particle_q_in: wp.array2d[wp.vec3],
+    particle_qd_in: wp.array2d[wp.vec3],
+    # In/out (contact reactions, cleared here after use):
+    particle_f: wp.array2d[wp.vec3],
     # State out:
-    particle_q_out: wp.array2d(dtype=wp.vec3),
-    particle_qd_out: wp.array2d(dtype=wp.vec3),
+    particle_q_out: wp.array2d[wp.vec3],
+    particle_qd_out: wp.array2d[wp.vec3],
 ):
     if p >= particle_count[b]:
         return
@@ -84,17 +91,17 @@ def _step_particle(
     v = particle_qd_in[b, p]
     gid = particle_gid[b, p]
     x0 = rest_q[gid]
-    if wake_radius > 0.0:
+    if params.wake_radius > 0.0:
         # A particle far from every wheel and at rest stays asleep: it would not move.
         awake = int(0)
         if wp.length_sq(v) > SLEEP_SPEED * SLEEP_SPEED:
             awake = 1
         if wp.length_sq(x - x0) > SLEEP_OFFSET * SLEEP_OFFSET:
             awake = 1
-        r2 = wake_radius * wake_radius
+        r2 = params.wake_radius * params.wake_radius
         # One test against a circle around the chassis rules out most far particles.
         cc = body_x[b, CHASSIS]
-        far = wake_radius + ROVER_REACH
+        far = params.wake_radius + ROVER_REACH
         if (cc[0] - x[0]) * (cc[0] - x[0]) + (cc[1] - x[1]) * (cc[1] - x[1]) < far * far:
             for w in range(WHEEL_COUNT):
                 c = body_x[b, FIRST_WHEEL + w]
@@ -109,10 +116,10 @@ def _step_particle(
             return
     # Gravity (-m g z) and the anchor's preload (+m g z: the soil below carries the
     # weight) cancel exactly at every position, so neither is written out.
-    f = particle_f[b, p] - anchor_ke * (x - x0) - anchor_kd * v
+    f = particle_f[b, p] - params.anchor_ke * (x - x0) - params.anchor_kd * v
     particle_f[b, p] = wp.vec3(0.0)
-    gi = gid % grid_nx
-    gj = gid / grid_nx
+    gi = gid % params.grid_nx
+    gj = gid / params.grid_nx
     for k in range(NEIGHBOR_COUNT):
         j = particle_neighbor[b, p, k]
         if j == NEIGHBOR_NONE:
@@ -123,46 +130,41 @@ def _step_particle(
             xj = particle_q_in[b, j]
             vj = particle_qd_in[b, j]
         else:
-            xj = rest_q[(gj + NEIGHBOR_DJ[k]) * grid_nx + gi + NEIGHBOR_DI[k]]
+            xj = rest_q[(gj + NEIGHBOR_DJ[k]) * params.grid_nx + gi + NEIGHBOR_DI[k]]
         d = xj - x
         length = wp.length(d)
         rest_length = particle_rest_length[b, p, k]
         if length > 1.0e-9:
             u = d / length
-            f += u * (neighbor_ke * (length - rest_length) + neighbor_kd * wp.dot(vj - v, u))
-    v = v + f * (dt / particle_mass)
+            f += u * (
+                params.neighbor_ke * (length - rest_length) + params.neighbor_kd * wp.dot(vj - v, u)
+            )
+    v = v + f * (params.dt / params.particle_mass)
     particle_qd_out[b, p] = v
-    particle_q_out[b, p] = x + v * dt
+    particle_q_out[b, p] = x + v * params.dt
 
 
 @wp.kernel
 def terrain_step(
     # Model:
-    rest_q: wp.array(dtype=wp.vec3),
-    grid_nx: int,
-    particle_mass: float,
-    anchor_ke: float,
-    anchor_kd: float,
-    neighbor_ke: float,
-    neighbor_kd: float,
-    dt: float,
+    params: TerrainParams,
+    rest_q: wp.array[wp.vec3],
     # Batch:
-    particle_gid: wp.array2d(dtype=wp.int32),
-    particle_neighbor: wp.array3d(dtype=wp.int32),
-    particle_rest_length: wp.array3d(dtype=float),
-    particle_count: wp.array(dtype=wp.int32),
-    rollout_active: wp.array(dtype=wp.int32),
-    # Sleeping (wake_radius <= 0 integrates every particle):
-    body_x: wp.array2d(dtype=wp.vec3),
-    wake_radius: float,
+    particle_gid: wp.array2d[wp.int32],
+    particle_neighbor: wp.array3d[wp.int32],
+    particle_rest_length: wp.array3d[float],
+    particle_count: wp.array[wp.int32],
+    rollout_active: wp.array[wp.int32],
+    # In (where the wheels are, for sleeping):
+    body_x: wp.array2d[wp.vec3],
     # State in:
-    particle_q_in: wp.array2d(dtype=wp.vec3),
-    particle_qd_in: wp.array2d(dtype=wp.vec3),
-    # In (contact reactions, cleared here after use):
-    particle_f: wp.array2d(dtype=wp.vec3),
+    particle_q_in: wp.array2d[wp.vec3],
+    particle_qd_in: wp.array2d[wp.vec3],
+    # In/out (contact reactions, cleared here after use):
+    particle_f: wp.array2d[wp.vec3],
     # State out:
-    particle_q_out: wp.array2d(dtype=wp.vec3),
-    particle_qd_out: wp.array2d(dtype=wp.vec3),
+    particle_q_out: wp.array2d[wp.vec3],
+    particle_qd_out: wp.array2d[wp.vec3],
 ):
     """One step for ``PARTICLES_PER_THREAD`` consecutive particles of rollout b: a
     Warp CPU task has a fixed cost that one particle does not amortise."""
@@ -171,21 +173,14 @@ def terrain_step(
         _step_particle(
             b,
             t * PARTICLES_PER_THREAD + k,
+            params,
             rest_q,
-            grid_nx,
-            particle_mass,
-            anchor_ke,
-            anchor_kd,
-            neighbor_ke,
-            neighbor_kd,
-            dt,
             particle_gid,
             particle_neighbor,
             particle_rest_length,
             particle_count,
             rollout_active,
             body_x,
-            wake_radius,
             particle_q_in,
             particle_qd_in,
             particle_f,

@@ -34,6 +34,7 @@ def test_straight_and_arc_edges_succeed(flat, flat_start):
         _edge(flat_start, f * km, direction=d) for f in (0.5, 1.0) for d in (1, -1)
     ]
     res = rollout_edges(flat, edges)
+    assert len(res) == len(edges)
     assert res[0].outcome == "ok"
     assert res[0].max_deviation < 0.05
     for e, r in zip(edges, res):
@@ -91,6 +92,7 @@ def test_batched_equals_serial_and_threads_agree(flat, flat_start):
     one = plane_world(size=(20.0, 12.0), start=(4.0, 6.0, 0.0), threads=1)
     r2 = rollout_edges(two, [Edge(flat_start, e.segments) for e in edges])
     r1 = rollout_edges(one, [Edge(flat_start, e.segments) for e in edges])
+    assert len(batched) == len(serial) == len(again) == len(r1) == len(r2) == len(edges)
     for a, b, c, d, e in zip(batched, serial, again, r1, r2):
         for other in (b, c, d, e):
             assert other.outcome == a.outcome

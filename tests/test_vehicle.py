@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from warp_rover.sim.simulator import RolloutBatch
+from warp_rover.sim.arrays import BatchShape
+from warp_rover.sim.rollout_batch import RolloutBatch
 from warp_rover.sim.types import RolloutSpec
 from warp_rover.vehicle.quat import quat_rotate
 
@@ -245,11 +246,13 @@ def _stepper(world, spec):
         world.vehicle,
         world.scene.simulation,
         world.scene.planner,
-        capacity=1,
-        particle_capacity=len(ids),
-        window=window,
-        segment_capacity=1,
-        frame_capacity=int(spec.duration * world.scene.simulation.record_hz) + 8,
+        shape=BatchShape(
+            capacity=1,
+            particle_capacity=len(ids),
+            window=window,
+            segment_capacity=1,
+            frame_capacity=int(spec.duration * world.scene.simulation.record_hz) + 8,
+        ),
     )
     rb.load([spec])
     return rb
@@ -266,10 +269,11 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
     Left out, all non-negative and zero at the start of a drop: the contact springs.
     """
     v, t, p = world.vehicle, world.terrain, world.vehicle.params
-    x = rb.body_x.numpy()[0].astype(np.float64)
-    q = rb.body_quat.numpy()[0].astype(np.float64)
-    vel = rb.body_v.numpy()[0].astype(np.float64)
-    omega = rb.body_w.numpy()[0].astype(np.float64)
+    bodies, particles = rb.arrays.bodies, rb.arrays.particles
+    x = bodies.body_x.numpy()[0].astype(np.float64)
+    q = bodies.body_quat.numpy()[0].astype(np.float64)
+    vel = bodies.body_v.numpy()[0].astype(np.float64)
+    omega = bodies.body_w.numpy()[0].astype(np.float64)
     energy = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())
     for i in range(10):
         rot = np.stack([quat_rotate(q[i], e) for e in np.eye(3)], axis=1)
@@ -296,12 +300,12 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
         energy += 0.5 * p.roll_stiffness * roll**2
         over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)
         energy += 0.5 * p.roll_limit_stiffness * over**2
-    n = int(rb.particle_count.numpy()[0])
-    gid = rb.particle_gid.numpy()[0, :n]
-    nbr = rb.particle_neighbor.numpy()[0, :n]
-    rest_len = rb.particle_rest_length.numpy()[0, :n].astype(np.float64)
-    pq = rb.particle_q[0].numpy()[0, :n].astype(np.float64)
-    pqd = rb.particle_qd[0].numpy()[0, :n].astype(np.float64)
+    n = int(particles.particle_count.numpy()[0])
+    gid = particles.particle_gid.numpy()[0, :n]
+    nbr = particles.particle_neighbor.numpy()[0, :n]
+    rest_len = particles.particle_rest_length.numpy()[0, :n].astype(np.float64)
+    pq = particles.particle_q[0].numpy()[0, :n].astype(np.float64)
+    pqd = particles.particle_qd[0].numpy()[0, :n].astype(np.float64)
     energy += 0.5 * t.particle_mass * float((pqd**2).sum())
     energy += 0.5 * t.anchor_ke * float(((pq - t.rest_q[gid]) ** 2).sum())
     di = np.array([1, 1, 0, -1, -1, -1, 0, 1])
@@ -383,6 +387,7 @@ def test_batching_and_threads_leave_physics_unchanged(make_world):
     a, b = alone.trajectory.body_pose, batch1[11].trajectory.body_pose
     assert a.shape == b.shape
     assert np.abs(a - b).max() <= 1e-6
+    assert len(batch1) == len(batch2) == 16
     for r1, r2 in zip(batch1, batch2):
         assert r1.trajectory.body_pose.shape == r2.trajectory.body_pose.shape
         assert np.abs(r1.trajectory.body_pose - r2.trajectory.body_pose).max() <= 1e-6

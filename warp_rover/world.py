@@ -7,7 +7,7 @@ import warp as wp
 
 from .scene import Scene, load_scene
 from .sim.simulator import Simulator
-from .sim.types import RolloutSpec
+from .sim.types import RolloutSpec, wheel_reach
 from .terrain.model import TerrainModel, build_terrain
 from .vehicle.model import VehicleModel, build_vehicle
 from .vehicle.placement import Placer
@@ -59,8 +59,7 @@ class World:
 
     def wheel_reach(self) -> float:
         """Radius [m] around a wheel centre whose particles the wheel can touch."""
-        p = self.vehicle.params
-        return 0.6 * (p.wheel_radius + self.terrain.sphere_radius) + 0.5 * p.wheel_width
+        return wheel_reach(self.terrain, self.vehicle)
 
     def footprint_corridor(self, poses: np.ndarray, margin: float) -> np.ndarray:
         """Corridor of particles under the six wheels at each chassis pose (N, 3)."""

@@ -164,7 +164,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
                     tb.step, n, target
                 )
                 if bytes_pp is None:
-                    cap = sum(len(s.count) * s.particle_gid.shape[1] for s in tb.slices)
+                    cap = tb.slot_count
                     bytes_pp = {
                         "state": tb.state_bytes() / cap,
                         "batch_tables": tb.static_bytes() / cap,

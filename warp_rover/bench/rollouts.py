@@ -22,7 +22,7 @@ import warp as wp
 from ..planning.rollout import edge_corridor, edge_spec, rollout_edges
 from ..planning.segments import Edge, Segment
 from ..scene import Scene, parse_scene
-from ..sim.simulator import RolloutBatch
+from ..sim.rollout_batch import RolloutBatch
 from ..world import World
 
 __all__ = [
@@ -203,7 +203,7 @@ def _kernel_profile(rb: RolloutBatch, specs, steps: int) -> dict:
     t0 = time.perf_counter()
     busy = timed(steps)
     wall = time.perf_counter() - t0
-    rb.rollout_active.zero_()
+    rb.arrays.status.rollout_active.zero_()
     idle_steps = min(steps, 500)
     idle = timed(idle_steps)
     total = float(busy.sum())

@@ -15,10 +15,12 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
-from ..kernels import terrain as kt
-from ..kernels.types import BODY_COUNT, FIRST_WHEEL, WHEEL_COUNT
+from ..kernels.terrain import TerrainParams
+from ..kernels.types import BODY_COUNT, CHASSIS, FIRST_WHEEL, WHEEL_COUNT
 from ..terrain.model import TerrainModel
 from ..terrain.reference import pack_corridors
+from .arrays import ParticleArrays, zeros
+from .launches import launch_terrain, terrain_params
 
 __all__ = ["TerrainBatch"]
 
@@ -26,43 +28,32 @@ __all__ = ["TerrainBatch"]
 class _Slice:
     """Kernel arrays and recorded launches of one contiguous part of the batch."""
 
-    def __init__(self, model, rest_q, corridors, dt, wake_radius, device):
-        gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
-        B, P = gid.shape
-        self.count = count
-        d = device
-        self.particle_gid = wp.array(gid, dtype=wp.int32, device=d)
-        self.particle_neighbor = wp.array(nbr, dtype=wp.int32, device=d)
-        self.particle_rest_length = wp.array(rest_length.astype(np.float32), device=d)
-        self.particle_count = wp.array(count, dtype=wp.int32, device=d)
-        self.rollout_active = wp.array(np.ones(B, np.int32), dtype=wp.int32, device=d)
-        # Chassis, three axles, six wheels (indices 4..9), as the simulator lays them out.
-        self.body_x = wp.zeros((B, BODY_COUNT), dtype=wp.vec3, device=d)
-        q32 = q.astype(np.float32)
-        self.particle_q = [wp.array(q32, dtype=wp.vec3, device=d) for _ in range(2)]
-        self.particle_qd = [wp.zeros((B, P), dtype=wp.vec3, device=d) for _ in range(2)]
-        self.particle_f = wp.zeros((B, P), dtype=wp.vec3, device=d)
-        self.cmds = []
-        for cur in (0, 1):
-            nxt = 1 - cur
-            self.cmds.append(
-                wp.launch(
-                    kt.terrain_step,
-                    dim=(B, -(-P // kt.PARTICLES_PER_THREAD)),
-                    inputs=[
-                        rest_q, model.nx, float(model.particle_mass), float(model.anchor_ke),
-                        float(model.anchor_kd), float(model.neighbor_ke),
-                        float(model.neighbor_kd), float(dt),
-                        self.particle_gid, self.particle_neighbor, self.particle_rest_length,
-                        self.particle_count, self.rollout_active, self.body_x,
-                        float(wake_radius),
-                        self.particle_q[cur], self.particle_qd[cur],
-                        self.particle_f, self.particle_q[nxt], self.particle_qd[nxt],
-                    ],
-                    device=d,
-                    record_cmd=True,
-                )
-            )  # fmt: skip
+    def __init__(
+        self,
+        rest_q: wp.array,
+        params: TerrainParams,
+        tables: tuple[np.ndarray, ...],
+        device: str,
+    ):
+        gid, neighbor, rest_length, count, q = tables
+        rollouts, capacity = gid.shape
+        self.particles = ParticleArrays.allocate(rollouts, capacity, device)
+        p = self.particles
+        p.particle_gid.assign(gid)
+        p.particle_neighbor.assign(neighbor)
+        p.particle_rest_length.assign(rest_length.astype(np.float32))
+        p.particle_count.assign(count)
+        for buffer in p.particle_q:
+            buffer.assign(q.astype(np.float32))
+        self.rollout_active = wp.array(np.ones(rollouts, np.int32), dtype=wp.int32, device=device)
+        # Chassis, three axles, six wheels, as the simulator lays them out.
+        self.body_x = zeros((rollouts, BODY_COUNT), wp.vec3, device)
+        self.cmds = [
+            launch_terrain(
+                params, rest_q, p, self.rollout_active, self.body_x, cur=cur, record_cmd=True
+            )
+            for cur in (0, 1)
+        ]
         self.cur = 0
 
     def run(self, steps: int) -> None:
@@ -114,10 +105,11 @@ class TerrainBatch:
         self.particle_count = np.array([len(c) for c in corridors], dtype=np.int32)
         self.particle_capacity = max(int(self.particle_count.max()), 1)
         self.rest_q = wp.array(model.rest_q.astype(np.float32), dtype=wp.vec3, device=device)
+        params = terrain_params(model, dt=self.dt, wake_radius=self.wake_radius)
         bounds = np.linspace(0, len(corridors), n_thr + 1).round().astype(int)
         self._ranges = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.slices = [
-            _Slice(model, self.rest_q, corridors[a:b], self.dt, self.wake_radius, device)
+            _Slice(self.rest_q, params, pack_corridors(model, corridors[a:b]), device)
             for a, b in self._ranges
         ]
         self._pool = ThreadPoolExecutor(n_thr) if n_thr > 1 else None
@@ -129,6 +121,11 @@ class TerrainBatch:
     @property
     def rollout_count(self) -> int:
         return len(self.particle_count)
+
+    @property
+    def slot_count(self) -> int:
+        """Particle slots allocated over every slice (rollouts x padded capacity)."""
+        return sum(int(np.prod(s.particles.particle_gid.shape)) for s in self.slices)
 
     def close(self) -> None:
         """Stop the worker threads."""
@@ -155,7 +152,7 @@ class TerrainBatch:
     def _gather(self, name: str) -> np.ndarray:
         out = np.zeros((self.rollout_count, self.particle_capacity, 3), np.float32)
         for s, (lo, hi) in zip(self.slices, self._ranges):
-            v = getattr(s, name)[s.cur].numpy()
+            v = getattr(s.particles, name)[s.cur].numpy()
             out[lo:hi, : v.shape[1]] = v
         return out
 
@@ -174,7 +171,8 @@ class TerrainBatch:
             np.asarray(force, np.float32), (self.rollout_count, self.particle_capacity, 3)
         )
         for s, (lo, hi) in zip(self.slices, self._ranges):
-            s.particle_f.assign(np.ascontiguousarray(f[lo:hi, : s.particle_f.shape[1]]))
+            particle_f = s.particles.particle_f
+            particle_f.assign(np.ascontiguousarray(f[lo:hi, : particle_f.shape[1]]))
 
     def set_bodies(self, body_x: np.ndarray) -> None:
         """Body positions [m], shape (B, 10, 3): chassis (0), axles (1..3), wheels (4..9),
@@ -186,33 +184,36 @@ class TerrainBatch:
     def set_wheels(self, wheel_x: np.ndarray) -> None:
         """Wheel centres [m], shape (B, 6, 3) or broadcastable; the chassis is put at
         their mean and the axles at the origin (the kernel reads neither's axles)."""
-        w = np.broadcast_to(np.asarray(wheel_x, np.float64), (self.rollout_count, 6, 3))
+        w = np.broadcast_to(np.asarray(wheel_x, np.float64), (self.rollout_count, WHEEL_COUNT, 3))
         x = np.zeros((self.rollout_count, BODY_COUNT, 3))
-        x[:, 0] = w.mean(axis=1)
+        x[:, CHASSIS] = w.mean(axis=1)
         x[:, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT] = w
         self.set_bodies(x)
 
     def reset(self) -> None:
         """Put every particle back at rest with zero velocity and force."""
         for s in self.slices:
-            gid = s.particle_gid.numpy()
-            q = self.model.rest_q[gid].astype(np.float32)
+            p = s.particles
+            q = self.model.rest_q[p.particle_gid.numpy()].astype(np.float32)
             for k in (0, 1):
-                s.particle_q[k].assign(q)
-                s.particle_qd[k].zero_()
-            s.particle_f.zero_()
+                p.particle_q[k].assign(q)
+                p.particle_qd[k].zero_()
+            p.particle_f.zero_()
             s.cur = 0
 
     def static_bytes(self) -> int:
         """Bytes of the batch tables (gid, neighbour ids, rest lengths, counts, flags)."""
         total = 0
         for s in self.slices:
-            tables = (s.particle_gid, s.particle_neighbor, s.particle_rest_length)
-            total += sum(a.capacity for a in (*tables, s.particle_count, s.rollout_active))
+            p = s.particles
+            tables = (p.particle_gid, p.particle_neighbor, p.particle_rest_length)
+            total += sum(a.capacity for a in (*tables, p.particle_count, s.rollout_active))
         return total
 
     def state_bytes(self) -> int:
         """Bytes of the double-buffered state and the force input."""
         return sum(
-            a.capacity for s in self.slices for a in (*s.particle_q, *s.particle_qd, s.particle_f)
+            a.capacity
+            for s in self.slices
+            for a in (*s.particles.particle_q, *s.particles.particle_qd, s.particles.particle_f)
         )

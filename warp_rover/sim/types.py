@@ -7,6 +7,7 @@ Shapes use F for recorded frames; bodies and wheels follow ``kernels.types`` (10
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,7 +15,29 @@ from ..kernels.types import BODY_COUNT, WHEEL_COUNT
 from ..params import SimulationParams
 from ..vehicle.state import VehicleState
 
-__all__ = ["RolloutResult", "RolloutSpec", "Trajectory", "record_every", "record_rate_hz"]
+if TYPE_CHECKING:
+    from ..terrain.model import TerrainModel
+    from ..vehicle.model import VehicleModel
+
+__all__ = [
+    "END_STATE_SOIL_RADIUS",
+    "WAKE_MARGIN",
+    "RolloutResult",
+    "RolloutSpec",
+    "Trajectory",
+    "record_every",
+    "record_rate_hz",
+    "wake_radius",
+    "wheel_reach",
+]
+
+END_STATE_SOIL_RADIUS = 0.8
+"""Soil carried into a rollout's end state [m]: the corridor particles within this
+horizontal distance of a wheel centre that left their rest position or are in contact.
+The next edge starts from that soil; farther particles are back at rest for it."""
+
+WAKE_MARGIN = 0.2
+"""Margin [m] of the sleeping radius over the wheel reach (see :func:`wake_radius`)."""
 
 
 @dataclass
@@ -116,7 +139,8 @@ class RolloutResult:
         max_roll, max_pitch: largest |roll| and |pitch| of the chassis [rad].
         mean_slip: mean over steps of the mean |slip ratio| of the wheels in contact [-].
         energy: motor work, Σ |τ·ω_rel|·dt over the wheels not braking [J].
-        end_state: the full state at the end (bodies, controllers, soil near the wheels).
+        end_state: the full state at the end (bodies, controllers, and the soil within
+            ``END_STATE_SOIL_RADIUS`` of a wheel).
         trajectory: the recorded frames.
         particle_count: corridor particles integrated [-].
         steps: time steps the batch ran (every rollout of a batch shares it) [-].
@@ -145,3 +169,16 @@ def record_rate_hz(sim: SimulationParams) -> float:
     """The exact frame rate [Hz] of recorded trajectories (a whole number of steps per
     frame, so it can differ slightly from ``record_hz``)."""
     return 1.0 / (record_every(sim) * sim.dt)
+
+
+def wheel_reach(terrain: TerrainModel, vehicle: VehicleModel) -> float:
+    """Radius [m] around a wheel centre whose particles the wheel can touch: corridors
+    cover at least this around every wheel position."""
+    p = vehicle.params
+    return 0.6 * (p.wheel_radius + terrain.sphere_radius) + 0.5 * p.wheel_width
+
+
+def wake_radius(terrain: TerrainModel, vehicle: VehicleModel) -> float:
+    """Sleeping radius [m] of the terrain step: particles farther than this from every
+    wheel centre, and at rest, are not integrated (``kernels.terrain``)."""
+    return float(wheel_reach(terrain, vehicle) + WAKE_MARGIN)

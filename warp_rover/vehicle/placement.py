@@ -57,18 +57,19 @@ class Placer:
     def __init__(self, terrain, vehicle, *, device: str = "cpu", map_margin: float = 0.3):
         self.device = device
         hf = terrain.heightfield
-        self.spacing = float(hf.spacing)
         self.heights = wp.array(hf.heights.astype(np.float32), dtype=float, device=device)
         self.keep = wp.array(terrain.keep_out.astype(np.int32), dtype=wp.int32, device=device)
         self.mass = wp.array(vehicle.body_mass.astype(np.float32), dtype=float, device=device)
         self.offset = wp.array(vehicle.body_offset.astype(np.float32), dtype=wp.vec3, device=device)
         p = vehicle.params
-        self.chassis_size = wp.vec3(*p.chassis_size)
-        self.wheel_radius = float(p.wheel_radius)
-        self.half_width = 0.5 * float(p.wheel_width)
-        self.roll_limit = math.radians(p.roll_limit_deg)
-        self.susp_travel = float(p.suspension_travel)
-        self.map_margin = float(map_margin)
+        self.params = kp.PlacementParams()
+        self.params.spacing = float(hf.spacing)
+        self.params.chassis_size = wp.vec3(*p.chassis_size)
+        self.params.wheel_radius = float(p.wheel_radius)
+        self.params.wheel_half_width = 0.5 * float(p.wheel_width)
+        self.params.roll_limit = math.radians(p.roll_limit_deg)
+        self.params.susp_travel = float(p.suspension_travel)
+        self.params.map_margin = float(map_margin)
 
     def place(self, configs: np.ndarray) -> Placement:
         configs = np.asarray(configs, dtype=np.float32).reshape(-1, 3)
@@ -90,20 +91,7 @@ class Placer:
             wp.launch(
                 kp.place_configurations,
                 dim=n,
-                inputs=[
-                    self.heights,
-                    self.spacing,
-                    self.keep,
-                    self.mass,
-                    self.offset,
-                    self.chassis_size,
-                    self.wheel_radius,
-                    self.half_width,
-                    self.roll_limit,
-                    self.susp_travel,
-                    self.map_margin,
-                    cfg,
-                ],
+                inputs=[self.params, self.heights, self.keep, self.mass, self.offset, cfg],
                 outputs=outs,
                 device=d,
             )

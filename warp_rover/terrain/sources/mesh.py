@@ -174,12 +174,15 @@ def mesh_heightfield(
             points=wp.array(local, dtype=wp.vec3),
             indices=wp.array(faces.reshape(-1).astype(np.int32), dtype=wp.int32),
         )
+        grid = raycast.RayGrid()
+        grid.spacing, grid.x_max, grid.y_max = spacing, box_w, box_h
+        grid.inset, grid.z_top, grid.max_t = inset, z_top, z_top + margin
         height_out = wp.empty((ny, nx), dtype=wp.float32)
         hit_out = wp.empty((ny, nx), dtype=wp.int32)
         wp.launch(
             raycast.cast_down,
             dim=(ny, nx),
-            inputs=[mesh.id, spacing, box_w, box_h, inset, z_top, z_top + margin],
+            inputs=[mesh.id, grid],
             outputs=[height_out, hit_out],
         )
         local_heights = height_out.numpy()

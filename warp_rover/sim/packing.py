@@ -1,0 +1,401 @@
+"""Host side of a batch: rollout specs packed into the device arrays, results read back.
+
+:func:`pack_specs` turns a list of :class:`RolloutSpec` into the host arrays of a
+:class:`PackedBatch` (corridor tables from ``terrain.reference.pack_corridors``, the grid
+windows, the soil and body state, the programs); :func:`write_batch` puts them on the
+device and resets everything else a run accumulates. :func:`unpack_results` reads a run's
+arrays back into :class:`RolloutResult` objects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels.types import BODY_COUNT, FIRST_WHEEL, WHEEL_COUNT, ContactState, Mode, Outcome
+from ..terrain.model import TerrainModel
+from ..terrain.reference import pack_corridors
+from ..vehicle.quat import quat_x_axis
+from ..vehicle.state import VehicleState
+from .arrays import BatchArrays, BatchShape
+from .types import END_STATE_SOIL_RADIUS, RolloutResult, RolloutSpec, Trajectory
+
+__all__ = ["PackedBatch", "pack_specs", "unpack_results", "write_batch"]
+
+_F32 = np.float32
+
+
+@dataclass
+class PackedBatch:
+    """Initial values of a batch on the host, named as the device arrays they go to.
+
+    Shapes as in ``sim.arrays``; rows past the last spec are padding (inactive).
+    """
+
+    # particles
+    particle_gid: np.ndarray
+    particle_neighbor: np.ndarray
+    particle_rest_length: np.ndarray
+    particle_count: np.ndarray
+    particle_q: np.ndarray
+    particle_qd: np.ndarray
+    # contacts
+    contact_state: np.ndarray
+    contact_delta: np.ndarray
+    contact_owner: np.ndarray
+    window_origin: np.ndarray
+    window_slot: np.ndarray
+    # bodies and wheels
+    body_x: np.ndarray
+    body_quat: np.ndarray
+    body_v: np.ndarray
+    body_w: np.ndarray
+    wheel_angle_error: np.ndarray
+    wheel_target: np.ndarray
+    # program
+    ctrl_mode: np.ndarray
+    program_start: np.ndarray
+    drive_cmd: np.ndarray
+    seg_start: np.ndarray
+    seg_shape: np.ndarray
+    seg_count: np.ndarray
+    time_limit: np.ndarray
+    tilt_limit: np.ndarray
+    contact_check: np.ndarray
+    # controller and status
+    yaw_int: np.ndarray
+    v_ref: np.ndarray
+    rollout_active: np.ndarray
+
+
+def pack_specs(specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShape) -> PackedBatch:
+    """Host arrays of ``specs`` for a batch of ``shape`` (which must fit them)."""
+    rollouts = shape.capacity
+    corridors = [np.asarray(s.corridor, dtype=np.int64) for s in specs]
+    padding = [np.zeros(0, np.int64)] * (rollouts - len(specs))
+    gid, neighbor, rest_length, count, rest_q = pack_corridors(
+        terrain, corridors + padding, shape.particle_capacity
+    )
+    particles = (rollouts, shape.particle_capacity)
+    soil = _Soil(
+        q=rest_q,
+        qd=np.zeros((*particles, 3)),
+        state=np.full(particles, ContactState.NONE, np.int32),
+        delta=np.zeros((*particles, 3)),
+        owner=np.full(particles, -1, np.int32),
+    )
+    for b, (ids, spec) in enumerate(zip(corridors, specs)):
+        soil.restore(b, ids, spec.state)
+    origin, slot = _windows(corridors, terrain.nx, shape)
+    packed = PackedBatch(
+        particle_gid=gid,
+        particle_neighbor=neighbor,
+        particle_rest_length=rest_length.astype(_F32),
+        particle_count=count,
+        particle_q=soil.q.astype(_F32),
+        particle_qd=soil.qd.astype(_F32),
+        contact_state=soil.state,
+        contact_delta=soil.delta.astype(_F32),
+        contact_owner=soil.owner,
+        window_origin=origin,
+        window_slot=slot,
+        body_x=np.zeros((rollouts, BODY_COUNT, 3), _F32),
+        body_quat=np.tile(np.array([0, 0, 0, 1], _F32), (rollouts, BODY_COUNT, 1)),
+        body_v=np.zeros((rollouts, BODY_COUNT, 3), _F32),
+        body_w=np.zeros((rollouts, BODY_COUNT, 3), _F32),
+        wheel_angle_error=np.zeros((rollouts, WHEEL_COUNT), _F32),
+        wheel_target=np.zeros((rollouts, WHEEL_COUNT), _F32),
+        ctrl_mode=np.zeros(rollouts, np.int32),
+        program_start=np.zeros(rollouts, _F32),
+        drive_cmd=np.zeros((rollouts, 3), _F32),
+        seg_start=np.zeros((rollouts, shape.segment_capacity, 3), _F32),
+        seg_shape=np.zeros((rollouts, shape.segment_capacity, 3), _F32),
+        seg_count=np.zeros(rollouts, np.int32),
+        time_limit=np.zeros(rollouts, _F32),
+        tilt_limit=np.zeros(rollouts, _F32),
+        contact_check=np.zeros(rollouts, np.int32),
+        yaw_int=np.zeros(rollouts, _F32),
+        v_ref=np.zeros(rollouts, _F32),
+        rollout_active=np.zeros(rollouts, np.int32),
+    )
+    for b, spec in enumerate(specs):
+        _pack_rollout(packed, b, spec)
+    return packed
+
+
+@dataclass
+class _Soil:
+    """Corridor particle state being packed: rest, unless a spec's state carries it."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    state: np.ndarray
+    delta: np.ndarray
+    owner: np.ndarray
+
+    def restore(self, b: int, ids: np.ndarray, state: VehicleState) -> None:
+        """The soil ``state`` carries (moved or in contact) into rollout b's slots of the
+        corridor ``ids``; particles outside the corridor are dropped."""
+        if not len(state.particle_gid):
+            return
+        m = len(ids)
+        pos = np.clip(np.searchsorted(ids, state.particle_gid), 0, max(m - 1, 0))
+        ok = ids[pos] == state.particle_gid if m else np.zeros(0, bool)
+        self.q[b, pos[ok]] = state.particle_q[ok]
+        self.qd[b, pos[ok]] = state.particle_qd[ok]
+        self.state[b, pos[ok]] = state.contact_state[ok]
+        self.delta[b, pos[ok]] = state.contact_delta[ok]
+        self.owner[b, pos[ok]] = state.contact_owner[ok]
+
+
+def _windows(
+    corridors: list[np.ndarray], grid_nx: int, shape: BatchShape
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grid window of each corridor: its corner cell (i, j), (B, 2) int32, and the slot of
+    the particle in each cell, -1 for none, (B, wy, wx) int32."""
+    wy, wx = shape.window
+    origin = np.zeros((shape.capacity, 2), np.int32)
+    slot = np.full((shape.capacity, wy, wx), -1, np.int32)
+    for b, ids in enumerate(corridors):
+        if not len(ids):
+            continue
+        i, j = ids % grid_nx, ids // grid_nx
+        origin[b] = (i.min(), j.min())
+        local_i, local_j = i - i.min(), j - j.min()
+        if local_i.max() >= wx or local_j.max() >= wy:
+            raise ValueError("corridor larger than the allocated window")
+        slot[b, local_j, local_i] = np.arange(len(ids))
+    return origin, slot
+
+
+def _reference_speed(spec: RolloutSpec) -> float:
+    """Initial reference speed [m/s]: it continues at the speed the rover already has (no
+    jump), and starts from rest on a change of direction (forward to reverse)."""
+    state = spec.state
+    forward = float(np.dot(state.body_v[0], quat_x_axis(state.body_quat[0])))
+    direction = spec.segments[0][3] if spec.segments else 1
+    if direction * forward < -0.05:
+        return 0.0
+    return max(min(state.speed_ref, abs(forward) + 0.1), abs(forward))
+
+
+def _pack_rollout(packed: PackedBatch, b: int, spec: RolloutSpec) -> None:
+    """Rollout b's bodies, controller and program."""
+    state = spec.state
+    packed.body_x[b] = state.body_x
+    packed.body_quat[b] = state.body_quat
+    packed.body_v[b] = state.body_v
+    packed.body_w[b] = state.body_w
+    packed.wheel_angle_error[b] = state.wheel_angle_error
+    packed.yaw_int[b] = state.yaw_int
+    packed.v_ref[b] = _reference_speed(spec)
+    packed.rollout_active[b] = 1
+    packed.ctrl_mode[b] = Mode.from_label(spec.mode)
+    packed.program_start[b] = spec.settle
+    packed.drive_cmd[b] = spec.drive
+    if spec.mode == Mode.TORQUE.label:
+        packed.wheel_target[b] = spec.torque
+    for k, (pose, curvature, length, direction) in enumerate(spec.segments):
+        packed.seg_start[b, k] = pose
+        packed.seg_shape[b, k] = (curvature, length, direction)
+    packed.seg_count[b] = len(spec.segments)
+    packed.time_limit[b] = spec.settle + spec.duration
+    packed.tilt_limit[b] = math.radians(spec.tilt_limit_deg)
+    packed.contact_check[b] = int(spec.check_contact)
+
+
+def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
+    """Put ``packed`` on the device and reset what a run accumulates: clock, controller
+    memory, status, metrics, frame counter, contact results and the contact reactions."""
+    particles, contacts = arrays.particles, arrays.contacts
+    particles.particle_gid.assign(packed.particle_gid)
+    particles.particle_neighbor.assign(packed.particle_neighbor)
+    particles.particle_rest_length.assign(packed.particle_rest_length)
+    particles.particle_count.assign(packed.particle_count)
+    particles.particle_q[0].assign(packed.particle_q)
+    particles.particle_qd[0].assign(packed.particle_qd)
+    particles.particle_f.zero_()
+    contacts.contact_state.assign(packed.contact_state)
+    contacts.contact_delta.assign(packed.contact_delta)
+    contacts.contact_owner.assign(packed.contact_owner)
+    contacts.window_origin.assign(packed.window_origin)
+    contacts.window_slot.assign(packed.window_slot)
+
+    bodies, wheels = arrays.bodies, arrays.wheels
+    bodies.body_x.assign(packed.body_x)
+    bodies.body_quat.assign(packed.body_quat)
+    bodies.body_v.assign(packed.body_v)
+    bodies.body_w.assign(packed.body_w)
+    wheels.wheel_angle_error.assign(packed.wheel_angle_error)
+    wheels.wheel_target.assign(packed.wheel_target)
+    for array in (wheels.wheel_load, wheels.wheel_state, wheels.wheel_torque):
+        array.zero_()
+
+    program = arrays.program
+    program.ctrl_mode.assign(packed.ctrl_mode)
+    program.program_start.assign(packed.program_start)
+    program.drive_cmd.assign(packed.drive_cmd)
+    program.seg_start.assign(packed.seg_start)
+    program.seg_shape.assign(packed.seg_shape)
+    program.seg_count.assign(packed.seg_count)
+    program.time_limit.assign(packed.time_limit)
+    program.tilt_limit.assign(packed.tilt_limit)
+    program.contact_check.assign(packed.contact_check)
+
+    controller = arrays.controller
+    for array in (
+        controller.sim_time,
+        controller.sim_step,
+        controller.track_seg,
+        controller.dub_origin,
+        controller.dub_path,
+        controller.dub_radius,
+        controller.dub_s,
+        controller.low_contact_time,
+    ):
+        array.zero_()
+    controller.replan_time.fill_(-1.0)  # no sub-path yet
+    controller.yaw_int.assign(packed.yaw_int)
+    controller.v_ref.assign(packed.v_ref)
+
+    arrays.status.rollout_active.assign(packed.rollout_active)
+    arrays.status.rollout_status.zero_()
+    arrays.metrics.zero()
+    arrays.frames.frame_count.zero_()
+
+
+def unpack_results(
+    arrays: BatchArrays,
+    rollout_count: int,
+    steps: int,
+    rest_q: np.ndarray,
+    *,
+    soil_radius: float = END_STATE_SOIL_RADIUS,
+) -> list[RolloutResult]:
+    """Results of the first ``rollout_count`` rollouts after ``steps`` steps.
+
+    Args:
+        arrays: the batch's device arrays.
+        rollout_count: rollouts loaded (the rest of the batch is padding).
+        steps: steps the batch ran.
+        rest_q: rest positions of the whole map [m], (ny·nx, 3): a corridor particle
+            that left its rest position goes into the end state.
+        soil_radius: only particles this close to a wheel centre (horizontally) [m].
+    """
+    n = rollout_count
+    status = arrays.status.rollout_status.numpy()[:n]
+    now = arrays.controller.sim_time.numpy()[:n]
+    start = arrays.program.program_start.numpy()[:n]
+    metrics = arrays.metrics
+    max_dev = metrics.metric_max_dev.numpy()[:n]
+    max_heading_dev = metrics.metric_max_heading_dev.numpy()[:n]
+    max_roll = metrics.metric_max_roll.numpy()[:n]
+    max_pitch = metrics.metric_max_pitch.numpy()[:n]
+    slip_sum = metrics.metric_slip_sum.numpy()[:n]
+    slip_count = metrics.metric_slip_count.numpy()[:n]
+    work = metrics.rollout_work.numpy()[:n]
+    frames = _host_frames(arrays)
+    ends = _EndStates(arrays, rest_q, steps, soil_radius)
+    results = []
+    for b in range(n):
+        results.append(
+            RolloutResult(
+                outcome=Outcome(int(status[b])).label,
+                duration=float(now[b] - start[b]),
+                max_deviation=float(max_dev[b]),
+                max_heading_deviation=float(max_heading_dev[b]),
+                max_roll=float(max_roll[b]),
+                max_pitch=float(max_pitch[b]),
+                mean_slip=float(slip_sum[b] / max(slip_count[b], 1.0)),
+                energy=float(work[b]),
+                end_state=ends.state(b, int(status[b])),
+                trajectory=_trajectory(frames, b),
+                particle_count=ends.particle_count(b),
+                steps=steps,
+            )
+        )
+    return results
+
+
+def _host_frames(arrays: BatchArrays) -> dict[str, np.ndarray]:
+    """Every frame array of the batch on the host, by field name."""
+    return {name: array.numpy() for name, array in vars(arrays.frames).items()}
+
+
+def _trajectory(frames: dict[str, np.ndarray], b: int) -> Trajectory:
+    """Rollout b's recorded frames."""
+    k = int(frames["frame_count"][b])
+    pose = np.concatenate([frames["frame_body_x"][b, :k], frames["frame_body_quat"][b, :k]], -1)
+    return Trajectory(
+        t=frames["frame_time"][b, :k].astype(np.float64),
+        body_pose=pose.astype(np.float64),
+        velocity=frames["frame_velocity"][b, :k].astype(np.float64),
+        wheel_contact=frames["frame_wheel_state"][b, :k].copy(),
+        wheel_slip=frames["frame_wheel_slip"][b, :k].astype(np.float64),
+        wheel_torque=frames["frame_wheel_torque"][b, :k].astype(np.float64),
+        wheel_load=frames["frame_wheel_load"][b, :k].astype(np.float64),
+        segment=frames["frame_segment"][b, :k].copy(),
+    )
+
+
+class _EndStates:
+    """End states of a batch's rollouts: bodies, controllers and the soil near the wheels."""
+
+    def __init__(self, arrays: BatchArrays, rest_q: np.ndarray, steps: int, soil_radius: float):
+        bodies, particles, contacts = arrays.bodies, arrays.particles, arrays.contacts
+        self.body_x = bodies.body_x.numpy()
+        self.body_quat = bodies.body_quat.numpy()
+        self.body_v = bodies.body_v.numpy()
+        self.body_w = bodies.body_w.numpy()
+        self.wheel_angle_error = arrays.wheels.wheel_angle_error.numpy()
+        self.yaw_int = arrays.controller.yaw_int.numpy()
+        self.v_ref = arrays.controller.v_ref.numpy()
+        self.gid = particles.particle_gid.numpy()
+        self.count = particles.particle_count.numpy()
+        self.q = [buffer.numpy() for buffer in particles.particle_q]
+        self.qd = [buffer.numpy() for buffer in particles.particle_qd]
+        self.contact_state = contacts.contact_state.numpy()
+        self.contact_delta = contacts.contact_delta.numpy()
+        self.contact_owner = contacts.contact_owner.numpy()
+        # Each finished rollout's particles were last written at the step before it
+        # finished: into buffer (finish step) & 1, where sim_step = finish step + 1.
+        self.done_at = np.maximum(arrays.controller.sim_step.numpy() - 1, 0)
+        self.steps = steps
+        self.rest_q = rest_q
+        self.soil_radius = soil_radius
+
+    def particle_count(self, b: int) -> int:
+        return int(self.count[b])
+
+    def state(self, b: int, status: int) -> VehicleState:
+        c = self.particle_count(b)
+        buffer = int(self.done_at[b]) & 1 if status != Outcome.RUNNING else self.steps & 1
+        q, qd = self.q[buffer][b, :c], self.qd[buffer][b, :c]
+        gid = self.gid[b, :c]
+        contact_state = self.contact_state[b, :c]
+        wheels = self.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
+        xy = q[:, :2].astype(np.float64)
+        near = np.zeros(c, dtype=bool)
+        for w in range(WHEEL_COUNT):
+            near |= np.sum((xy - wheels[w]) ** 2, axis=1) < self.soil_radius**2
+        moved = near & (
+            (np.linalg.norm(q - self.rest_q[gid], axis=1) > 1e-6)
+            | (contact_state != ContactState.NONE)
+        )
+        return VehicleState(
+            body_x=self.body_x[b].astype(np.float64),
+            body_quat=self.body_quat[b].astype(np.float64),
+            body_v=self.body_v[b].astype(np.float64),
+            body_w=self.body_w[b].astype(np.float64),
+            wheel_angle_error=self.wheel_angle_error[b].astype(np.float64),
+            yaw_int=float(self.yaw_int[b]),
+            speed_ref=float(self.v_ref[b]),
+            particle_gid=gid[moved].astype(np.int64),
+            particle_q=q[moved].astype(np.float64),
+            particle_qd=qd[moved].astype(np.float64),
+            contact_state=contact_state[moved].copy(),
+            contact_delta=self.contact_delta[b, :c][moved].astype(np.float64),
+            contact_owner=self.contact_owner[b, :c][moved].copy(),
+        )
