@@ -19,10 +19,12 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from ..params import cruise_speed
 from ..planning.rollout import edge_corridor, edge_spec, rollout_edges
 from ..planning.segments import Edge, Segment
 from ..scene import Scene, parse_scene
-from ..sim.rollout_batch import RolloutBatch
+from ..sim.rollout_batch import RolloutBatch, StepLaunches
+from ..sim.simulator import Simulator
 from ..world import World
 
 __all__ = [
@@ -34,7 +36,7 @@ __all__ = [
     "measure_rollouts",
 ]
 
-KERNEL_NAMES = ("control", "contact", "terrain", "vehicle")
+KERNEL_NAMES = StepLaunches._fields
 """The four launches of one simulator step, in order (``RolloutBatch.cmds``)."""
 
 BATCHES = (1, 8, 32, 128)
@@ -98,42 +100,36 @@ def bench_edges(world: World, count: int, *, seed: int = 0) -> list[Edge]:
 
 
 class _StepLoopTimer:
-    """Times ``RolloutBatch.run`` (the step loop: replayed launches, a sync and an
-    activity check every 50 steps) while active, summed over the calling threads.
-
-    The simulator has no timing hook and should not grow one for a benchmark, so the
-    method is wrapped on the class for the duration of a ``with`` block and restored
-    after; the wrapper adds one clock read pair per batch, not per step.
+    """Sums the wall time of every batch's step loop (replayed launches, a sync and an
+    activity check every 50 steps) over the calling threads, while active: the
+    simulator's ``on_step_loop`` observer for the duration of a ``with`` block. It
+    costs one clock read pair per batch, not per step.
     """
 
-    def __enter__(self):
+    def __init__(self, simulator: Simulator):
+        self.simulator = simulator
         self.seconds = 0.0
         self.last: RolloutBatch | None = None
         self._lock = threading.Lock()
-        self._original = original = RolloutBatch.run
-        timer = self
 
-        def run(rb, *args, **kwargs):
-            t0 = time.perf_counter()
-            try:
-                return original(rb, *args, **kwargs)
-            finally:
-                dt = time.perf_counter() - t0
-                with timer._lock:
-                    timer.seconds += dt
-                    timer.last = rb
+    def __call__(self, rb: RolloutBatch, seconds: float) -> None:
+        with self._lock:
+            self.seconds += seconds
+            self.last = rb
 
-        RolloutBatch.run = run
+    def __enter__(self):
+        self._previous = self.simulator.on_step_loop
+        self.simulator.on_step_loop = self
         return self
 
     def __exit__(self, *exc):
-        RolloutBatch.run = self._original
+        self.simulator.on_step_loop = self._previous
 
 
 def _run_pass(world: World, edges: list[Edge], batch: int):
     """Every edge, ``batch`` per ``rollout_edges`` call. Returns (results, wall [s],
     CPU s per wall s, step loop thread-seconds, the last RolloutBatch used)."""
-    with _StepLoopTimer() as timer:
+    with _StepLoopTimer(world.simulator) as timer:
         c0, t0 = time.process_time(), time.perf_counter()
         results = []
         for i in range(0, len(edges), batch):
@@ -322,9 +318,7 @@ def measure_rollouts(
             "length_m": EDGE_LENGTH,
             "primitives": "1.5 m straights and arcs of curvature 0, ±0.5, ±1 x 1/r_min, "
             "forward and reverse, from rovers settled at seeded random poses",
-            "cruise_speed_mps": min(
-                world.scene.planner.cruise_speed, world.vehicle.params.max_speed
-            ),
+            "cruise_speed_mps": cruise_speed(world.scene.planner, world.vehicle.params),
             "corridor_particles": {
                 "mean": float(sizes.mean()),
                 "min": int(sizes.min()),

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import threading
+import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -21,7 +23,11 @@ from .arrays import BatchShape, StaticArrays
 from .rollout_batch import RolloutBatch
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 
-__all__ = ["Simulator", "split_longest_first"]
+__all__ = ["Simulator", "StepLoopObserver", "split_longest_first"]
+
+StepLoopObserver = Callable[[RolloutBatch, float], None]
+"""Called after each batch's step loop with the batch and the loop's wall time [s]; from
+the thread that ran it, so it must be thread-safe."""
 
 _CACHED_SHAPES = 4
 """Batches kept per thread; the oldest is dropped past this."""
@@ -55,6 +61,7 @@ class Simulator:
         gains: the TRACK controller's gains.
         threads: host threads (1 on a GPU device).
         static: the scene's static device arrays, shared by every batch.
+        on_step_loop: optional :data:`StepLoopObserver` (the rollout benchmark's timer).
     """
 
     def __init__(
@@ -80,6 +87,7 @@ class Simulator:
             self.threads = 1  # one stream; the GPU parallelises the batch itself
         self.roll_locked = roll_locked
         self.static = StaticArrays.from_models(terrain, vehicle, device)
+        self.on_step_loop: StepLoopObserver | None = None
         self._cache: dict[int, list[RolloutBatch]] = {}
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._lock = threading.Lock()
@@ -137,7 +145,11 @@ class Simulator:
         rb = self._batch(slot, specs)
         rb.load(specs)
         duration = max(s.settle + s.duration for s in specs)
+        observer = self.on_step_loop
+        start = time.perf_counter()
         rb.run(int(math.ceil(duration / self.sim.dt)) + 10)
+        if observer is not None:
+            observer(rb, time.perf_counter() - start)
         return rb.results()
 
     def run(
