@@ -1,25 +1,29 @@
 """Rollout programs: the tracking controller, failure monitors and trajectory recording.
 
 One thread per rollout, run at the start of every step, before contact and integration.
+``control_step`` is one launch that calls, in order: ``chassis_attitude``,
+``wheel_slips`` (slip ratios, recorded per wheel), ``diverged``, the program dispatch
+(``track_segments`` for TRACK), ``monitors``, ``skid_steer`` and ``record_frame``.
 
-Programs (``ctrl_mode``): HOLD (brakes on every wheel), DRIVE (chassis speed v and yaw
-rate ω for a time, then HOLD), TRACK (follow a list of nominal segments), FREE (motors
-off), TORQUE (fixed wheel torques in ``wheel_target``).
+Programs (``ctrl_mode``, ``kernels.types.Mode``): HOLD (brakes on every wheel), DRIVE
+(chassis speed v and yaw rate ω for a time, then HOLD), TRACK (follow a list of nominal
+segments), FREE (motors off), TORQUE (fixed wheel torques in ``wheel_target``).
 
 TRACK follows the paper's local motion scheme: towards the current segment's sub-goal it
 hypothesises a nominal sub-path, the shortest CSC Dubins curve from the rover's actual
 simulated pose, and tracks it; every ``replan_period`` it hypothesises again from where
 the rover really is. A reference point moves along the sub-path at the cruise speed
 (ramped by ``accel``, and slowed so it never asks for more than ``yaw_rate_max``);
-Kanayama's law turns the pose error into (v, ω); a yaw-rate PI
-loop corrects ω, because a skid-steered rover turns only at a fraction of the kinematic
-rate; skid steering turns (v, ω) into left and right wheel speed targets, which the motor
-PD of ``kernels.bodies`` turns into saturated torques. Reverse segments are tracked as a
-forward rover with its heading flipped by π.
+Kanayama's law turns the pose error into (v, ω); a yaw-rate PI loop corrects ω, because
+a skid-steered rover turns only at a fraction of the kinematic rate; skid steering turns
+(v, ω) into left and right wheel speed targets, which the motor PD of ``kernels.bodies``
+turns into saturated torques. Reverse segments are tracked as a forward rover with its
+heading flipped by π.
 
-Failure codes (``rollout_status``): 1 OK, 2 SLIP (deviation from the nominal segment above
-``d_max`` or heading error above the limit, or a missed sub-goal), 3 TIPOVER, 4
-CONTACT_LOST, 5 DIVERGED, 6 TIMEOUT. 0 is still running.
+Outcomes (``rollout_status``, ``kernels.types.Outcome``): SLIP (deviation from the
+nominal segment above ``d_max`` or heading error above the limit, or a missed sub-goal),
+TIPOVER, CONTACT_LOST, DIVERGED, TIMEOUT (TRACK past its time limit) or OK; RUNNING
+while the rollout runs.
 """
 
 import warp as wp
@@ -44,7 +48,8 @@ PI = wp.constant(3.141592653589793)
 @wp.struct
 class ControlParams:
     """Settings of ``control_step``: the rover's drive geometry, the TRACK controller's
-    gains (``params.TrackingGains``), the planner's failure limits and the recording."""
+    gains (``warp_rover.params.TrackingGains``), the planner's failure limits and the
+    recording."""
 
     dt: float  # time step [s]
     wheel_radius: float  # [m]

@@ -14,7 +14,7 @@ wheels follow the layout of ``kernels.types``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import warp as wp
@@ -50,6 +50,29 @@ def _to_device(values: np.ndarray, dtype, device: str) -> wp.array:
     if np.issubdtype(values.dtype, np.floating):
         values = values.astype(np.float32)
     return wp.array(values, dtype=dtype, device=device)
+
+
+class _Group:
+    """A named group of arrays of one batch (a dataclass of ``wp.array`` fields, or of
+    pairs of them for double-buffered state)."""
+
+    def numpy(self):
+        """A host copy: the same group with every field as a numpy array (pairs as
+        pairs)."""
+        copies = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            copies[f.name] = (
+                tuple(a.numpy() for a in value) if isinstance(value, tuple) else value.numpy()
+            )
+        return replace(self, **copies)
+
+    def zero(self) -> None:
+        """Zero every array of the group."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            for array in value if isinstance(value, tuple) else (value,):
+                array.zero_()
 
 
 @dataclass(frozen=True)
@@ -120,7 +143,7 @@ class BatchShape:
 
 
 @dataclass
-class BodyArrays:
+class BodyArrays(_Group):
     """Rigid-body state, each (B, BODY_COUNT).
 
     Attributes:
@@ -153,7 +176,7 @@ class BodyArrays:
 
 
 @dataclass
-class WheelArrays:
+class WheelArrays(_Group):
     """Per-wheel contact results, motor commands and motor state, each (B, WHEEL_COUNT).
 
     Attributes:
@@ -192,7 +215,7 @@ class WheelArrays:
 
 
 @dataclass
-class ParticleArrays:
+class ParticleArrays(_Group):
     """Corridor particles: the batch tables and the double-buffered state.
 
     Attributes:
@@ -231,7 +254,7 @@ class ParticleArrays:
 
 
 @dataclass
-class ContactArrays:
+class ContactArrays(_Group):
     """The wheel–terrain automaton of every corridor particle, and the grid window that
     contact detection finds particles in.
 
@@ -262,7 +285,7 @@ class ContactArrays:
 
 
 @dataclass
-class ProgramArrays:
+class ProgramArrays(_Group):
     """What each rollout is asked to do (written by the host only).
 
     Attributes:
@@ -305,7 +328,7 @@ class ProgramArrays:
 
 
 @dataclass
-class ControllerArrays:
+class ControllerArrays(_Group):
     """The clock and the memory of the rollout programs, each (B,).
 
     Attributes:
@@ -352,7 +375,7 @@ class ControllerArrays:
 
 
 @dataclass
-class StatusArrays:
+class StatusArrays(_Group):
     """Whether each rollout still runs, and how it ended, each (B,) int32.
 
     Attributes:
@@ -372,7 +395,7 @@ class StatusArrays:
 
 
 @dataclass
-class MetricArrays:
+class MetricArrays(_Group):
     """Running maxima and sums the results are made of, each (B,).
 
     Attributes:
@@ -404,13 +427,9 @@ class MetricArrays:
             rollout_work=zeros(rollouts, float, device),
         )
 
-    def zero(self) -> None:
-        for array in vars(self).values():
-            array.zero_()
-
 
 @dataclass
-class FrameArrays:
+class FrameArrays(_Group):
     """The recorded trajectory of each rollout, F frames.
 
     Attributes:

@@ -19,7 +19,7 @@ from ..terrain.model import TerrainModel
 from ..terrain.reference import pack_corridors
 from ..vehicle.quat import quat_x_axis
 from ..vehicle.state import VehicleState
-from .arrays import BatchArrays, BatchShape
+from .arrays import BatchArrays, BatchShape, ControllerArrays, FrameArrays
 from .types import END_STATE_SOIL_RADIUS, RolloutResult, RolloutSpec, Trajectory
 
 __all__ = ["PackedBatch", "pack_specs", "unpack_results", "write_batch"]
@@ -284,33 +284,28 @@ def unpack_results(
             that left its rest position goes into the end state.
         soil_radius: only particles this close to a wheel centre (horizontally) [m].
     """
-    n = rollout_count
-    status = arrays.status.rollout_status.numpy()[:n]
-    now = arrays.controller.sim_time.numpy()[:n]
-    start = arrays.program.program_start.numpy()[:n]
-    metrics = arrays.metrics
-    max_dev = metrics.metric_max_dev.numpy()[:n]
-    max_heading_dev = metrics.metric_max_heading_dev.numpy()[:n]
-    max_roll = metrics.metric_max_roll.numpy()[:n]
-    max_pitch = metrics.metric_max_pitch.numpy()[:n]
-    slip_sum = metrics.metric_slip_sum.numpy()[:n]
-    slip_count = metrics.metric_slip_count.numpy()[:n]
-    work = metrics.rollout_work.numpy()[:n]
-    frames = _host_frames(arrays)
-    ends = _EndStates(arrays, rest_q, steps, soil_radius)
+    status = arrays.status.numpy()
+    controller = arrays.controller.numpy()
+    metrics = arrays.metrics.numpy()
+    start = arrays.program.program_start.numpy()
+    frames = arrays.frames.numpy()
+    ends = _EndStates(arrays, controller, rest_q, steps, soil_radius)
     results = []
-    for b in range(n):
+    for b in range(rollout_count):
+        outcome = int(status.rollout_status[b])
         results.append(
             RolloutResult(
-                outcome=Outcome(int(status[b])).label,
-                duration=float(now[b] - start[b]),
-                max_deviation=float(max_dev[b]),
-                max_heading_deviation=float(max_heading_dev[b]),
-                max_roll=float(max_roll[b]),
-                max_pitch=float(max_pitch[b]),
-                mean_slip=float(slip_sum[b] / max(slip_count[b], 1.0)),
-                energy=float(work[b]),
-                end_state=ends.state(b, int(status[b])),
+                outcome=Outcome(outcome).label,
+                duration=float(controller.sim_time[b] - start[b]),
+                max_deviation=float(metrics.metric_max_dev[b]),
+                max_heading_deviation=float(metrics.metric_max_heading_dev[b]),
+                max_roll=float(metrics.metric_max_roll[b]),
+                max_pitch=float(metrics.metric_max_pitch[b]),
+                mean_slip=float(
+                    metrics.metric_slip_sum[b] / max(metrics.metric_slip_count[b], 1.0)
+                ),
+                energy=float(metrics.rollout_work[b]),
+                end_state=ends.state(b, outcome),
                 trajectory=_trajectory(frames, b),
                 particle_count=ends.particle_count(b),
                 steps=steps,
@@ -319,63 +314,59 @@ def unpack_results(
     return results
 
 
-def _host_frames(arrays: BatchArrays) -> dict[str, np.ndarray]:
-    """Every frame array of the batch on the host, by field name."""
-    return {name: array.numpy() for name, array in vars(arrays.frames).items()}
-
-
-def _trajectory(frames: dict[str, np.ndarray], b: int) -> Trajectory:
-    """Rollout b's recorded frames."""
-    k = int(frames["frame_count"][b])
-    pose = np.concatenate([frames["frame_body_x"][b, :k], frames["frame_body_quat"][b, :k]], -1)
+def _trajectory(frames: FrameArrays, b: int) -> Trajectory:
+    """Rollout b's recorded frames, from a host copy of the frame arrays."""
+    k = int(frames.frame_count[b])
+    pose = np.concatenate([frames.frame_body_x[b, :k], frames.frame_body_quat[b, :k]], axis=-1)
     return Trajectory(
-        t=frames["frame_time"][b, :k].astype(np.float64),
+        t=frames.frame_time[b, :k].astype(np.float64),
         body_pose=pose.astype(np.float64),
-        velocity=frames["frame_velocity"][b, :k].astype(np.float64),
-        wheel_contact=frames["frame_wheel_state"][b, :k].copy(),
-        wheel_slip=frames["frame_wheel_slip"][b, :k].astype(np.float64),
-        wheel_torque=frames["frame_wheel_torque"][b, :k].astype(np.float64),
-        wheel_load=frames["frame_wheel_load"][b, :k].astype(np.float64),
-        segment=frames["frame_segment"][b, :k].copy(),
+        velocity=frames.frame_velocity[b, :k].astype(np.float64),
+        wheel_contact=frames.frame_wheel_state[b, :k].copy(),
+        wheel_slip=frames.frame_wheel_slip[b, :k].astype(np.float64),
+        wheel_torque=frames.frame_wheel_torque[b, :k].astype(np.float64),
+        wheel_load=frames.frame_wheel_load[b, :k].astype(np.float64),
+        segment=frames.frame_segment[b, :k].copy(),
     )
 
 
 class _EndStates:
-    """End states of a batch's rollouts: bodies, controllers and the soil near the wheels."""
+    """End states of a batch's rollouts: bodies, controllers and the soil near the wheels,
+    from host copies of the batch's arrays."""
 
-    def __init__(self, arrays: BatchArrays, rest_q: np.ndarray, steps: int, soil_radius: float):
-        bodies, particles, contacts = arrays.bodies, arrays.particles, arrays.contacts
-        self.body_x = bodies.body_x.numpy()
-        self.body_quat = bodies.body_quat.numpy()
-        self.body_v = bodies.body_v.numpy()
-        self.body_w = bodies.body_w.numpy()
+    def __init__(
+        self,
+        arrays: BatchArrays,
+        controller: ControllerArrays,
+        rest_q: np.ndarray,
+        steps: int,
+        soil_radius: float,
+    ):
+        self.bodies = arrays.bodies.numpy()
         self.wheel_angle_error = arrays.wheels.wheel_angle_error.numpy()
-        self.yaw_int = arrays.controller.yaw_int.numpy()
-        self.v_ref = arrays.controller.v_ref.numpy()
-        self.gid = particles.particle_gid.numpy()
-        self.count = particles.particle_count.numpy()
-        self.q = [buffer.numpy() for buffer in particles.particle_q]
-        self.qd = [buffer.numpy() for buffer in particles.particle_qd]
-        self.contact_state = contacts.contact_state.numpy()
-        self.contact_delta = contacts.contact_delta.numpy()
-        self.contact_owner = contacts.contact_owner.numpy()
+        self.particles = arrays.particles.numpy()
+        self.contacts = arrays.contacts.numpy()
+        self.controller = controller
         # Each finished rollout's particles were last written at the step before it
         # finished: into buffer (finish step) & 1, where sim_step = finish step + 1.
-        self.done_at = np.maximum(arrays.controller.sim_step.numpy() - 1, 0)
+        self.done_at = np.maximum(controller.sim_step - 1, 0)
         self.steps = steps
         self.rest_q = rest_q
         self.soil_radius = soil_radius
 
     def particle_count(self, b: int) -> int:
-        return int(self.count[b])
+        return int(self.particles.particle_count[b])
 
-    def state(self, b: int, status: int) -> VehicleState:
+    def state(self, b: int, outcome: int) -> VehicleState:
+        """Rollout b's end state; ``outcome`` says which particle buffer holds it."""
+        bodies, particles, contacts = self.bodies, self.particles, self.contacts
         c = self.particle_count(b)
-        buffer = int(self.done_at[b]) & 1 if status != Outcome.RUNNING else self.steps & 1
-        q, qd = self.q[buffer][b, :c], self.qd[buffer][b, :c]
-        gid = self.gid[b, :c]
-        contact_state = self.contact_state[b, :c]
-        wheels = self.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
+        buffer = int(self.done_at[b]) & 1 if outcome != Outcome.RUNNING else self.steps & 1
+        q = particles.particle_q[buffer][b, :c]
+        qd = particles.particle_qd[buffer][b, :c]
+        gid = particles.particle_gid[b, :c]
+        contact_state = contacts.contact_state[b, :c]
+        wheels = bodies.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
         xy = q[:, :2].astype(np.float64)
         near = np.zeros(c, dtype=bool)
         for w in range(WHEEL_COUNT):
@@ -385,17 +376,17 @@ class _EndStates:
             | (contact_state != ContactState.NONE)
         )
         return VehicleState(
-            body_x=self.body_x[b].astype(np.float64),
-            body_quat=self.body_quat[b].astype(np.float64),
-            body_v=self.body_v[b].astype(np.float64),
-            body_w=self.body_w[b].astype(np.float64),
+            body_x=bodies.body_x[b].astype(np.float64),
+            body_quat=bodies.body_quat[b].astype(np.float64),
+            body_v=bodies.body_v[b].astype(np.float64),
+            body_w=bodies.body_w[b].astype(np.float64),
             wheel_angle_error=self.wheel_angle_error[b].astype(np.float64),
-            yaw_int=float(self.yaw_int[b]),
-            speed_ref=float(self.v_ref[b]),
+            yaw_int=float(self.controller.yaw_int[b]),
+            speed_ref=float(self.controller.v_ref[b]),
             particle_gid=gid[moved].astype(np.int64),
             particle_q=q[moved].astype(np.float64),
             particle_qd=qd[moved].astype(np.float64),
             contact_state=contact_state[moved].copy(),
-            contact_delta=self.contact_delta[b, :c][moved].astype(np.float64),
-            contact_owner=self.contact_owner[b, :c][moved].copy(),
+            contact_delta=contacts.contact_delta[b, :c][moved].astype(np.float64),
+            contact_owner=contacts.contact_owner[b, :c][moved].copy(),
         )

@@ -12,6 +12,10 @@ from typing import NamedTuple
 
 import warp as wp
 
+from ..kernels.bodies import BodyParams
+from ..kernels.contact import ContactParams
+from ..kernels.control import ControlParams
+from ..kernels.terrain import TerrainParams
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
@@ -30,7 +34,16 @@ from .packing import pack_specs, unpack_results, write_batch
 from .types import RolloutResult, RolloutSpec
 from .types import wake_radius as default_wake_radius
 
-__all__ = ["RolloutBatch", "StepLaunches"]
+__all__ = ["RolloutBatch", "StepLaunches", "StepParams"]
+
+
+class StepParams(NamedTuple):
+    """The settings structs of the four kernels of a step."""
+
+    control: ControlParams
+    contact: ContactParams
+    terrain: TerrainParams
+    vehicle: BodyParams
 
 
 class StepLaunches(NamedTuple):
@@ -59,6 +72,7 @@ class RolloutBatch:
 
     Attributes:
         arrays: the batch's device arrays (``sim.arrays.BatchArrays``).
+        params: the kernels' settings structs (``StepParams``).
         cmds: the step's launches for particle buffer 0 and 1 (``StepLaunches``).
         rollout_count: rollouts loaded by the last :meth:`load`.
         steps: steps taken by the last :meth:`run`.
@@ -89,34 +103,36 @@ class RolloutBatch:
         self.static = static
         self.arrays = BatchArrays.allocate(shape, device)
         gains = gains if gains is not None else TrackingGains()
-        self.control = control_params(
-            sim, planner, vehicle, gains, frame_capacity=shape.frame_capacity
+        self.params = StepParams(
+            control=control_params(
+                sim, planner, vehicle, gains, frame_capacity=shape.frame_capacity
+            ),
+            contact=contact_params(terrain, vehicle, sim),
+            terrain=terrain_params(terrain, dt=sim.dt, wake_radius=wake_radius),
+            vehicle=body_params(vehicle, sim, roll_locked=roll_locked),
         )
-        self.contact = contact_params(terrain, vehicle, sim)
-        self.particle = terrain_params(terrain, dt=sim.dt, wake_radius=self.wake_radius)
-        self.body = body_params(vehicle, sim, roll_locked=roll_locked)
         self.cmds = (self._record_step(0), self._record_step(1))
         self.rollout_count = 0
         self.steps = 0
 
     def _record_step(self, cur: int) -> StepLaunches:
         """The step's four launches reading particle buffer ``cur``, recorded."""
-        a, st = self.arrays, self.static
+        a, st, params = self.arrays, self.static, self.params
         return StepLaunches(
             control=launch_control(
-                self.control, a.program, a.bodies, a.wheels, a.controller, a.status,
+                params.control, a.program, a.bodies, a.wheels, a.controller, a.status,
                 a.metrics, a.frames, record_cmd=True,
             ),
             contact=launch_contact(
-                self.contact, st.particle_mu, a.status, a.bodies, a.particles, a.contacts,
+                params.contact, st.particle_mu, a.status, a.bodies, a.particles, a.contacts,
                 a.wheels, cur=cur, record_cmd=True,
             ),
             terrain=launch_terrain(
-                self.particle, st.rest_q, a.particles, a.status.rollout_active,
+                params.terrain, st.rest_q, a.particles, a.status.rollout_active,
                 a.bodies.body_x, cur=cur, record_cmd=True,
             ),
             vehicle=launch_vehicle(
-                self.body, st, a.status, a.wheels, a.bodies, a.metrics, record_cmd=True
+                params.vehicle, st, a.status, a.wheels, a.bodies, a.metrics, record_cmd=True
             ),
         )  # fmt: skip
 
