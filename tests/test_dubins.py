@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from path_checks import check_path_properties, ob, pose_error, random_queries, requires_ompl
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-from warp_rover.kernels.dubins import eval_dubins_csc
 
+from warp_rover.kernels.dubins import eval_dubins_csc
 from warp_rover.planning.dubins import (
     CSC_WORDS,
     DUBINS_WORDS,

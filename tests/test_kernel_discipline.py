@@ -19,6 +19,7 @@ import re
 from pathlib import Path
 
 import pytest
+
 import warp_rover.kernels
 
 KERNEL_DIR = Path(warp_rover.kernels.__file__).parent

@@ -16,10 +16,10 @@ import pytest
 import warp as wp
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
+
 from warp_rover.kernels.bodies import BodyParams
 from warp_rover.kernels.contact import ContactParams
 from warp_rover.kernels.types import BODY_COUNT, FIRST_WHEEL, WHEEL_COUNT, ContactState, WheelMode
-
 from warp_rover.params import SimulationParams
 from warp_rover.sim.arrays import BatchArrays, BatchShape, StaticArrays, zeros
 from warp_rover.sim.launches import launch_contact, launch_vehicle

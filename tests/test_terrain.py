@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from warp_rover.kernels.types import BODY_COUNT, CHASSIS, FIRST_WHEEL, WHEEL_COUNT
 from warp_rover.scene import parse_scene
 from warp_rover.scene.shapes import friction_map
 from warp_rover.sim.terrain_batch import TerrainBatch
@@ -375,15 +376,10 @@ def test_sleeping_matches_reference_and_freezes_far_particles(hills):
     )
     wheels[:, 2] = hills.heightfield.height_at(wheels[:, 0], wheels[:, 1])[0] + 0.25
     wake = 0.3
-    gid, nbr, rest_length, count, q = pack_corridors(hills, [ids])
-    body_x = np.zeros((1, 10, 3))
-    body_x[0, 0] = wheels.mean(axis=0)  # chassis
-    body_x[0, 4:10] = wheels
-    ref = TerrainReference(
-        hills.rest_q, hills.nx, hills.particle_mass, hills.anchor_ke, hills.anchor_kd,
-        hills.neighbor_ke, hills.neighbor_kd, DT, gid, nbr, rest_length, count,
-        np.ones(1, np.int32), wake_radius=wake,
-    )  # fmt: skip
+    body_x = np.zeros((1, BODY_COUNT, 3))
+    body_x[0, CHASSIS] = wheels.mean(axis=0)
+    body_x[0, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT] = wheels
+    ref, q = TerrainReference.for_corridors(hills, [ids], DT, wake_radius=wake)
     state = [q.copy(), np.zeros_like(q)]
     rng = np.random.default_rng(99)
     with TerrainBatch(hills, [ids], dt=DT, wake_radius=wake) as tb:

@@ -19,7 +19,7 @@ import warp as wp
 from ..scene import parse_scene
 from ..sim.terrain_batch import TerrainBatch
 from ..terrain.model import TerrainModel, build_terrain
-from ..terrain.reference import TerrainReference, pack_corridors
+from ..terrain.reference import TerrainReference
 from .machine import machine_info
 
 __all__ = ["check_terrain", "measure_terrain"]
@@ -123,12 +123,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         with TerrainBatch(model, corridors, wake_radius=0.6, device=device) as tb:
             tb.set_wheels(np.full((rollouts, 6, 3), -100.0))
             rate["warp_1_thread_all_asleep"], _ = _rate(tb.step, n, target)
-        gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
-        ref = TerrainReference(
-            model.rest_q, model.nx, model.particle_mass, model.anchor_ke, model.anchor_kd,
-            model.neighbor_ke, model.neighbor_kd, 1.0e-3, gid, nbr, rest_length, count,
-            np.ones(rollouts, np.int32),
-        )  # fmt: skip
+        ref, q = TerrainReference.for_corridors(model, corridors, 1.0e-3)
         state = [q, np.zeros_like(q), np.zeros_like(q)]
 
         def ref_run(steps, ref=ref, state=state):
@@ -194,13 +189,9 @@ def check_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) ->
         for y in (radius + 0.5, 3.0 * radius + 1.0)
     ]
     steps = 100 if quick else 300
-    gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
+    ref, q = TerrainReference.for_corridors(model, corridors, dt)
+    count = np.array([len(c) for c in corridors])
     live = (np.arange(q.shape[1])[None, :] < count[:, None])[..., None]
-    ref = TerrainReference(
-        model.rest_q, model.nx, model.particle_mass, model.anchor_ke, model.anchor_kd,
-        model.neighbor_ke, model.neighbor_kd, dt, gid, nbr, rest_length, count,
-        np.ones(len(corridors), np.int32),
-    )  # fmt: skip
     state = (q.copy(), np.zeros_like(q))
     rng = np.random.default_rng(seed)
     batches = {t: TerrainBatch(model, corridors, dt=dt, threads=t, device=device) for t in (1, 2)}
@@ -218,7 +209,7 @@ def check_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) ->
     finally:
         for tb in batches.values():
             tb.close()
-    moved = float(np.abs(state[0] - model.rest_q[gid])[live[..., 0]].max())
+    moved = float(np.abs(state[0] - q)[live[..., 0]].max())
     return {
         "agree": bool(moved > 1.0e-4 and max(diff.values()) <= _TERRAIN_AGREE_M),
         "max_abs_diff_m": diff,
@@ -227,5 +218,5 @@ def check_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) ->
         "particles": int(count.sum()),
         "rollouts": len(corridors),
         "steps": steps,
-        "reference": "numpy float64 (terrain_reference.TerrainReference)",
+        "reference": "numpy float64 (terrain.reference.TerrainReference)",
     }

@@ -66,6 +66,27 @@ class TerrainReference:
         dtype: np.float64 (reference) or np.float32 (the kernel's precision).
     """
 
+    @classmethod
+    def for_corridors(
+        cls,
+        model: TerrainModel,
+        corridors: list[np.ndarray],
+        dt: float,
+        *,
+        wake_radius: float = 0.0,
+        dtype=np.float64,
+    ) -> tuple[TerrainReference, np.ndarray]:
+        """The reference for ``model``'s particle settings on a list of corridors (sorted
+        global ids), every rollout active. Returns it with the rest positions of the
+        packed batch [m], (B, P, 3): the usual initial state."""
+        gid, nbr, rest_length, count, q = pack_corridors(model, corridors)
+        ref = cls(
+            model.rest_q, model.nx, model.particle_mass, model.anchor_ke, model.anchor_kd,
+            model.neighbor_ke, model.neighbor_kd, dt, gid, nbr, rest_length, count,
+            np.ones(len(corridors), np.int32), wake_radius=wake_radius, dtype=dtype,
+        )  # fmt: skip
+        return ref, q
+
     def __init__(
         self,
         rest_q,
