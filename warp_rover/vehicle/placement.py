@@ -1,8 +1,8 @@
 """Geometric placement of the rover on the terrain, for many configurations at once.
 
-``Placer(terrain, vehicle).place(configs)`` runs ``kernels.placement.place_configurations`` over an array
-of q = (x, y, θ) and returns the full configuration Q of each (chassis pose, axle roll
-angles) with the geometric safety measures the planner filters on. ``body_poses`` turns a
+``Placer(terrain, vehicle).place(configs)`` runs ``kernels.placement.place_configurations``
+over an array of q = (x, y, θ) and returns the full configuration Q of each (chassis pose,
+axle roll angles) with the geometric safety measures the planner filters on. ``body_poses`` turns a
 placement into the poses of all ten bodies, the rover's initial simulated state.
 """
 
