@@ -423,3 +423,40 @@ def test_bench_batch_tool_reports_rates():
         assert report[part]["found"] == 2 and report[part]["queries_per_min"] > 0, report
     assert set(report["speedup_vs_loop"]) == {"1_workers", "2_workers"}
     assert "CUDA" not in proc.stderr and "Port" not in proc.stderr
+
+
+def test_progress_bar_on_a_terminal_and_lines_elsewhere():
+    """On a terminal the progress is one bar redrawn in place (done / failed counts,
+    resumed queries counted as done, the query that ended, ETA), notes print above it
+    and the bar's line ends on close; on a non-terminal stream it is one line per
+    query."""
+    from warp_rover.batch.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    found = {"exit_code": 0, "status": "found", "wall_s": 1.5, "scene": "a", "query": "q1"}
+    crashed = {"exit_code": "crashed", "status": "crashed", "wall_s": None, "scene": "a",
+               "query": "q2"}  # fmt: skip
+    tty = Terminal()
+    p = Progress(tty, total=4, to_run=3, resumed=1)
+    p.record(found)
+    p.say("a note")
+    p.record(crashed)
+    p.close()
+    text = tty.getvalue()
+    assert (
+        "\r\x1b[Kbatch [" + "#" * 12 + "-" * 12 + "] 2/4 done, 0 failed | a/q1: found, 1.5 s"
+        in text
+    )
+    assert "\r\x1b[Ka note\n" in text
+    assert "] 3/4 done, 1 failed | a/q2: crashed | ETA " in text and text.endswith("\n")
+
+    log = io.StringIO()
+    p = Progress(log, total=2, to_run=2, resumed=0)
+    p.record(found)
+    p.record(crashed)
+    lines = log.getvalue().splitlines()
+    assert lines[0].startswith("batch: 1/2 done, 0 failed | a/q1: found, 1.5 s | ETA")
+    assert lines[1].startswith("batch: 2/2 done, 1 failed | a/q2: crashed | ETA 0:00:00")

@@ -94,12 +94,12 @@ def wait_for(predicate, timeout: float, what: str):
 @pytest.mark.slow
 def test_real_cluster_survives_workers_killed_mid_query(tmp_path):
     """A batch of six DEM queries on a scheduler and two workers started by hand: the
-    worker planning q1 is SIGKILLed (its nanny restarts it) and q1 is planned again and
-    found; the worker planning q3 is killed, then the one planning its retry too, and q3
-    is recorded crashed after two runs. The DEM is deleted once planning has begun, so
-    the retries load it from what the client shipped. Every query has exactly one
-    summary row and one progress line, its folder only its own files (no temporary
-    file), and the other queries are found on their first run."""
+    worker planning the first query seen is SIGKILLed (its nanny restarts it) and that
+    query is planned again and found; the worker planning another is killed, then the
+    one planning its retry too, and that query is recorded crashed after two runs. The
+    DEM is deleted once planning has begun, so the retries load it from what the client
+    shipped. Every query has exactly one summary row and one progress line, its folder
+    only its own files (no temporary file), and the others are found."""
     from distributed import Client
 
     scenes = tmp_path / "scenes"
@@ -145,44 +145,70 @@ def test_real_cluster_survives_workers_killed_mid_query(tmp_path):
         )  # fmt: skip
         procs.append(batch)
 
-        def planning(query: str, seen: set[int]):
-            """The pid of a worker planning ``query`` that was not killed yet."""
+        def running(exclude: set[str]):
+            """(query, pid) of the latest "planning" event of a query not in ``exclude``
+            whose plan.json is not written yet (so it is still being planned), else None."""
+            for _, msg in reversed(client.get_events(TOPIC)):
+                q = msg["query"].split("/", 1)[1]
+                if msg["event"] != "planning" or q in exclude:
+                    continue
+                if msg["pid"] in {p for _, p in kills}:
+                    continue  # that worker is gone
+                if not (out / "scene" / q / "plan.json").exists():
+                    return q, msg["pid"]
+            return None
+
+        def retried(query: str, old: set[int]):
+            """The pid of a worker planning ``query`` again (a pid not in ``old``)."""
             for _, msg in client.get_events(TOPIC):
                 if msg["query"] == f"scene/{query}" and msg["event"] == "planning":
-                    if msg["pid"] not in seen:
+                    if msg["pid"] not in old:
                         return msg["pid"]
             return None
 
-        killed: set[int] = set()
-        for query, times in (("q1", 1), ("q3", 2)):
-            for _ in range(times):
-                pid = wait_for(lambda q=query: planning(q, killed), 120, f"{query} planning")
-                if query == "q1" and not killed:
-                    (scenes / "ground.npy").unlink()  # from here on, workers use their copy
-                time.sleep(0.3)  # well inside the query (about 2 s of planning)
-                os.kill(pid, signal.SIGKILL)
-                killed.add(pid)
+        kills: list[tuple[str, int]] = []
+
+        def kill(query: str, pid: int) -> None:
+            time.sleep(0.3)  # well inside the query (2-4 s of planning)
+            os.kill(pid, signal.SIGKILL)
+            kills.append((query, pid))
+
+        # The first query seen planning is killed once: retried, found.
+        once, pid = wait_for(lambda: running(set()), 120, "a query planning")
+        (scenes / "ground.npy").unlink()  # from here on, workers use what was shipped
+        kill(once, pid)
+        # Another one still planning is killed, then its retry too: crashed.
+        twice, pid = wait_for(lambda: running({once}), 120, "another query planning")
+        kill(twice, pid)
+        pid = wait_for(lambda: retried(twice, {p for _, p in kills}), 120, f"{twice} retried")
+        kill(twice, pid)
 
         _, stderr = batch.communicate(timeout=300)
-        assert batch.returncode == 1, stderr  # q3 crashed
+        events = [
+            (round(t, 2), m["query"], m["event"], m["pid"]) for t, m in client.get_events(TOPIC)
+        ]
+        print("kills:", kills, "events:", *events, "batch stderr:", stderr, sep="\n")
+        assert batch.returncode == 1, stderr  # one query crashed
         summary = json.loads((out / "summary.json").read_text())
         rows = {r["query"]: r for r in summary["rows"]}
         assert sorted(rows) == [f"q{k}" for k in range(6)] and len(summary["rows"]) == 6
-        assert rows["q3"]["exit_code"] == rows["q3"]["status"] == "crashed", rows["q3"]
-        assert rows["q3"]["attempts"] == 2 and "2 times (retried once)" in rows["q3"]["message"]
-        assert (rows["q1"]["status"], rows["q1"]["attempts"]) == ("found", 2), rows["q1"]
-        for k in (0, 2, 4, 5):
-            assert (rows[f"q{k}"]["status"], rows[f"q{k}"]["attempts"]) == ("found", 1)
-        for k in range(6):
-            assert stderr.count(f"scene/q{k}:") == 1, stderr
-            folder = out / "scene" / f"q{k}"
+        bad = rows[twice]
+        assert bad["exit_code"] == bad["status"] == "crashed", bad
+        assert bad["attempts"] == 2 and "2 times (retried once)" in bad["message"]
+        assert (rows[once]["status"], rows[once]["attempts"]) == ("found", 2), rows[once]
+        for q, r in rows.items():
+            assert stderr.count(f"scene/{q}:") == 1, stderr
+            folder = out / "scene" / q
             names = sorted(p.name for p in folder.iterdir()) if folder.exists() else []
-            if k == 3:
+            if q == twice:
                 assert names == []
                 continue
+            # A worker killed while holding another query's finished result makes the
+            # scheduler run that one again: at most one more start, and still one row.
+            assert r["status"] == "found" and r["attempts"] in (1, 2), r
             assert names == ["plan.json", "trajectory.usd"], names
             doc = json.loads((folder / "plan.json").read_text())
-            assert doc["query"]["name"] == f"q{k}" and doc["status"] == "found"
+            assert doc["query"]["name"] == q and doc["status"] == "found"
         assert not [p for p in out.rglob(".*")], list(out.rglob(".*"))
     finally:
         if client is not None:

@@ -307,16 +307,19 @@ def test_usage_error_exit_code_2(capsys):
     assert "usage:" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["batch", "--help"], ["bench", "--help"]])
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["batch", "--help"], ["bench", "--help"], ["scene", "--help"]]
+)
 def test_help_imports_no_warp(argv):
     """In a fresh process, ``warp-rover --help`` (and a subcommand's) prints the usage and
-    exits 0 without importing Warp: the parser, batch's options included, is built from
-    modules that do not import it; the commands load it only when they run."""
+    exits 0 without importing Warp or Dask: the parser, batch's options included, is
+    built from modules that do not import them; the commands load them only when they
+    run."""
     code = (
         "import sys\n"
         "from warp_rover.cli import main\n"
         f"rc = main({argv!r})\n"
-        "loaded = sorted(m for m in sys.modules if m == 'warp' or m.startswith('warp.'))\n"
+        "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'distributed'))\n"
         "print('warp modules:', loaded, file=sys.stderr)\n"
         "sys.exit(rc if not loaded else 3)\n"
     )

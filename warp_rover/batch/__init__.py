@@ -29,6 +29,7 @@ import math
 import os
 import sys
 import time
+import uuid
 from pathlib import Path
 from typing import TextIO
 
@@ -172,6 +173,7 @@ def run_jobs(
                 device=device,
                 threads=1 if conn.worker_count > 1 else None,
                 wall_budget_s=timeout_s,
+                batch_id=uuid.uuid4().hex,
             )
             run_cluster(
                 todo,

@@ -236,6 +236,10 @@ def run_cluster(
 
     def finish(q: _Query, result: dict) -> None:
         q.done = True
+        if q.future is not None:
+            # Let the worker drop the result now: a worker that dies while still holding
+            # it would otherwise make the scheduler plan the query again.
+            q.future.release()
         q.future = None
         result.setdefault("attempts", q.attempts)
         on_row(q.index, result)
@@ -274,6 +278,7 @@ def run_cluster(
         q.future = None
         if fut is not None:
             fut.cancel()
+            fut.release()
         if worker is None:
             return
         status = {}
@@ -281,7 +286,7 @@ def run_cluster(
             status = client.restart_workers(
                 [worker], timeout=_RESTART_TIMEOUT_S, raise_for_error=False
             )
-        if status.get(worker) != "OK":  # no nanny to restart it: stop it at least
+        if status.get(worker) not in ("OK", "removed"):  # no nanny: stop it at least
             with contextlib.suppress(Exception):
                 client.run(_exit_now, workers=[worker], wait=False)
             say(f"batch: worker {worker} did not restart ({status.get(worker, 'error')})")
@@ -326,15 +331,19 @@ def run_cluster(
                 break
             futures = [q.future for q in live if q.future is not None]
             by_key = {q.future.key: q for q in live if q.future is not None}
-            try:
-                done = wait(futures, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
-            except TimeoutError:
-                done = set()
+            done = set()
+            if not futures:
+                time.sleep(_POLL_S)
+            else:
+                with contextlib.suppress(TimeoutError):
+                    done = wait(futures, timeout=_POLL_S, return_when="FIRST_COMPLETED").done
             now = time.monotonic()
 
             while not events.empty():
                 _, msg = events.get()
-                q = queries.get(msg.get("query")) if isinstance(msg, dict) else None
+                if not isinstance(msg, dict) or msg.get("batch") != options.batch_id:
+                    continue
+                q = queries.get(msg.get("query"))
                 if q is None or q.done or q.future is None:
                     continue
                 if msg.get("event") == "start":
@@ -377,6 +386,7 @@ def run_cluster(
                 elif fut.status == "error":
                     exc = fut.exception()
                     if isinstance(exc, KilledWorker) and q.attempts < MAX_ATTEMPTS:
+                        fut.release()
                         submit(q)  # the scheduler gave up before our retry: run it again
                     elif isinstance(exc, KilledWorker):
                         failed(

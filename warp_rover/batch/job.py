@@ -54,6 +54,8 @@ class JobOptions:
         threads: host threads of each simulator (None: the scene's setting).
         wall_budget_s: the planner's wall-clock budget per query [s] (None: each
             scene's ``planner.max_wall_s``).
+        batch_id: tags the workers' events, so a client follows its own batch only (a
+            cancelled query of an earlier batch may still be running on a worker).
     """
 
     physics: bool = True
@@ -62,6 +64,7 @@ class JobOptions:
     device: str = "cpu"
     threads: int | None = None
     wall_budget_s: float | None = None
+    batch_id: str = ""
 
 
 # Worker-process state: the scenes' models, kept warm across queries (least recently
@@ -75,7 +78,7 @@ def token(job: BatchJob) -> str:
     return f"{job.scene}/{job.query}"
 
 
-def _announce(event: str, job: BatchJob) -> None:
+def _announce(event: str, job: BatchJob, options: JobOptions) -> None:
     """Log ``event`` on :data:`TOPIC` when running in a Dask worker (else nothing)."""
     try:
         from distributed import get_worker
@@ -84,7 +87,14 @@ def _announce(event: str, job: BatchJob) -> None:
     except (ImportError, ValueError):
         return
     worker.log_event(
-        TOPIC, {"event": event, "query": token(job), "worker": worker.address, "pid": os.getpid()}
+        TOPIC,
+        {
+            "event": event,
+            "batch": options.batch_id,
+            "query": token(job),
+            "worker": worker.address,
+            "pid": os.getpid(),
+        },
     )
 
 
@@ -137,10 +147,10 @@ def plan_query(bundle: SceneBundle, job: BatchJob, options: JobOptions) -> dict:
         ``{"error": one line, "traceback": text}`` when planning raised.
     """
     with _LOCK:
-        _announce("start", job)
+        _announce("start", job, options)
         try:
             world = _world(bundle, options)
-            _announce("planning", job)
+            _announce("planning", job, options)
             return {"files": _plan_files(world, job, options)}
         except Exception as e:
             _WORLDS.pop(_key(bundle, options), None)  # a half-updated World must not serve
