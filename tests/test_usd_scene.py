@@ -431,3 +431,15 @@ def test_scene_usd_rotated_rectangle_outline():
     x, y = poly[:, 0], poly[:, 1]
     assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0
     assert math.isclose(np.linalg.norm(rect[0] - rect[1]), 4.0)
+
+
+def test_scene_start_outside_the_map_exit_2(tmp_path, capsys):
+    """`warp-rover scene` refuses a start outside the map with exit code 2, naming the
+    key, and writes nothing."""
+    scene = tmp_path / "oob.toml"
+    scene.write_text(SCENE.replace("pose = [2.0, 4.0, 0.0]", "pose = [13.0, 4.0, 0.0]"))
+    out = tmp_path / "out"
+    assert main(["scene", str(scene), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{scene}: start.pose: expected a pose inside the map" in err, err
+    assert not out.exists()

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import InputError
 from ..vehicle.model import BODY_NAMES
 from .visuals import stage_layer_data
 
@@ -19,11 +20,22 @@ __all__ = ["run_scene", "write_scene"]
 
 def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
     """Write ``scene.usd`` (``scene.usda`` with ``usda``) of ``world`` in ``out``: the
-    terrain, patches, zones, start and goal, and the rover settled at the start pose."""
+    terrain, patches, zones, start and goal, and the rover settled at the start pose.
+
+    Raises:
+        InputError: a start or goal outside the map (nothing is written).
+    """
     from ..io.scene_usd import write_scene_usd
 
     s = world.scene
     t = world.terrain
+    w, h = t.heightfield.size
+    for key, pose in (("start.pose", s.start), ("goal.pose", s.goal)):
+        if not t.heightfield.contains(pose[0], pose[1]):
+            raise InputError(
+                f"{s.file}: {key}: expected a pose inside the map (0 <= x <= {w:g}, "
+                f"0 <= y <= {h:g}), got [{pose[0]:g}, {pose[1]:g}]"
+            )
     settled = world.settled_state(s.start)
     pose = np.concatenate([settled.body_x, settled.body_quat], axis=1)
 

@@ -16,6 +16,15 @@ it writes (see DESIGN.md, "Outputs"):
 - ``/World/Explored`` (optional): linear BasisCurves, one curve per edge, coloured per curve
   by outcome (:data:`OUTCOME_COLORS`).
 
+The root layer's ``customLayerData`` holds ``layer_data``: the scene's name and the
+terrain's datum keys (``height_datum_m``, ``source_origin_m``, ``source_crs``), so the
+stage can be put back on its source map.
+
+The stage conventions (:func:`new_stage`), the terrain mesh (:func:`author_terrain`), a
+body's shape (:func:`author_body_geom`), BasisCurves (:func:`author_curves`) and the
+atomic export (:func:`export_stage`) are shared with ``scene.usd``
+(:mod:`warp_rover.io.scene_usd`).
+
 The file is written atomically: the layer is exported to a hidden temporary file in the
 target directory, then renamed over the target with :func:`os.replace`.
 """
