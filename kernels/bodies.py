@@ -9,7 +9,20 @@ wheel's wobble rings, and the vibration keeps its contacts sliding).
 The axle pivots on the chassis are soft along the chassis z axis: a suspension with
 limited travel. Without it a rigid three-axle chassis rests on two axles on any curved
 ground (on a 2 cm crest the outer wheels carry almost nothing), and the roll joints
-alone cannot keep six wheels on the terrain.
+alone cannot keep six wheels on the terrain. With ``bogie`` the middle and rear axles
+hang from a balance beam (the bogie of a rocker-bogie, in the suspension law): both
+pivots always carry the same force, set by the deflection of the beam's own pivot midway
+between them, and their height difference is free up to ``bogie_travel``. The chassis
+then rests on two supports in pitch (front axle, bogie pivot): statically determinate,
+and with the centre of mass over the middle axle the three axles still carry a third of
+the load each.
+
+Brakes are a velocity lock solved per axle (implicit, so stable at any stiffness, and
+with no angle state: no wind-up, no spring-back after a slip, as a friction brake).
+
+``kinetic_damping`` turns the step into a quasi-static relaxation (dynamic relaxation):
+it stops every body and particle of a rollout at each kinetic-energy peak, so the rover
+creeps into its static equilibrium without overshoot.
 
 Integration is semi-implicit Euler on the Newton–Euler equations with the inertia tensor
 in world frame, *including* the gyroscopic term ω × (I ω): the paper neglects it, but the
@@ -18,7 +31,17 @@ wheels spin at several rad/s while the chassis yaws and rolls, so it is kept.
 
 import warp as wp
 
-from .types import AXLE_COUNT, BODY_COUNT, CHASSIS, FIRST_AXLE, FIRST_WHEEL, WHEEL_COUNT, WheelMode
+from .types import (
+    AXLE_COUNT,
+    BODY_COUNT,
+    BOGIE_MIDDLE,
+    BOGIE_REAR,
+    CHASSIS,
+    FIRST_AXLE,
+    FIRST_WHEEL,
+    WHEEL_COUNT,
+    WheelMode,
+)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -47,6 +70,14 @@ def signed_roll(chassis_q: wp.quat, axle_q: wp.quat) -> float:
     return wp.atan2(wp.dot(ya, zc), wp.dot(ya, yc))
 
 
+@wp.func
+def predicted_spin(q: wp.quat, w0: wp.vec3, inertia: wp.vec3, torque: wp.vec3, dt: float):
+    """Angular velocity [rad/s] after one step of ``dt`` [s] under ``torque`` [N·m] (the
+    integrator's update, gyroscopic term included)."""
+    inertia_w = world_inertia(q, inertia)
+    return w0 + world_inertia_inv(q, inertia) * (torque - wp.cross(w0, inertia_w * w0)) * dt
+
+
 @wp.struct
 class BodyParams:
     """Settings of ``vehicle_step``: joints, suspension, roll joints, motors, gravity."""
@@ -58,6 +89,8 @@ class BodyParams:
     susp_kd: float  # [N·s/m]
     susp_preload: float  # force each pivot point carries at zero deflection [N]
     susp_travel: float  # travel each way before the stop [m]
+    bogie: int  # 1: the middle and rear axles hang from a balance beam
+    bogie_travel: float  # half the middle-rear pivot height difference, each way [m]
     roll_ke: float  # centring spring of a roll joint [N·m/rad]
     roll_kd: float  # [N·m·s/rad]
     roll_limit: float  # roll-joint stop [rad]
@@ -65,11 +98,87 @@ class BodyParams:
     roll_locked: int  # 1: the roll joints are held by the stop spring (no articulation)
     motor_kp: float  # wheel angle gain of the speed PD [N·m/rad]
     motor_kd: float  # wheel speed gain of the speed PD [N·m·s/rad]
-    brake_kp: float  # wheel angle gain of a held brake [N·m/rad]
     motor_limit: float  # motor torque limit [N·m]
     brake_limit: float  # brake torque limit [N·m]
     gravity: float  # [m/s²], along -z
     dt: float  # time step [s]
+
+
+@wp.func
+def brake_lock(
+    params: BodyParams,
+    b: int,
+    body_quat: wp.array2d[wp.quat],
+    body_w: wp.array2d[wp.vec3],
+    body_inertia: wp.array[wp.vec3],
+    wheel_mode: wp.array2d[wp.int32],
+    # Out (added to the step's torques):
+    body_t_out: wp.array2d[wp.vec3],
+    wheel_torque_out: wp.array2d[float],
+):
+    """Brakes of rollout b as a velocity lock, once every other torque of the step is in
+    ``body_t_out``: the brake torques of an axle's two wheels [N·m] are solved so that
+    each braked wheel's spin relative to the axle is zero after the step (the three
+    bodies' inertias about the axle axis), each limited to ``brake_limit``. Implicit, so
+    stable at any stiffness; it keeps no angle state, so it neither winds up nor springs
+    back after slipping (a friction brake)."""
+    dt = params.dt
+    limit = params.brake_limit
+    for k in range(AXLE_COUNT):
+        ia = FIRST_AXLE + k
+        wl = 2 * k  # the axle's left and right wheels
+        wr = 2 * k + 1
+        il = FIRST_WHEEL + wl
+        ir = FIRST_WHEEL + wr
+        bl = wheel_mode[b, wl] == WheelMode.BRAKE
+        br = wheel_mode[b, wr] == WheelMode.BRAKE
+        if not bl and not br:
+            continue
+        axis = wp.quat_rotate(body_quat[b, ia], wp.vec3(0.0, 1.0, 0.0))
+        w_a = predicted_spin(
+            body_quat[b, ia], body_w[b, ia], body_inertia[ia], body_t_out[b, ia], dt
+        )
+        w_l = predicted_spin(
+            body_quat[b, il], body_w[b, il], body_inertia[il], body_t_out[b, il], dt
+        )
+        w_r = predicted_spin(
+            body_quat[b, ir], body_w[b, ir], body_inertia[ir], body_t_out[b, ir], dt
+        )
+        # Spin of each wheel relative to the axle after the step, over dt; and the spin
+        # change per unit torque about the axle axis (inverse inertias).
+        r_l = wp.dot(w_l - w_a, axis) / dt
+        r_r = wp.dot(w_r - w_a, axis) / dt
+        c_a = wp.dot(axis, world_inertia_inv(body_quat[b, ia], body_inertia[ia]) * axis)
+        c_l = wp.dot(axis, world_inertia_inv(body_quat[b, il], body_inertia[il]) * axis)
+        c_r = wp.dot(axis, world_inertia_inv(body_quat[b, ir], body_inertia[ir]) * axis)
+        t_l = float(0.0)
+        t_r = float(0.0)
+        if bl and br:
+            # [c_l + c_a, c_a; c_a, c_r + c_a] (t_l, t_r) = -(r_l, r_r)
+            a11 = c_l + c_a
+            a22 = c_r + c_a
+            det = a11 * a22 - c_a * c_a
+            t_l = (-r_l * a22 + r_r * c_a) / det
+            t_r = (-r_r * a11 + r_l * c_a) / det
+            if wp.abs(t_l) > limit or wp.abs(t_r) > limit:
+                # The larger one saturates; the other is solved again with it fixed.
+                if wp.abs(t_l) >= wp.abs(t_r):
+                    t_l = wp.clamp(t_l, -limit, limit)
+                    t_r = wp.clamp(-(r_r + c_a * t_l) / a22, -limit, limit)
+                else:
+                    t_r = wp.clamp(t_r, -limit, limit)
+                    t_l = wp.clamp(-(r_l + c_a * t_r) / a11, -limit, limit)
+        elif bl:
+            t_l = wp.clamp(-r_l / (c_l + c_a), -limit, limit)
+        else:
+            t_r = wp.clamp(-r_r / (c_r + c_a), -limit, limit)
+        if bl:
+            wheel_torque_out[b, wl] = t_l
+        if br:
+            wheel_torque_out[b, wr] = t_r
+        body_t_out[b, il] = body_t_out[b, il] + t_l * axis
+        body_t_out[b, ir] = body_t_out[b, ir] + t_r * axis
+        body_t_out[b, ia] = body_t_out[b, ia] - (t_l + t_r) * axis
 
 
 @wp.kernel
@@ -102,10 +211,10 @@ def vehicle_step(
 ):
     """Advance rollout b's bodies by one step.
 
-    ``wheel_mode`` per wheel: 0 speed target [rad/s] through the motor PD, 1 brake (PD to
-    zero speed with the stiffer brake gain and the brake limit), 2 torque target [N·m],
-    3 free (no torque). A speed PD integrates the speed error into an angle error, so a
-    held speed has no steady-state error; the angle error is clamped so its term alone
+    ``wheel_mode`` per wheel (``WheelMode``): SPEED, a target [rad/s] through the motor
+    PD; BRAKE, a velocity lock up to the brake limit, solved per axle; TORQUE, a target
+    [N·m]; FREE, no torque. A speed PD integrates the speed error into an angle error, so
+    a held speed has no steady-state error; the angle error is clamped so its term alone
     never exceeds the torque limit (anti-windup).
     """
     b = wp.tid()
@@ -118,6 +227,27 @@ def vehicle_step(
     for w in range(WHEEL_COUNT):
         body_f_out[b, FIRST_WHEEL + w] = body_f_out[b, FIRST_WHEEL + w] + wheel_f[b, w]
         body_t_out[b, FIRST_WHEEL + w] = body_t_out[b, FIRST_WHEEL + w] + wheel_t[b, w]
+    # Common-mode deflection (and rate) of each axle pivot along the chassis z axis: the
+    # mean over its two point pairs (connectors 2k, 2k+1 belong to axle k).
+    zc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
+    dz_axle = wp.vec3(0.0)
+    vz_axle = wp.vec3(0.0)
+    for c in range(2 * AXLE_COUNT):
+        k = c / 2
+        ib = connector_b[c]
+        ram = wp.quat_rotate(body_quat[b, CHASSIS], connector_pa[c])
+        rbm = wp.quat_rotate(body_quat[b, ib], connector_pb[c])
+        dz_axle[k] = dz_axle[k] + 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, CHASSIS] - ram, zc)
+        vm = body_v[b, ib] + wp.cross(body_w[b, ib], rbm)
+        vm = vm - body_v[b, CHASSIS] - wp.cross(body_w[b, CHASSIS], ram)
+        vz_axle[k] = vz_axle[k] + 0.5 * wp.dot(vm, zc)
+    # Bogie: the middle and rear axles hang from a balance beam, so both pivots carry the
+    # same force, set by the beam pivot's deflection (their mean); their difference is
+    # free (damped) up to +/- bogie_travel.
+    d_b = 0.5 * (dz_axle[BOGIE_MIDDLE] + dz_axle[BOGIE_REAR])
+    v_b = 0.5 * (vz_axle[BOGIE_MIDDLE] + vz_axle[BOGIE_REAR])
+    d_diff = 0.5 * (dz_axle[BOGIE_MIDDLE] - dz_axle[BOGIE_REAR])
+    v_diff = 0.5 * (vz_axle[BOGIE_MIDDLE] - vz_axle[BOGIE_REAR])
     # Point-pair connectors of every joint.
     for c in range(connector_a.shape[0]):
         ia = connector_a[c]
@@ -130,29 +260,36 @@ def vehicle_step(
         vb = body_v[b, ib] + wp.cross(body_w[b, ib], rb)
         f = params.joint_ke * (pb - pa) + params.joint_kd * (vb - va)
         if ia == CHASSIS:
-            # Axle pivot on the chassis (connectors 2k, 2k+1 belong to axle k): soft along
-            # the chassis z axis in common mode (the suspension travel), with a preload
-            # that carries the chassis at zero deflection and a stiff stop past the
-            # travel; the differential part stays stiff so the axle cannot pitch.
-            zc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
-            c0 = c - c % 2
-            dz_mean = float(0.0)
-            vz_mean = float(0.0)
-            for side in range(2):
-                cm = c0 + side
-                ram = wp.quat_rotate(body_quat[b, CHASSIS], connector_pa[cm])
-                rbm = wp.quat_rotate(body_quat[b, ib], connector_pb[cm])
-                dz_mean += 0.5 * wp.dot(body_x[b, ib] + rbm - body_x[b, CHASSIS] - ram, zc)
-                vm = body_v[b, ib] + wp.cross(body_w[b, ib], rbm)
-                vm = vm - body_v[b, CHASSIS] - wp.cross(body_w[b, CHASSIS], ram)
-                vz_mean += 0.5 * wp.dot(vm, zc)
+            # Axle pivot on the chassis: soft along the chassis z axis in common mode (the
+            # suspension travel), with a preload that carries the chassis at zero
+            # deflection and a stiff stop past the travel; the differential part stays
+            # stiff so the axle cannot pitch.
+            k = c / 2
+            dz_mean = dz_axle[k]
+            vz_mean = vz_axle[k]
             dz = wp.dot(pb - pa, zc)
             vz = wp.dot(vb - va, zc)
             fz = params.joint_ke * (dz - dz_mean) + params.joint_kd * (vz - vz_mean)
-            fz += params.susp_ke * dz_mean + params.susp_kd * vz_mean + params.susp_preload
-            excess = wp.abs(dz_mean) - params.susp_travel
-            if excess > 0.0:
-                fz += wp.sign(dz_mean) * params.joint_ke * excess
+            if params.bogie != 0 and (k == BOGIE_MIDDLE or k == BOGIE_REAR):
+                side = float(1.0)  # middle axle: +, rear: -
+                if k == BOGIE_REAR:
+                    side = -1.0
+                fz += (
+                    params.susp_ke * d_b
+                    + params.susp_kd * (v_b + side * v_diff)
+                    + params.susp_preload
+                )
+                excess = wp.abs(d_b) - params.susp_travel
+                if excess > 0.0:
+                    fz += wp.sign(d_b) * params.joint_ke * excess
+                excess = wp.abs(d_diff) - params.bogie_travel
+                if excess > 0.0:
+                    fz += side * wp.sign(d_diff) * params.joint_ke * excess
+            else:
+                fz += params.susp_ke * dz_mean + params.susp_kd * vz_mean + params.susp_preload
+                excess = wp.abs(dz_mean) - params.susp_travel
+                if excess > 0.0:
+                    fz += wp.sign(dz_mean) * params.joint_ke * excess
             f = f - wp.dot(f, zc) * zc + fz * zc
         body_f_out[b, ia] = body_f_out[b, ia] + f
         body_t_out[b, ia] = body_t_out[b, ia] + wp.cross(ra, f)
@@ -175,7 +312,8 @@ def vehicle_step(
         damp = -params.joint_angular_kd * (wrel - wp.dot(wrel, xc) * xc)
         body_t_out[b, ax] = body_t_out[b, ax] + tau * xc + damp
         body_t_out[b, CHASSIS] = body_t_out[b, CHASSIS] - tau * xc - damp
-    # Motors: wheel about the axle's y axis; the reaction goes to the axle.
+    # Motors: wheel about the axle's y axis; the reaction goes to the axle. Braked wheels
+    # are handled after every other torque is known (below).
     work = float(0.0)
     for w in range(WHEEL_COUNT):
         iw = FIRST_WHEEL + w
@@ -184,14 +322,10 @@ def vehicle_step(
         rel = wp.dot(body_w[b, iw] - body_w[b, ia], axis)
         mode = wheel_mode[b, w]
         tau = float(0.0)
-        if mode == WheelMode.SPEED or mode == WheelMode.BRAKE:
+        if mode == WheelMode.SPEED:
             target = wheel_target[b, w]
             limit = params.motor_limit
             kp = params.motor_kp
-            if mode == WheelMode.BRAKE:
-                target = 0.0
-                limit = params.brake_limit
-                kp = params.brake_kp
             err = wheel_angle_error[b, w] + (target - rel) * params.dt
             # Anti-windup: the angle term alone never asks for more than the limit.
             if kp > 0.0:
@@ -210,6 +344,7 @@ def vehicle_step(
         damp = -params.joint_angular_kd * (wrel - wp.dot(wrel, axis) * axis)
         body_t_out[b, iw] = body_t_out[b, iw] + tau * axis + damp
         body_t_out[b, ia] = body_t_out[b, ia] - tau * axis - damp
+    brake_lock(params, b, body_quat, body_w, body_inertia, wheel_mode, body_t_out, wheel_torque_out)
     rollout_work[b] = rollout_work[b] + work
     # Semi-implicit Euler: velocities first, then positions with the new velocities.
     for i in range(BODY_COUNT):
@@ -234,3 +369,43 @@ def vehicle_step(
         body_v[b, i] = v
         body_w[b, i] = wn
         body_quat[b, i] = qn
+
+
+@wp.kernel
+def kinetic_damping(
+    # Model:
+    body_mass: wp.array[float],
+    body_inertia: wp.array[wp.vec3],
+    # In:
+    rollout_active: wp.array[wp.int32],
+    particle_count: wp.array[wp.int32],
+    body_quat: wp.array2d[wp.quat],
+    # State in/out (one thread owns rollout b):
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    particle_qd: wp.array2d[wp.vec3],
+    ke_prev: wp.array[float],
+):
+    """Quasi-static relaxation (dynamic relaxation with kinetic damping), one thread per
+    rollout, run after each step: when the bodies' kinetic energy [J] falls below the
+    value of the previous step (``ke_prev``: a peak has passed), every body and particle
+    velocity of the rollout is set to zero. Each mode then stops at its first
+    kinetic-energy peak, so the rover creeps into its static equilibrium without
+    overshoot."""
+    b = wp.tid()
+    if rollout_active[b] == 0:
+        return
+    ke = float(0.0)
+    for i in range(BODY_COUNT):
+        v = body_v[b, i]
+        w = body_w[b, i]
+        inertia_w = world_inertia(body_quat[b, i], body_inertia[i])
+        ke += 0.5 * body_mass[i] * wp.dot(v, v) + 0.5 * wp.dot(w, inertia_w * w)
+    if ke < ke_prev[b]:
+        for i in range(BODY_COUNT):
+            body_v[b, i] = wp.vec3(0.0)
+            body_w[b, i] = wp.vec3(0.0)
+        for p in range(particle_count[b]):
+            particle_qd[b, p] = wp.vec3(0.0)
+        ke = 0.0
+    ke_prev[b] = ke

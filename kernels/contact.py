@@ -1,29 +1,62 @@
-"""Wheel–terrain contact: hierarchical detection and the NONE/GRIP/SLIDE automaton.
+"""Wheel–ground contact on the smooth envelope of the particle terrain, with an
+elasto-plastic friction anchor per contact.
 
-One thread per (rollout, wheel). Candidate particles are the corridor particles of the
-grid cells under the wheel; each is tested first against the wheel's bounding sphere,
-then against the exact cylinder (radius R, width W) for penetration depth, normal and
-contact point. The normal force is visco-elastic on the penetration and never pulls.
-The tangential force follows one automaton state per (rollout, particle):
+One thread per (rollout, wheel).
 
-- NONE: no contact.
-- GRIP: a visco-elastic spring on the tangential displacement accumulated since grip
-  began (the anchor); it is the displacement of the wheel's contact point relative to
-  the particle, so a wheel that rolls without slipping does not stretch it. Its
-  stiffness is F_n / ``grip_length`` (at least ``tangent_ke``), so all contacts of a
-  patch reach the friction limit together.
-- SLIDE: Coulomb friction μ·F_n against the sliding velocity. Entered when the grip
-  force exceeds μ·F_n; left for GRIP, with the anchor placed so the spring carries the
-  current friction force, when the sliding speed falls below ``regrip_speed`` or the
-  sliding velocity reverses within a step (it passed through zero: without this test an
-  explicit Coulomb step chatters, flipping the velocity every step, and never regrips).
-- Back to NONE when the shells separate.
+**The surface a wheel feels.** Every grid node k has a rest height h_k (the scene's
+heightfield) and, if its particle is integrated in this rollout's corridor, a
+displacement u_k = q_k − rest_q_k. The contact surface is
 
-The opposite force acts on the particle (action = reaction).
+    h(x, y) = CR[h_rest](x, y) + B[g_k · u_k](x, y)
+
+where CR is the Catmull-Rom bicubic of the height model (``kernels.heightfield``: at rest
+the surface *is* the scene's heightfield) and B the uniform cubic B-spline of the nodes'
+height changes; g_k = (−∂h/∂x, −∂h/∂y, 1) at node k turns a displacement into the height
+change of the displaced surface to first order (a particle pushed along the slope leaves a
+plane unchanged). Nodes outside the corridor are static at rest, so the ground exists
+everywhere: a rollout that leaves its corridor rolls on rigid ground. Nodes outside the
+map repeat the edge heights (clamped indices).
+
+Why a B-spline for the displacement: its weights are non-negative and Σ w² varies by only
+±8% over a cell, so the soil's stiffness under a load is nearly uniform over the grid
+(with Catmull-Rom weights it varies 2.4×, a washboard at the grid pitch: measured at
+28°/μ 0.5, summed load std/mean 0.062 and chassis acceleration std 1.8 m/s², against
+0.007 and 0.19 with the B-spline).
+
+**Contact points.** Each wheel is ``slices`` discs across its width (centred in equal
+bands). Each disc finds its deepest point against the local tangent plane (two fixed-point
+iterations on the normal), with penetration (h − z)·n_z. The normal force is
+visco-elastic and never pulls. The force on the wheel acts at that point; its reaction
+is spread over the 4 × 4 nodes with the same B-spline weights (they sum to 1, so action =
+reaction; nodes outside the corridor are static and absorb their share).
+
+The bottom point of a disc cannot see a step face or a ditch wall ahead of it: the wheel
+would drive into the face until its bottom point reached the ramp. So a rim scan of the
+middle disc (6 bilinear taps at 40–80° from the ground normal, which a smooth slope never
+reaches) looks for ground near the rim in front and behind; where it finds some, each
+slice searches its deepest rim point between 30° and 85° and, if that is a separate
+contact (more than about 25° from the bottom one, the rim clear between them), adds it
+with its own automaton slot (``kernels.types.SLICE_CONTACTS``).
+
+**Friction: an elasto-plastic anchor per (rollout, wheel, slot)**, δ (world frame, kept
+in the tangent plane):
+
+- NONE: no contact (δ = 0).
+- each step in contact: δ ← δ + v_t·dt, with v_t the tangential velocity of the wheel's
+  contact point relative to the surface material (B-spline of the node velocities).
+  The GRIP stiffness is k_t = max(``tangent_ke``, F_n / ``grip_length``), so every
+  contact of a patch reaches μ·F_n at the same displacement μ·grip_length.
+- GRIP: F_t = −k_t·δ − c_t·v_t, capped at μ·F_n.
+- SLIDE: when |k_t·δ| > μ·F_n, δ is projected back onto the friction circle and
+  F_t = −k_t·δ: exactly μ·F_n, along δ. δ is a low-pass of the slip direction, so a
+  small lateral velocity that flips sign every step no longer tilts the friction off the
+  slide line, and no damping acts (no Nyquist chatter). A slip that reverses shrinks δ
+  back inside the circle: the return to GRIP needs no threshold.
 """
 
 import warp as wp
 
+from .heightfield import _cr_dw, _cr_w
 from .types import FIRST_WHEEL, ContactState
 
 wp.set_module_options({"enable_backward": False})
@@ -31,33 +64,262 @@ wp.set_module_options({"enable_backward": False})
 
 @wp.struct
 class ContactParams:
-    """Settings of ``wheel_contact``: the grid, the wheel's shape and the contact laws."""
+    """Settings of ``wheel_contact``: the grid, the wheel's shape and the contact laws.
 
-    grid_nx: int  # particles per grid row
-    grid_ny: int  # grid rows
+    The gains are those of one contact slice: the simulator divides each wheel's
+    parameters (``SimulationParams``) by ``slices``, so a wheel standing on all its slices
+    has the wheel's stiffness and damping.
+    """
+
     spacing: float  # grid spacing [m]
-    sphere_radius: float  # particle shell radius [m]
     wheel_radius: float  # [m]
     wheel_half_width: float  # half the wheel width [m]
-    contact_ke: float  # normal stiffness [N/m]
-    contact_kd: float  # normal damping [N·s/m]
-    tangent_ke: float  # least GRIP stiffness [N/m]
+    slices: int  # contact discs across the wheel's width
+    contact_ke: float  # normal stiffness of one slice [N/m]
+    contact_kd: float  # normal damping of one slice [N·s/m]
+    tangent_ke: float  # least GRIP stiffness of one slice [N/m]
     grip_length: float  # GRIP displacement at the friction limit per unit μ [m]
-    tangent_kd: float  # GRIP damping [N·s/m]
-    regrip_speed: float  # SLIDE -> GRIP below this sliding speed [m/s]
+    tangent_kd: float  # GRIP damping of one slice [N·s/m]
     dt: float  # time step [s]
+
+
+@wp.func
+def _bs_w(t: float, k: int) -> float:
+    """Uniform cubic B-spline weight of tap k (offsets -1, 0, 1, 2) at fraction t."""
+    s = 1.0 - t
+    if k == 0:
+        return s * s * s / 6.0
+    if k == 1:
+        return (3.0 * t * t * t - 6.0 * t * t + 4.0) / 6.0
+    if k == 2:
+        return (-3.0 * t * t * t + 3.0 * t * t + 3.0 * t + 1.0) / 6.0
+    return t * t * t / 6.0
+
+
+@wp.func
+def _bs_dw(t: float, k: int) -> float:
+    """Derivative of ``_bs_w`` with respect to t."""
+    s = 1.0 - t
+    if k == 0:
+        return -0.5 * s * s
+    if k == 1:
+        return 0.5 * (3.0 * t * t - 4.0 * t)
+    if k == 2:
+        return 0.5 * (-3.0 * t * t + 2.0 * t + 1.0)
+    return 0.5 * t * t
+
+
+@wp.func
+def _cell(v: float, spacing: float, n: int) -> wp.vec2:
+    """(first cell index, fraction) of coordinate v [m] on an n-node axis (clamped)."""
+    g = wp.clamp(v / spacing, 0.0, float(n - 1))
+    i0 = wp.min(int(wp.floor(g)), wp.max(n - 2, 0))
+    return wp.vec2(float(i0), g - float(i0))
+
+
+@wp.func
+def _slot(
+    window_origin: wp.vec2i,
+    window_slot: wp.array3d[wp.int32],
+    b: int,
+    i: int,
+    j: int,
+    nx: int,
+    ny: int,
+) -> int:
+    """Corridor slot of node (i, j) in rollout b, or -1 (static: outside the corridor or
+    the map)."""
+    if i < 0 or j < 0 or i >= nx or j >= ny:
+        return -1
+    li = i - window_origin[0]
+    lj = j - window_origin[1]
+    if li < 0 or lj < 0 or lj >= window_slot.shape[1] or li >= window_slot.shape[2]:
+        return -1
+    return window_slot[b, lj, li]
+
+
+@wp.func
+def _weights4(t: float):
+    """Catmull-Rom and B-spline tap weights and their derivatives at fraction t."""
+    return (
+        wp.vec4(_cr_w(t, 0), _cr_w(t, 1), _cr_w(t, 2), _cr_w(t, 3)),
+        wp.vec4(_cr_dw(t, 0), _cr_dw(t, 1), _cr_dw(t, 2), _cr_dw(t, 3)),
+        wp.vec4(_bs_w(t, 0), _bs_w(t, 1), _bs_w(t, 2), _bs_w(t, 3)),
+        wp.vec4(_bs_dw(t, 0), _bs_dw(t, 1), _bs_dw(t, 2), _bs_dw(t, 3)),
+    )
+
+
+@wp.func
+def _surface(
+    heights: wp.array2d[float],
+    node_g: wp.array[wp.vec3],
+    rest_q: wp.array[wp.vec3],
+    particle_q: wp.array2d[wp.vec3],
+    particle_qd: wp.array2d[wp.vec3],
+    org: wp.vec2i,
+    window_slot: wp.array3d[wp.int32],
+    b: int,
+    spacing: float,
+    x: float,
+    y: float,
+    full: int,
+):
+    """(unit normal, height [m]) of rollout b's contact surface at (x, y) [m], and the
+    surface material's velocity there [m/s]. ``full`` 0: the rest surface only (the
+    heightfield, no velocity); 1: with the particle displacements; 2: also the velocity.
+    One pass computes the Catmull-Rom and B-spline weights of every tap once."""
+    ny = heights.shape[0]
+    nx = heights.shape[1]
+    cx = _cell(x, spacing, nx)
+    cy = _cell(y, spacing, ny)
+    i0 = int(cx[0])
+    j0 = int(cy[0])
+    wxc, dwxc, wxb, dwxb = _weights4(cx[1])
+    wyc, dwyc, wyb, dwyb = _weights4(cy[1])
+    h = float(0.0)
+    hx = float(0.0)
+    hy = float(0.0)
+    vs = wp.vec3(0.0)
+    for r in range(4):
+        jj = j0 + r - 1
+        jc = wp.clamp(jj, 0, ny - 1)
+        for q in range(4):
+            ii = i0 + q - 1
+            h0 = heights[jc, wp.clamp(ii, 0, nx - 1)]
+            h += wyc[r] * wxc[q] * h0
+            hx += wyc[r] * dwxc[q] * h0
+            hy += dwyc[r] * wxc[q] * h0
+            if full != 0:
+                slot = _slot(org, window_slot, b, ii, jj, nx, ny)
+                if slot >= 0:
+                    gid = jj * nx + ii
+                    dh = wp.dot(node_g[gid], particle_q[b, slot] - rest_q[gid])
+                    h += wyb[r] * wxb[q] * dh
+                    hx += wyb[r] * dwxb[q] * dh
+                    hy += dwyb[r] * wxb[q] * dh
+                    if full == 2:
+                        vs += (wyb[r] * wxb[q]) * particle_qd[b, slot]
+    n = wp.normalize(wp.vec3(-hx / spacing, -hy / spacing, 1.0))
+    return wp.vec4(n[0], n[1], n[2], h), vs
+
+
+@wp.func
+def _bilinear(heights: wp.array2d[float], spacing: float, x: float, y: float) -> float:
+    """Rest height [m] by bilinear interpolation (the cheap test of the rim scan)."""
+    ny = heights.shape[0]
+    nx = heights.shape[1]
+    cx = _cell(x, spacing, nx)
+    cy = _cell(y, spacing, ny)
+    i0 = int(cx[0])
+    j0 = int(cy[0])
+    i1 = wp.min(i0 + 1, nx - 1)
+    j1 = wp.min(j0 + 1, ny - 1)
+    a = heights[j0, i0] * (1.0 - cx[1]) + heights[j0, i1] * cx[1]
+    c = heights[j1, i0] * (1.0 - cx[1]) + heights[j1, i1] * cx[1]
+    return a * (1.0 - cy[1]) + c * cy[1]
+
+
+@wp.func
+def _contact(
+    params: ContactParams,
+    heights: wp.array2d[float],
+    particle_mu: wp.array[float],
+    org: wp.vec2i,
+    window_slot: wp.array3d[wp.int32],
+    b: int,
+    w: int,
+    k: int,
+    xw: wp.vec3,
+    vw: wp.vec3,
+    ww: wp.vec3,
+    p: wp.vec3,
+    n: wp.vec3,
+    pen: float,
+    vs: wp.vec3,
+    # In/out (the friction anchor of slot k of wheel w):
+    contact_state: wp.array3d[wp.int32],
+    contact_delta: wp.array3d[wp.vec3],
+    # Out (accumulated):
+    particle_f_out: wp.array2d[wp.vec3],
+) -> wp.vec4:
+    """One contact of wheel w (centre xw, velocity vw, spin ww) at its point p (normal n,
+    penetration pen > 0 [m], surface material velocity vs), automaton slot k: normal
+    force, friction, the reaction on the corridor nodes. Returns (force on the wheel [N],
+    F_n [N]), F_n negative when the contact slides."""
+    ny = heights.shape[0]
+    nx = heights.shape[1]
+    vrel = vw + wp.cross(ww, p - xw) - vs
+    vn = wp.dot(vrel, n)
+    fn = wp.max(params.contact_ke * pen - params.contact_kd * vn, 0.0)
+    vt = vrel - vn * n
+    inv_s = 1.0 / params.spacing
+    mi = wp.clamp(int(wp.round(p[0] * inv_s)), 0, nx - 1)
+    mj = wp.clamp(int(wp.round(p[1] * inv_s)), 0, ny - 1)
+    mu = particle_mu[mj * nx + mi]
+    state = contact_state[b, w, k]
+    delta = contact_delta[b, w, k]
+    if state == ContactState.NONE:
+        delta = wp.vec3(0.0)
+    # GRIP stiffness proportional to the normal force: every contact of a patch reaches
+    # mu*F_n at the same displacement (mu * grip_length), so a wheel holds up to the
+    # friction limit and slides as a whole past it.
+    kt = wp.max(params.tangent_ke, fn / params.grip_length)
+    limit = mu * fn
+    ft = wp.vec3(0.0)
+    # Elasto-plastic anchor: stretch it in the current tangent plane, then project it
+    # back onto the friction circle if it left it.
+    delta = delta - wp.dot(delta, n) * n + vt * params.dt
+    el = kt * wp.length(delta)
+    if el > limit:
+        state = ContactState.SLIDE
+        delta = delta * (limit / el)
+        ft = -kt * delta
+    else:
+        state = ContactState.GRIP
+        ft = -kt * delta - params.tangent_kd * vt
+        mag = wp.length(ft)
+        if mag > limit:
+            ft = ft * (limit / mag)
+    contact_state[b, w, k] = state
+    contact_delta[b, w, k] = delta
+    f = fn * n + ft
+    # Reaction on the corridor nodes (static nodes absorb their share).
+    cx = _cell(p[0], params.spacing, nx)
+    cy = _cell(p[1], params.spacing, ny)
+    i0 = int(cx[0])
+    j0 = int(cy[0])
+    wx = wp.vec4(_bs_w(cx[1], 0), _bs_w(cx[1], 1), _bs_w(cx[1], 2), _bs_w(cx[1], 3))
+    wy = wp.vec4(_bs_w(cy[1], 0), _bs_w(cy[1], 1), _bs_w(cy[1], 2), _bs_w(cy[1], 3))
+    for r in range(4):
+        jj = j0 + r - 1
+        for q in range(4):
+            slot = _slot(org, window_slot, b, i0 + q - 1, jj, nx, ny)
+            if slot >= 0:
+                wp.atomic_add(particle_f_out, b, slot, -(wy[r] * wx[q]) * f)
+    signed = fn
+    if state == ContactState.SLIDE:
+        signed = -fn
+    return wp.vec4(f[0], f[1], f[2], signed)
+
+
+@wp.func
+def _rim(c: wp.vec3, up: wp.vec3, fwd: wp.vec3, radius: float, phi: float) -> wp.vec3:
+    """Point of a disc's rim at angle phi [rad] from its lowest point toward ``fwd``."""
+    return c + radius * (wp.sin(phi) * fwd - wp.cos(phi) * up)
 
 
 @wp.kernel
 def wheel_contact(
     # Model:
     params: ContactParams,
+    heights: wp.array2d[float],
+    node_g: wp.array[wp.vec3],
+    rest_q: wp.array[wp.vec3],
     particle_mu: wp.array[float],
     # Batch:
     rollout_active: wp.array[wp.int32],
     window_origin: wp.array[wp.vec2i],
     window_slot: wp.array3d[wp.int32],
-    particle_gid: wp.array2d[wp.int32],
     # State in:
     body_x: wp.array2d[wp.vec3],
     body_quat: wp.array2d[wp.quat],
@@ -65,10 +327,9 @@ def wheel_contact(
     body_w: wp.array2d[wp.vec3],
     particle_q: wp.array2d[wp.vec3],
     particle_qd: wp.array2d[wp.vec3],
-    # State in/out (the automaton of each corridor particle):
-    contact_state: wp.array2d[wp.int32],
-    contact_delta: wp.array2d[wp.vec3],
-    contact_owner: wp.array2d[wp.int32],
+    # State in/out (the friction anchor of every contact slot of every wheel):
+    contact_state: wp.array3d[wp.int32],
+    contact_delta: wp.array3d[wp.vec3],
     # Out (particle_f_out accumulates: the terrain step clears it after use):
     particle_f_out: wp.array2d[wp.vec3],
     wheel_f_out: wp.array2d[wp.vec3],
@@ -77,149 +338,187 @@ def wheel_contact(
     wheel_state_out: wp.array2d[wp.int32],
 ):
     """Contact forces on wheel w of rollout b [N, N·m about the wheel centre], its normal
-    load [N] and its dominant automaton state; the reactions go to the particles."""
+    load [N] and its dominant contact state; the reactions go to the corridor nodes.
+
+    ``heights`` (ny, nx) rest heights [m]; ``node_g`` (ny·nx,) the nodes' (−∂h/∂x,
+    −∂h/∂y, 1); ``rest_q`` (ny·nx,) rest positions [m]; ``particle_mu`` (ny·nx,) friction
+    coefficients. ``contact_state`` and ``contact_delta`` are (B, WHEEL_COUNT,
+    SLICE_CONTACTS·slices): slot k is the bottom contact of slice k, slices + k its
+    front and 2·slices + k its rear second contact (``kernels.types.SLICE_CONTACTS``).
+    """
     b, w = wp.tid()
     if rollout_active[b] == 0:
         return
+    slices = params.slices
+    radius = params.wheel_radius
+    spacing = params.spacing
     iw = FIRST_WHEEL + w
     xw = body_x[b, iw]
     qw = body_quat[b, iw]
     vw = body_v[b, iw]
     ww = body_w[b, iw]
-    axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))
-    bound = wp.sqrt(
-        params.wheel_radius * params.wheel_radius
-        + params.wheel_half_width * params.wheel_half_width
-    )
-    reach = bound + params.sphere_radius
-    i0 = wp.max(int(wp.floor((xw[0] - reach) / params.spacing)), 0)
-    i1 = wp.min(int(wp.ceil((xw[0] + reach) / params.spacing)), params.grid_nx - 1)
-    j0 = wp.max(int(wp.floor((xw[1] - reach) / params.spacing)), 0)
-    j1 = wp.min(int(wp.ceil((xw[1] + reach) / params.spacing)), params.grid_ny - 1)
     org = window_origin[b]
-    wy = window_slot.shape[1]
-    wx = window_slot.shape[2]
+    axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))
+    up = wp.normalize(wp.vec3(0.0, 0.0, 1.0) - axis[2] * axis)
     f_sum = wp.vec3(0.0)
     t_sum = wp.vec3(0.0)
     load = float(0.0)
     load_grip = float(0.0)
     load_slide = float(0.0)
-    for j in range(j0, j1 + 1):
-        lj = j - org[1]
-        if lj < 0 or lj >= wy:
-            continue
-        for i in range(i0, i1 + 1):
-            li = i - org[0]
-            if li < 0 or li >= wx:
-                continue
-            slot = window_slot[b, lj, li]
-            if slot < 0:
-                continue
-            c = particle_q[b, slot]
-            d = c - xw
-            owner = contact_owner[b, slot]
-            # Level 1: bounding sphere of the wheel against the particle's shell.
-            if wp.length_sq(d) > reach * reach:
-                # Out of this wheel's reach: clear only a contact this wheel owns (its
-                # neighbours' boxes overlap on slopes; clearing theirs would reset
-                # their anchors every step).
-                if owner == w or owner < 0:
-                    contact_state[b, slot] = ContactState.NONE
-                    contact_owner[b, slot] = -1
-                continue
-            # Level 2: exact cylinder. Closest point q of the solid cylinder to c.
-            a = wp.dot(d, axis)
-            radial = d - a * axis
-            rho = wp.length(radial)
-            ac = wp.clamp(a, -params.wheel_half_width, params.wheel_half_width)
-            rdir = wp.vec3(0.0, 0.0, -1.0)
-            if rho > 1.0e-9:
-                rdir = radial / rho
-            pen = float(0.0)
-            n = rdir  # from the wheel toward the particle
-            qpt = xw + ac * axis + wp.min(rho, params.wheel_radius) * rdir
-            if rho <= params.wheel_radius and wp.abs(a) <= params.wheel_half_width:
-                # Centre inside the cylinder: push out radially.
-                pen = params.sphere_radius + (params.wheel_radius - rho)
-                qpt = xw + a * axis + params.wheel_radius * rdir
-            else:
-                gap = c - qpt
-                dist = wp.length(gap)
-                pen = params.sphere_radius - dist
-                if dist > 1.0e-9:
-                    n = gap / dist
-            if pen <= 0.0:
-                if owner == w or owner < 0:
-                    contact_state[b, slot] = ContactState.NONE
-                    contact_owner[b, slot] = -1
-                continue
-            ng = -n  # ground normal, pushing the wheel away from the particle
-            vrel = vw + wp.cross(ww, qpt - xw) - particle_qd[b, slot]
-            vn = wp.dot(vrel, ng)
-            fn = wp.max(params.contact_ke * pen - params.contact_kd * vn, 0.0)
-            vt = vrel - vn * ng
-            mu = particle_mu[particle_gid[b, slot]]
-            state = contact_state[b, slot]
-            delta = contact_delta[b, slot]
-            ft = wp.vec3(0.0)
-            foreign = state != ContactState.NONE and owner >= 0 and owner != w
-            if foreign:
-                # Another wheel holds this particle's automaton (two wheels touching one
-                # particle is rare): slide against it without touching that state.
-                speed = wp.length(vt)
-                if speed > 1.0e-9:
-                    ft = -(wp.min(mu * fn, params.tangent_kd * speed) / speed) * vt
-                f = fn * ng + ft
-                f_sum += f
-                t_sum += wp.cross(qpt - xw, f)
-                wp.atomic_add(particle_f_out, b, slot, -f)
-                load += fn
-                load_slide += fn
-                continue
-            contact_owner[b, slot] = w
-            if state == ContactState.NONE:
-                state = ContactState.GRIP
-                delta = wp.vec3(0.0)
-            # GRIP stiffness proportional to the normal force: every contact of a patch
-            # then reaches mu*F_n at the same displacement (mu * grip_length), so a wheel
-            # holds up to the friction limit and slides as a whole past it.
-            kt = wp.max(params.tangent_ke, fn / params.grip_length)
-            if state == ContactState.SLIDE:
-                speed = wp.length(vt)
-                # delta holds friction / kt, so it points along the last sliding
-                # velocity. A velocity that turned against it has passed through zero
-                # within the step: the slide stopped, even if an explicit step overshot.
-                if speed < params.regrip_speed or wp.dot(vt, delta) <= 0.0:
-                    # New anchor: delta already holds the friction force / kt.
-                    state = ContactState.GRIP
+    # The rest surface below the middle disc: its normal orients the rim scan and the
+    # second contacts (angles from the ground normal, so smooth slopes never look like a
+    # step), and the middle slice starts from it.
+    mid_k = slices / 2
+    c_mid = (
+        xw + ((2.0 * (float(mid_k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width) * axis
+    )
+    hn_mid, _vz = _surface(
+        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b, spacing,
+        c_mid[0] - radius * up[0], c_mid[1] - radius * up[1], 0,
+    )  # fmt: skip
+    nc = wp.vec3(hn_mid[0], hn_mid[1], hn_mid[2])
+    up_n = wp.normalize(nc - wp.dot(nc, axis) * axis)
+    fwd = wp.cross(axis, up_n)
+    # Rim scan of the wheel centre's disc (rest surface, bilinear): is there ground in
+    # front of or behind the wheel high enough to touch its rim (a step face, a wall)?
+    near_front = int(0)
+    near_back = int(0)
+    for side in range(2):
+        sg = 1.0 - 2.0 * float(side)
+        for a in range(3):
+            phi = sg * (0.7 + 0.35 * float(a))  # 40, 60 and 80 degrees
+            r = _rim(xw, up_n, fwd, radius, phi)
+            if r[2] < _bilinear(heights, spacing, r[0], r[1]) + 0.03:
+                if side == 0:
+                    near_front = 1
                 else:
-                    ft = -(mu * fn / speed) * vt
-                    delta = -ft / kt
-            if state == ContactState.GRIP:
-                # Keep the anchor in the current tangent plane, then stretch it.
-                delta = delta - wp.dot(delta, ng) * ng + vt * params.dt
-                ft = -kt * delta - params.tangent_kd * vt
-                limit = mu * fn
-                mag = wp.length(ft)
-                if mag > limit:
-                    state = ContactState.SLIDE
-                    speed = wp.length(vt)
-                    if speed > 1.0e-9:
-                        ft = -(limit / speed) * vt
-                    else:
-                        ft = ft * (limit / mag)
-                    delta = -ft / kt
-            contact_state[b, slot] = state
-            contact_delta[b, slot] = delta
-            f = fn * ng + ft
+                    near_back = 1
+    for k in range(slices):
+        off = (2.0 * (float(k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width
+        c = xw + off * axis
+        # Deepest point of the disc: the rest surface below the disc's lowest point gives
+        # the normal; the point of the rim along it is evaluated on the full surface.
+        p0 = c - radius * up
+        hn = hn_mid
+        if k != mid_k:
+            hn, _vz = _surface(
+                heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b,
+                spacing, p0[0], p0[1], 0,
+            )  # fmt: skip
+        n = wp.vec3(hn[0], hn[1], hn[2])
+        pen0 = (hn[3] - p0[2]) * n[2]
+        p = c - radius * wp.normalize(n - wp.dot(n, axis) * axis)
+        hn, vs = _surface(
+            heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b, spacing,
+            p[0], p[1], 2,
+        )  # fmt: skip
+        n = wp.vec3(hn[0], hn[1], hn[2])
+        pen = (hn[3] - p[2]) * n[2]
+        if pen0 > pen + 1.0e-3:
+            # On a sharp convex edge (a step's lip) the normal below the centre points
+            # far off and the fixed point jumps; the lowest point is then the deeper one.
+            p = p0
+            hn, vs = _surface(
+                heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b,
+                spacing, p[0], p[1], 2,
+            )  # fmt: skip
+            n = wp.vec3(hn[0], hn[1], hn[2])
+            pen = (hn[3] - p[2]) * n[2]
+        if pen > 0.0:
+            res = _contact(
+                params, heights, particle_mu, org, window_slot, b, w, k, xw, vw, ww, p, n,
+                pen, vs, contact_state, contact_delta, particle_f_out,
+            )  # fmt: skip
+            f = wp.vec3(res[0], res[1], res[2])
             f_sum += f
-            t_sum += wp.cross(qpt - xw, f)
-            wp.atomic_add(particle_f_out, b, slot, -f)
-            load += fn
-            if state == ContactState.GRIP:
-                load_grip += fn
+            t_sum += wp.cross(p - xw, f)
+            load += wp.abs(res[3])
+            if res[3] > 0.0:
+                load_grip += res[3]
             else:
-                load_slide += fn
+                load_slide -= res[3]
+        else:
+            contact_state[b, w, k] = ContactState.NONE
+            contact_delta[b, w, k] = wp.vec3(0.0)
+        # Second contacts on the same disc, in front and behind (a concave corner: the
+        # foot of a step, a ditch wall), where the rim scan found ground near the rim.
+        for side in range(2):
+            slot = (1 + side) * slices + k
+            near = near_front
+            if side == 1:
+                near = near_back
+            found = int(0)
+            if near != 0:
+                sg = 1.0 - 2.0 * float(side)
+                # Deepest rim point between 30 and 85 degrees from the ground normal
+                # (vertical gap), refined by a parabola through its neighbours.
+                best = float(1.0e9)
+                best_phi = float(0.0)
+                for a in range(5):
+                    phi = sg * (0.52 + 0.24 * float(a))
+                    r = _rim(c, up_n, fwd, radius, phi)
+                    hr, _vz = _surface(
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        b, spacing, r[0], r[1], 1,
+                    )  # fmt: skip
+                    g = r[2] - hr[3]
+                    if g < best:
+                        best = g
+                        best_phi = phi
+                if best < 0.0:
+                    step = 0.12 * sg
+                    r0 = _rim(c, up_n, fwd, radius, best_phi - step)
+                    r2 = _rim(c, up_n, fwd, radius, best_phi + step)
+                    h0, _vz = _surface(
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        b, spacing, r0[0], r0[1], 1,
+                    )  # fmt: skip
+                    h2, _vz = _surface(
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        b, spacing, r2[0], r2[1], 1,
+                    )  # fmt: skip
+                    g0 = r0[2] - h0[3]
+                    g2 = r2[2] - h2[3]
+                    curv = g0 - 2.0 * best + g2
+                    shift = float(0.0)
+                    if curv > 1.0e-9:
+                        shift = wp.clamp(0.5 * (g0 - g2) / curv, -1.0, 1.0)
+                    phi2 = best_phi + shift * step
+                    q2 = _rim(c, up_n, fwd, radius, phi2)
+                    # A separate contact only: well away from the bottom contact, with
+                    # the rim clear of the ground between the two (a corner, not one
+                    # patch).
+                    sep = wp.dot(wp.normalize(q2 - c), wp.normalize(p - c))
+                    mid = _rim(c, up_n, fwd, radius, 0.5 * phi2)
+                    hm, _vz = _surface(
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        b, spacing, mid[0], mid[1], 1,
+                    )  # fmt: skip
+                    if pen <= 0.0 or (sep < 0.9 and mid[2] > hm[3]):
+                        hn2, vs2 = _surface(
+                            heights, node_g, rest_q, particle_q, particle_qd, org,
+                            window_slot, b, spacing, q2[0], q2[1], 2,
+                        )  # fmt: skip
+                        n2 = wp.vec3(hn2[0], hn2[1], hn2[2])
+                        pen2 = (hn2[3] - q2[2]) * n2[2]
+                        if pen2 > 0.0:
+                            found = 1
+                            res = _contact(
+                                params, heights, particle_mu, org, window_slot, b, w, slot,
+                                xw, vw, ww, q2, n2, pen2, vs2, contact_state, contact_delta,
+                                particle_f_out,
+                            )  # fmt: skip
+                            f = wp.vec3(res[0], res[1], res[2])
+                            f_sum += f
+                            t_sum += wp.cross(q2 - xw, f)
+                            load += wp.abs(res[3])
+                            if res[3] > 0.0:
+                                load_grip += res[3]
+                            else:
+                                load_slide -= res[3]
+            if found == 0:
+                contact_state[b, w, slot] = ContactState.NONE
+                contact_delta[b, w, slot] = wp.vec3(0.0)
     wheel_f_out[b, w] = f_sum
     wheel_t_out[b, w] = t_sum
     wheel_load_out[b, w] = load
@@ -229,3 +528,28 @@ def wheel_contact(
         if load_slide > load_grip:
             dominant = ContactState.SLIDE
     wheel_state_out[b, w] = dominant
+
+
+@wp.kernel
+def sample_surface(
+    params: ContactParams,
+    heights: wp.array2d[float],
+    node_g: wp.array[wp.vec3],
+    rest_q: wp.array[wp.vec3],
+    window_origin: wp.array[wp.vec2i],
+    window_slot: wp.array3d[wp.int32],
+    particle_q: wp.array2d[wp.vec3],
+    particle_qd: wp.array2d[wp.vec3],
+    rollout: int,
+    xy: wp.array[wp.vec2],
+    surface_out: wp.array[wp.vec4],
+):
+    """The contact surface of one rollout at points ``xy`` [m]: (unit normal, height [m])
+    as ``wheel_contact`` sees it, with the rollout's particle displacements (for tests and
+    the fidelity tool). One thread per point."""
+    t = wp.tid()
+    hn, _vs = _surface(
+        heights, node_g, rest_q, particle_q, particle_qd, window_origin[rollout], window_slot,
+        rollout, params.spacing, xy[t][0], xy[t][1], 1,
+    )  # fmt: skip
+    surface_out[t] = hn

@@ -22,14 +22,24 @@ heading flipped by π.
 
 Outcomes (``rollout_status``, ``kernels.types.Outcome``): SLIP (deviation from the
 nominal segment above ``d_max`` or heading error above the limit, or a missed sub-goal),
-TIPOVER, CONTACT_LOST, DIVERGED, TIMEOUT (TRACK past its time limit) or OK; RUNNING
-while the rollout runs.
+TIPOVER, TILT_LIMIT, CONTACT_LOST, DIVERGED, TIMEOUT (TRACK past its time limit) or OK;
+RUNNING while the rollout runs.
+
+TIPOVER means the rover really tips: its roll or pitch is past its static tip angle
+(``side_tip``, ``pitch_tip``), or its static force-angle stability is lost for
+``tip_time``: gravity through the centre of mass passes outside the support polygon of
+the wheels in contact (taken in their cyclic order FL, ML, RL, RR, MR, FR, which keeps any
+subset convex; one or two sides' wheels only give a degenerate polygon, unstable unless
+the centre of mass is right above it). TILT_LIMIT is the planner's own margin: roll or
+pitch beyond ``tilt_limit`` while the rover still stands.
 """
 
 import warp as wp
 
 from .dubins import dubins_csc, dubins_pose
+from .placement import edge_stability
 from .types import (
+    AXLE_COUNT,
     BODY_COUNT,
     CHASSIS,
     FIRST_AXLE,
@@ -73,6 +83,9 @@ class ControlParams:
     subgoal_tolerance: float  # sub-goal neighbourhood radius [m]
     subgoal_heading: float  # sub-goal heading tolerance [rad]
     contact_lost_s: float  # CONTACT_LOST after this long with fewer than 4 wheels down [s]
+    side_tip: float  # TIPOVER: roll past the static side tip angle [rad]
+    pitch_tip: float  # TIPOVER: pitch past the static pitch tip angle [rad]
+    tip_time: float  # TIPOVER: statically unstable (force-angle margin < 0) this long [s]
     speed_bound: float  # DIVERGED: a body faster than this [m/s]
     spin_bound: float  # DIVERGED: a body spinning faster than this [rad/s]
     record_every: int  # steps between recorded frames
@@ -445,6 +458,57 @@ def track_segments(
 
 
 @wp.func
+def ring_wheel(k: int) -> int:
+    """Wheel index of the k-th wheel around the rover, counter-clockwise from above for a
+    level rover: the left wheels front to rear (FL, ML, RL), then the right ones rear to
+    front (RR, MR, FR)."""
+    if k < AXLE_COUNT:
+        return 2 * k
+    return 2 * (2 * AXLE_COUNT - 1 - k) + 1
+
+
+@wp.func
+def support_margin(
+    body_x: wp.array2d[wp.vec3],
+    body_mass: wp.array[float],
+    wheel_load: wp.array2d[float],
+    b: int,
+    down: wp.vec3,
+    radius: float,
+) -> float:
+    """Static force-angle stability margin [rad] of rollout b over the wheels in contact
+    (their contact points approximated ``radius`` below the wheel centres along
+    ``down``); 1 rad (stable) with fewer than two wheels in contact, where it is
+    undefined."""
+    com = wp.vec3(0.0)
+    mass = float(0.0)
+    for i in range(BODY_COUNT):
+        com += body_mass[i] * body_x[b, i]
+        mass += body_mass[i]
+    com = com / mass
+    count = int(0)
+    first = int(-1)
+    prev = int(-1)
+    margin = float(1.0)
+    for k in range(WHEEL_COUNT):
+        w = ring_wheel(k)
+        if wheel_load[b, w] > 0.0:
+            if prev >= 0:
+                pa = body_x[b, FIRST_WHEEL + prev] + radius * down
+                pb = body_x[b, FIRST_WHEEL + w] + radius * down
+                margin = wp.min(margin, edge_stability(pa, pb, com))
+            else:
+                first = w
+            prev = w
+            count += 1
+    if count >= 2:
+        pa = body_x[b, FIRST_WHEEL + prev] + radius * down
+        pb = body_x[b, FIRST_WHEEL + first] + radius * down
+        margin = wp.min(margin, edge_stability(pa, pb, com))
+    return margin
+
+
+@wp.func
 def monitors(
     params: ControlParams,
     b: int,
@@ -456,27 +520,47 @@ def monitors(
     pitch: float,
     contacts: int,
     slip_total: float,
+    down: wp.vec3,
+    # Model and state in:
+    body_mass: wp.array[float],
+    body_x: wp.array2d[wp.vec3],
+    wheel_load: wp.array2d[float],
     # Program:
     time_limit: wp.array[float],
     tilt_limit: wp.array[float],
     contact_check: wp.array[wp.int32],
-    # In/out (timer, running maxima and sums):
+    tip_check: wp.array[wp.int32],
+    # In/out (timers, running maxima and sums):
     low_contact_time: wp.array[float],
+    unstable_time: wp.array[float],
     metric_max_roll: wp.array[float],
     metric_max_pitch: wp.array[float],
     metric_slip_sum: wp.array[float],
     metric_slip_count: wp.array[float],
 ) -> int:
-    """Monitors of every program: tip-over, lost contact, the time limit (TIMEOUT for
-    TRACK; an open-loop program simply ends OK), and the roll, pitch and slip metrics.
-    Returns the status."""
+    """Monitors of every program: a real tip-over, the planner's tilt limit, lost
+    contact, the time limit (TIMEOUT for TRACK; an open-loop program simply ends OK), and
+    the roll, pitch and slip metrics. ``down`` is the chassis' -z axis. Returns the
+    status."""
     result = status
     metric_max_roll[b] = wp.max(metric_max_roll[b], wp.abs(roll))
     metric_max_pitch[b] = wp.max(metric_max_pitch[b], wp.abs(pitch))
-    if result == Outcome.RUNNING and (
-        wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]
-    ):
-        result = Outcome.TIPOVER
+    # A real tip-over: past a static tip angle, or statically unstable for tip_time.
+    # With all six wheels down the margin is lost only past the static tip angles (checked
+    # below), so the polygon is evaluated only when some wheel is off the ground.
+    margin = float(1.0)
+    if contacts < WHEEL_COUNT:
+        margin = support_margin(body_x, body_mass, wheel_load, b, down, params.wheel_radius)
+    if margin < 0.0:
+        unstable_time[b] = unstable_time[b] + params.dt
+    else:
+        unstable_time[b] = 0.0
+    if result == Outcome.RUNNING:
+        tipped = wp.abs(roll) > params.side_tip or wp.abs(pitch) > params.pitch_tip
+        if tip_check[b] != 0 and (tipped or unstable_time[b] > params.tip_time):
+            result = Outcome.TIPOVER
+        elif wp.abs(roll) > tilt_limit[b] or wp.abs(pitch) > tilt_limit[b]:
+            result = Outcome.TILT_LIMIT
     if contacts < 4 and contact_check[b] != 0 and t_prog >= 0.0:
         low_contact_time[b] = low_contact_time[b] + params.dt
     else:
@@ -580,6 +664,7 @@ def record_frame(
 def control_step(
     # Model:
     params: ControlParams,
+    body_mass: wp.array[float],
     # Program (per rollout):
     ctrl_mode: wp.array[wp.int32],
     program_start: wp.array[float],
@@ -590,6 +675,7 @@ def control_step(
     time_limit: wp.array[float],
     tilt_limit: wp.array[float],
     contact_check: wp.array[wp.int32],
+    tip_check: wp.array[wp.int32],
     # State in:
     body_x: wp.array2d[wp.vec3],
     body_quat: wp.array2d[wp.quat],
@@ -610,6 +696,7 @@ def control_step(
     v_ref: wp.array[float],
     yaw_int: wp.array[float],
     low_contact_time: wp.array[float],
+    unstable_time: wp.array[float],
     rollout_active: wp.array[wp.int32],
     # Metrics in/out (running maxima and sums) and the frame counter:
     metric_max_dev: wp.array[float],
@@ -680,10 +767,12 @@ def control_step(
             metric_max_dev, metric_max_heading_dev,
         )  # fmt: skip
 
+    down = -wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
     status = monitors(
-        params, b, status, mode, t, t_prog, roll, pitch, contacts, slip_total,
-        time_limit, tilt_limit, contact_check, low_contact_time,
-        metric_max_roll, metric_max_pitch, metric_slip_sum, metric_slip_count,
+        params, b, status, mode, t, t_prog, roll, pitch, contacts, slip_total, down,
+        body_mass, body_x, wheel_load, time_limit, tilt_limit, contact_check, tip_check,
+        low_contact_time, unstable_time, metric_max_roll, metric_max_pitch,
+        metric_slip_sum, metric_slip_count,
     )  # fmt: skip
     skid_steer(
         params, b, mode, t_prog, v_cmd, w_cmd, yaw_rate, brake, free,

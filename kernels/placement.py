@@ -1,13 +1,16 @@
 """Geometric placement: the full configuration of the rover resting on the terrain.
 
-One thread per configuration q = (x, y, θ). Each wheel's centre height is the lowest at
-which the wheel disc clears the surface under its footprint; each axle takes the mean
-height and the roll of its two wheels; the chassis rests on the upper support line of
-the three axle heights (so on convex ground the middle axle carries it and one end axle
-hangs), rolls by the mean of the axle rolls (equal centring springs), and pitches with
-the line. From that pose come the force-angle stability margin over the support polygon
-of the four corner wheels, the chassis ground clearance, the largest wheel gap, and
-whether the footprint is inside the map and outside the keep-out zones.
+One thread per configuration q = (x, y, θ). Each wheel, tilted with its axle, rests
+where the contact model's slices touch the surface at their deepest points, lowered by
+its static sink under the nominal load (contact and soil compliance); each axle takes
+the mean height (less the wheel joints' static stretch) and the roll of its two wheels;
+the chassis rests on the upper support line of the three axle heights (so on convex
+ground the middle axle carries it and one end axle hangs), rolls by the mean of the axle
+rolls (equal centring springs), pitches with the line, and sits above it by the
+suspension's static extension: a placed rover starts where it settles. From that pose
+come the force-angle stability margin over the support polygon of the four corner
+wheels, the chassis ground clearance, the largest wheel gap, and whether the footprint
+is inside the map and outside the keep-out zones.
 """
 
 import warp as wp
@@ -26,21 +29,34 @@ def wheel_rest_height(
     heights: wp.array2d[float],
     spacing: float,
     p: wp.vec2,
-    fwd: wp.vec2,
-    left: wp.vec2,
+    axis: wp.vec3,
     radius: float,
     half_width: float,
+    slices: int,
 ) -> float:
-    """Lowest wheel-centre height [m] at which the wheel disc clears the surface."""
+    """Lowest wheel-centre height [m] at which the wheel clears the surface.
+
+    The wheel at horizontal position ``p`` turns about ``axis`` (world frame; tilted with
+    its axle's roll and the chassis pitch). As in ``kernels.contact``, each of ``slices``
+    discs across the width touches at its deepest point against the local tangent plane
+    (fixed-point iterations on the normal); the wheel rests on the highest demand.
+    """
     best = float(-1.0e30)
-    for iu in range(9):
-        u = (float(iu) / 4.0 - 1.0) * 0.85 * radius
-        lift = wp.sqrt(radius * radius - u * u)
-        for iv in range(3):
-            v = (float(iv) - 1.0) * half_width
-            q = p + u * fwd + v * left
-            h = height_normal(heights, spacing, q[0], q[1])[3]
-            best = wp.max(best, h + lift)
+    for k in range(slices):
+        off = (2.0 * (float(k) + 0.5) / float(slices) - 1.0) * half_width
+        c = wp.vec2(p[0] + off * axis[0], p[1] + off * axis[1])
+        hn = height_normal(heights, spacing, c[0], c[1])
+        n = wp.vec3(hn[0], hn[1], hn[2])
+        zc = float(0.0)
+        for _it in range(3):
+            d = wp.normalize(n - wp.dot(n, axis) * axis)
+            q = wp.vec2(c[0] - radius * d[0], c[1] - radius * d[1])
+            hn = height_normal(heights, spacing, q[0], q[1])
+            n = wp.vec3(hn[0], hn[1], hn[2])
+            # The disc centre sits radius·d_z above its contact point, the slice centre
+            # off·axis_z above the wheel centre.
+            zc = hn[3] + radius * d[2] - off * axis[2]
+        best = wp.max(best, zc)
     return best
 
 
@@ -79,6 +95,12 @@ class PlacementParams:
     roll_limit: float  # axle roll-joint limit [rad]
     susp_travel: float  # suspension travel each way [m]
     map_margin: float  # the footprint must stay this far inside the map [m]
+    slices: int  # contact discs across each wheel (``kernels.contact``)
+    wheel_load: float  # nominal load of one wheel, m·g / 6 [N]
+    sink_per_newton: float  # static sink of a wheel per newton of load [m/N]
+    joint_ke: float  # point-pair connector stiffness [N/m]
+    susp_ke: float  # suspension stiffness of each pivot point [N/m]
+    susp_preload: float  # suspension preload of each pivot point [N]
 
 
 @wp.kernel
@@ -121,23 +143,47 @@ def place_configurations(
     rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
     x = wp.vec3(q[0], q[1], 0.0)
     zw = wp.vector(length=WHEEL_COUNT, dtype=float)
-    rel = wp.vec3(0.0)
     max_gap = float(0.0)
-    # Two passes: the wheels sit under the *tilted* chassis, so their horizontal
-    # positions depend on the tilt found in the first pass (14 cm on a 35° slope).
-    for it in range(2):
+    rel = wp.vec3(0.0)
+    zc_up = float(1.0)
+    pitch_prev = float(0.0)
+    ext = float(0.0)
+    # Three passes: the wheels sit under the *tilted* chassis, so their horizontal
+    # positions depend on the tilt found in the previous pass (14 cm on a 35° slope), and
+    # each wheel is tilted with its axle (a vertical disc on a 20° side slope would rest
+    # 2 cm too high).
+    for it in range(3):
         # Wheel centre heights, then per-axle height and world roll.
         for w in range(WHEEL_COUNT):
             ow = wp.quat_rotate(rot, body_offset[FIRST_WHEEL + w])
             p = centre + wp.vec2(ow[0], ow[1])
-            zw[w] = wheel_rest_height(
-                heights, spacing, p, fwd, left, wheel_radius, wheel_half_width
+            ra = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), rel[w / 2])
+            axis = wp.quat_rotate(ra, wp.vec3(0.0, 1.0, 0.0))
+            zg = wheel_rest_height(
+                heights, spacing, p, axis, wheel_radius, wheel_half_width, params.slices
             )
-        za = wp.vec3(0.5 * (zw[0] + zw[1]), 0.5 * (zw[2] + zw[3]), 0.5 * (zw[4] + zw[5]))
+            # Static sink under the nominal load (contact and soil compliance).
+            nz = height_normal(heights, spacing, p[0], p[1])[2]
+            zw[w] = zg - params.sink_per_newton * params.wheel_load * nz
+        # The axle bodies sit below their wheel centres by the wheel joints' static
+        # stretch; the chassis above its axles by the suspension's static extension.
+        stretch = params.wheel_load * zc_up / (2.0 * params.joint_ke)
+        ext = wp.clamp(
+            params.susp_preload * (1.0 - zc_up) / params.susp_ke,
+            -params.susp_travel,
+            params.susp_travel,
+        )
+        za = wp.vec3(
+            0.5 * (zw[0] + zw[1]) - stretch,
+            0.5 * (zw[2] + zw[3]) - stretch,
+            0.5 * (zw[4] + zw[5]) - stretch,
+        )
+        # The left-right rise of a pitched chassis is track·cos(pitch)·sin(roll).
+        span = track * wp.cos(pitch_prev)
         phi = wp.vec3(
-            tilt_angle(zw[0] - zw[1], track, it),
-            tilt_angle(zw[2] - zw[3], track, it),
-            tilt_angle(zw[4] - zw[5], track, it),
+            tilt_angle(zw[0] - zw[1], span, it),
+            tilt_angle(zw[2] - zw[3], span, it),
+            tilt_angle(zw[4] - zw[5], span, it),
         )
         # Upper support line through the axle heights at x_f > x_m > x_r (chassis frame).
         xf = body_offset[FIRST_AXLE][0]
@@ -161,6 +207,7 @@ def place_configurations(
         else:
             gaps = wp.vec3(0.0, zmid - za[1], 0.0)
         pitch = tilt_angle(slope, 1.0, it)
+        pitch_prev = pitch
         roll_c = (phi[0] + phi[1] + phi[2]) / 3.0
         rel = phi - wp.vec3(roll_c)
         max_gap = 0.0
@@ -180,9 +227,11 @@ def place_configurations(
         rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), q[2])
         rot = rot * wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), -pitch)
         rot = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), roll_c)
-        # The chassis centre sits h_c above the axle line's midpoint along its own z.
-        up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, hc))
+        # The chassis centre sits h_c (plus the suspension extension) above the axle
+        # line's midpoint along its own z.
+        up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, hc + ext))
         x = wp.vec3(q[0], q[1], z0 + up[2])
+        zc_up = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, 1.0))[2]
     chassis_x_out[n] = x
     chassis_q_out[n] = rot
     axle_roll_out[n] = rel

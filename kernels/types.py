@@ -12,6 +12,8 @@ import enum
 __all__ = [
     "AXLE_COUNT",
     "BODY_COUNT",
+    "BOGIE_MIDDLE",
+    "BOGIE_REAR",
     "CHASSIS",
     "FIRST_AXLE",
     "FIRST_WHEEL",
@@ -19,6 +21,7 @@ __all__ = [
     "NEIGHBOR_COUNT",
     "NEIGHBOR_NONE",
     "NEIGHBOR_OFFSETS",
+    "SLICE_CONTACTS",
     "WHEEL_COUNT",
     "ContactState",
     "Mode",
@@ -41,18 +44,23 @@ class _Labelled(enum.IntEnum):
 class Outcome(_Labelled):
     """How a rollout ended (``rollout_status``); 0 while it is still running.
 
-    ``GEOMETRY`` is never set by a kernel: it is the planner's outcome for a candidate
-    that fails the geometric check before any physics.
+    ``TIPOVER`` means the rover really tips (past its static tip angle, or statically
+    unstable for a while: ``kernels.control``); ``TILT_LIMIT`` is the planner's own
+    margin, roll or pitch past its limit while the rover still stands. ``GEOMETRY`` is
+    never set by a kernel: it is the planner's outcome for a candidate that fails the
+    geometric check before any physics. The values are internal (the output files carry
+    the labels); their order is the order failures are listed in.
     """
 
     RUNNING = 0
     OK = 1
     SLIP = 2
     TIPOVER = 3
-    CONTACT_LOST = 4
-    DIVERGED = 5
-    TIMEOUT = 6
-    GEOMETRY = 7
+    TILT_LIMIT = 4
+    CONTACT_LOST = 5
+    DIVERGED = 6
+    TIMEOUT = 7
+    GEOMETRY = 8
 
 
 class Mode(_Labelled):
@@ -67,7 +75,8 @@ class Mode(_Labelled):
 
 
 class ContactState(_Labelled):
-    """The wheel–terrain friction automaton (DESIGN.md): no contact, grip, slide."""
+    """The state of a contact's elasto-plastic friction anchor (``kernels.contact``): no
+    contact, grip (inside the friction circle), slide (on it, |F_t| = μ·F_n)."""
 
     NONE = 0
     GRIP = 1
@@ -78,7 +87,7 @@ class WheelMode(_Labelled):
     """What a wheel's motor does this step (``wheel_mode``)."""
 
     SPEED = 0  # speed target [rad/s] through the motor PD
-    BRAKE = 1  # PD to zero speed with the brake gain and limit
+    BRAKE = 1  # a velocity lock (zero spin relative to the axle) up to the brake limit
     TORQUE = 2  # torque target [N·m]
     FREE = 3  # no torque
 
@@ -91,6 +100,16 @@ AXLE_COUNT = 3
 FIRST_WHEEL = 4
 WHEEL_COUNT = 6
 BODY_COUNT = 10
+# The middle and rear axles (axle indices, 0 the front one) hang from the bogie's
+# balance beam when ``VehicleParams.bogie`` is on.
+BOGIE_MIDDLE = 1
+BOGIE_REAR = 2
+
+# Contact slots of a wheel per contact slice (``kernels.contact``): the slice's bottom
+# contact, and its second contacts in front of and behind it. A wheel of S slices has
+# SLICE_CONTACTS·S friction automata: slot k < S the bottom contact of slice k, S + k the
+# front one, 2S + k the rear one.
+SLICE_CONTACTS = 3
 
 # Terrain neighbour connectors: offsets (di, dj) in grid order; index k of
 # particle_neighbor. A neighbour outside the corridor is held at rest (NEIGHBOR_AT_REST),

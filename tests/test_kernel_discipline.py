@@ -117,7 +117,7 @@ def _functions() -> list:
 def test_every_kernel_module_has_kernels_or_functions():
     """The analyser sees every kernel module (a module it cannot parse would pass the
     checks below vacuously): each has at least one ``@wp.kernel`` or ``@wp.func``, and
-    all together hold the eight kernels of the project."""
+    all together hold the ten kernels of the project."""
     kernels = set()
     for path in MODULES:
         info = _analyse(path)
@@ -125,7 +125,8 @@ def test_every_kernel_module_has_kernels_or_functions():
         kernels |= {name for name, f in info.items() if f["kind"] == "wp.kernel"}
     assert kernels == {
         "control_step", "wheel_contact", "terrain_step", "vehicle_step",
-        "place_configurations", "sample_heights", "eval_dubins_csc", "cast_down",
+        "kinetic_damping", "sample_surface", "place_configurations", "sample_heights",
+        "eval_dubins_csc", "cast_down",
     }  # fmt: skip
 
 

@@ -60,7 +60,6 @@ class VehicleParams:
     brake_torque_limit: float = _f(400.0, 0.0, 1e5)
     motor_kp: float = _f(300.0, 0.0, 1e5, "wheel angle gain [N·m/rad] of the speed PD")
     motor_kd: float = _f(60.0, 0.0, 1e4, "wheel speed gain [N·m·s/rad] of the speed PD")
-    brake_kp: float = _f(4000.0, 0.0, 1e6, "wheel angle gain [N·m/rad] of a held brake")
     roll_limit_deg: float = _f(25.0, 0.0, 90.0)
     roll_stiffness: float = _f(800.0, 0.0, 1e7, "centring spring of each axle roll joint")
     roll_damping: float = _f(200.0, 0.0, 1e6)
@@ -75,6 +74,12 @@ class VehicleParams:
     )
     suspension_damping: float = _f(500.0, 0.0, 1e7, "vertical damping per pivot [N·s/m]")
     suspension_travel: float = _f(0.06, 0.0, 1.0, "vertical travel each way [m]")
+    bogie: bool = _f(
+        True, None, None, "middle and rear axles on a balance beam (equal pivot forces)"
+    )
+    bogie_travel: float = _f(
+        0.12, 0.0, 1.0, "bogie: half the middle-rear pivot height difference, each way [m]"
+    )
     max_speed: float = _f(1.2, 0.05, 20.0, "top speed [m/s]")
 
     @property
@@ -101,7 +106,7 @@ class SoilParams:
 
     density: float = _f(1600.0, 1.0, 2e4, "soil density [kg/m³]")
     depth: float = _f(0.3, 0.01, 10.0, "active layer depth [m]: particle mass = ρ·s²·depth")
-    sphere_radius: float = _f(0.0, 0.0, 5.0, "non-penetration shell radius [m]")
+    sphere_radius: float = _f(0.0, 0.0, 5.0, "particle shell radius [m] (covering, corridor reach)")
     anchor_stiffness: float = _f(2.0e5, 1.0, 1e9, "spring to the rest position [N/m]")
     anchor_damping: float = _f(500.0, 0.0, 1e7, "[N·s/m]")
     neighbor_stiffness: float = _f(2.0e4, 0.0, 1e9, "spring to each of 8 neighbours [N/m]")
@@ -110,18 +115,27 @@ class SoilParams:
 
 @dataclass(frozen=True)
 class SimulationParams:
-    """Time step, contact law and divergence bounds of the physical level."""
+    """Time step, contact law and divergence bounds of the physical level.
+
+    The contact gains are per wheel: each wheel touches the ground with
+    ``contact_slices`` discs across its width (``kernels.contact``), and each disc's
+    contact gets the wheel's gain divided by the number of slices.
+    """
 
     dt: float = _f(1.5e-3, 1e-5, 5e-3, "time step [s]")
     settle_s: float = _f(0.6, 0.0, 10.0, "settling time before a program starts [s]")
-    contact_stiffness: float = _f(2.0e5, 1.0, 1e9, "wheel–particle normal stiffness [N/m]")
-    contact_damping: float = _f(700.0, 0.0, 1e7, "normal damping [N·s/m]")
-    tangential_stiffness: float = _f(1.0e4, 1.0, 1e9, "least GRIP spring stiffness [N/m]")
+    contact_stiffness: float = _f(
+        2.0e5, 1.0, 1e9, "normal stiffness of one wheel on the ground [N/m] (shared by its slices)"
+    )
+    contact_damping: float = _f(1400.0, 0.0, 1e7, "normal damping of one wheel [N·s/m]")
+    contact_slices: int = _f(3, 1, 8, "contact discs across each wheel's width")
+    tangential_stiffness: float = _f(
+        2.0e4, 1.0, 1e9, "least GRIP spring stiffness of one wheel [N/m]"
+    )
     grip_length: float = _f(
         2.0e-3, 1e-5, 0.1, "GRIP stiffness is F_n / grip_length [m]: slide at mu*grip_length"
     )
-    tangential_damping: float = _f(80.0, 0.0, 1e7, "GRIP damping [N·s/m]")
-    regrip_speed: float = _f(0.01, 0.0, 10.0, "SLIDE → GRIP below this sliding speed [m/s]")
+    tangential_damping: float = _f(160.0, 0.0, 1e7, "GRIP damping of one wheel [N·s/m]")
     record_hz: float = _f(
         50.0, 1.0, 1000.0, "trajectory rate [Hz], rounded to a whole number of steps"
     )
@@ -154,7 +168,7 @@ class PlannerParams:
     w_roughness: float = _f(2.0, 0.0, 1e3, "cost per metre of height std along the edge")
     d_max: float = _f(0.3, 0.01, 10.0, "slip failure: deviation from the nominal path [m]")
     heading_dev_max_deg: float = _f(15.0, 0.1, 180.0)
-    max_tilt_deg: float = _f(30.0, 1.0, 89.0, "tip-over failure: roll or pitch [deg]")
+    max_tilt_deg: float = _f(30.0, 1.0, 89.0, "tilt_limit failure: roll or pitch [deg]")
     static_tilt_max_deg: float = _f(25.0, 1.0, 89.0, "geometric check: placed roll/pitch")
     min_stability_deg: float = _f(10.0, 0.0, 89.0, "geometric check: force-angle margin")
     min_clearance: float = _f(0.05, -1.0, 5.0, "geometric check: chassis ground clearance")

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 import warp as wp
 
 from .device import init_warp
+from .kernels.types import Mode
 from .scene import Scene, load_scene
 from .sim.simulator import Simulator
 from .sim.types import RolloutSpec, wheel_reach
+from .terrain.heightfield import HeightField
 from .terrain.model import TerrainModel, build_terrain
 from .vehicle.model import VehicleModel, build_vehicle
 from .vehicle.placement import Placer
@@ -30,6 +34,10 @@ class World:
         vehicle: rover model.
         placer: geometric placement on this terrain.
         simulator: batched simulator (threads from ``scene.simulation.threads``).
+
+    ``heightfield`` replaces the height model of the scene's terrain source (with the
+    friction it carries, if any): worlds built in code, such as the fidelity tool's
+    strips of planes.
     """
 
     def __init__(
@@ -39,13 +47,14 @@ class World:
         device: str = "cpu",
         threads: int | None = None,
         roll_locked: bool = False,
+        heightfield: HeightField | None = None,
     ):
         init_warp(device)  # before any array: quiet on a CPU machine
         self.scene = scene
         self.device = device
-        self.terrain: TerrainModel = build_terrain(scene, device=device)
+        self.terrain: TerrainModel = build_terrain(scene, heightfield, device=device)
         self.vehicle: VehicleModel = build_vehicle(scene.vehicle)
-        self.placer = Placer(self.terrain, self.vehicle, device=device)
+        self.placer = Placer(self.terrain, self.vehicle, device=device, sim=scene.simulation)
         self.simulator = Simulator(
             self.terrain,
             self.vehicle,
@@ -56,8 +65,28 @@ class World:
             roll_locked=roll_locked,
         )
 
-    def rest_state(self, pose, *, lift: float = 0.0) -> VehicleState:
-        return rest_state(self.terrain, self.vehicle, pose, lift=lift, placer=self.placer)
+    def rest_state(self, pose, *, lift: float = 0.0, relax: bool = True) -> VehicleState:
+        """The rover at rest at ``pose`` = (x, y, θ), brakes on.
+
+        The placement (``kernels.placement``: wheels on the surface with their static
+        sink, the joints' static deflections) with the grip anchors and the soil
+        preloaded (``vehicle.state.rest_state``), then, unless ``relax`` is False or
+        ``lift`` > 0, relaxed quasi-statically to the static equilibrium for
+        ``simulation.settle_s`` (:meth:`relax`): a released rover then does not move.
+        With ``lift`` [m] the rover is raised by that much, unloaded (for drops).
+        """
+        st = rest_state(
+            self.terrain,
+            self.vehicle,
+            pose,
+            lift=lift,
+            placer=self.placer,
+            sim=self.scene.simulation,
+        )
+        seconds = self.scene.simulation.settle_s
+        if relax and lift <= 0.0 and seconds > 0.0:
+            st = self.relax(st, seconds=seconds)
+        return st
 
     def wheel_reach(self) -> float:
         """Radius [m] around a wheel centre whose particles the wheel can touch."""
@@ -93,21 +122,52 @@ class World:
         return self.footprint_corridor(np.concatenate(poses), margin)
 
     def settled_state(self, pose, *, seconds: float | None = None) -> VehicleState:
-        """The rover placed at ``pose`` and settled on the particle terrain, brakes on."""
+        """The rover at rest at ``pose``, relaxed for ``seconds`` (default
+        ``simulation.settle_s``) to its static equilibrium, brakes on: :meth:`rest_state`
+        with its own relaxation time."""
         t = self.scene.simulation.settle_s if seconds is None else seconds
-        st = self.rest_state(pose)
-        if t <= 0:
-            return st
-        spec = RolloutSpec(
-            state=st, mode="hold", duration=t, corridor=self.footprint_corridor(pose, 0.3)
-        )
-        res = self.simulator.run([spec])[0]
-        end = res.end_state
-        # A settled rover is at rest by definition; clear the residual jitter.
-        end.body_v[:] = 0.0
-        end.body_w[:] = 0.0
-        end.particle_qd[:] = 0.0
-        return end
+        st = self.rest_state(pose, relax=False)
+        return self.relax(st, seconds=t) if t > 0 else st
+
+    @overload
+    def relax(
+        self, state: VehicleState, *, seconds: float = 0.6, margin: float = 0.3
+    ) -> VehicleState: ...
+
+    @overload
+    def relax(
+        self, state: list[VehicleState], *, seconds: float = 0.6, margin: float = 0.3
+    ) -> list[VehicleState]: ...
+
+    def relax(self, state, *, seconds: float = 0.6, margin: float = 0.3):
+        """Quasi-static relaxation of ``state`` (a VehicleState, or a list of them, relaxed
+        as one batch) with the brakes on, for ``seconds`` of simulated time, with kinetic
+        damping (``Simulator.relax``) on the corridor of the footprint plus ``margin``
+        [m]: every mode stops at its first kinetic-energy peak, so the rover reaches its
+        static equilibrium without the dynamic friction peaks of a free release; it
+        slides only where no static equilibrium exists (tan α above μ). Returns the
+        relaxed state(s), at rest."""
+        states = state if isinstance(state, list) else [state]
+        specs = [
+            RolloutSpec(
+                state=st,
+                mode=Mode.HOLD.label,
+                # The frames need room for the whole relaxation (it is never cut short).
+                duration=seconds + 0.01,
+                corridor=self.footprint_corridor(st.pose, margin),
+            )
+            for st in states
+        ]
+        steps = int(round(seconds / self.scene.simulation.dt))
+        out = []
+        for res in self.simulator.relax(specs, steps):
+            end = res.end_state
+            # At rest by construction: the last kinetic-energy peak has been taken out.
+            end.body_v[:] = 0.0
+            end.body_w[:] = 0.0
+            end.particle_qd[:] = 0.0
+            out.append(end)
+        return out if isinstance(state, list) else out[0]
 
 
 def build_world(scene_or_name, **kw) -> World:

@@ -58,12 +58,14 @@ __all__ = [
 ]
 
 #: Edge outcome -> linear RGB colour in [0, 1]. Shared with :mod:`warp_rover.io.plot`.
-#: ``ok`` green, ``slip`` orange, ``tipover`` red, ``contact_lost`` purple,
-#: ``diverged`` black, ``timeout`` grey, ``geometry`` light blue.
+#: ``ok`` green, ``slip`` orange, ``tipover`` red, ``tilt_limit`` pink (the planner's
+#: tilt margin, the rover still stands), ``contact_lost`` purple, ``diverged`` black,
+#: ``timeout`` grey, ``geometry`` light blue.
 OUTCOME_COLORS: dict[str, tuple[float, float, float]] = {
     Outcome.OK.label: (0.10, 0.65, 0.15),
     Outcome.SLIP.label: (1.00, 0.55, 0.00),
     Outcome.TIPOVER.label: (0.85, 0.05, 0.05),
+    Outcome.TILT_LIMIT.label: (0.95, 0.45, 0.65),
     Outcome.CONTACT_LOST.label: (0.50, 0.10, 0.65),
     Outcome.DIVERGED.label: (0.00, 0.00, 0.00),
     Outcome.TIMEOUT.label: (0.55, 0.55, 0.55),

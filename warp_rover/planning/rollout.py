@@ -5,7 +5,8 @@ nominal path to a sub-goal (one or more segments: arcs and straights, forward or
 reverse), gathers each edge's corridor particles (the swept wheel footprints plus a
 margin), resets the contact automata, and simulates all of them in one batch split over
 the host threads. Each rollout ends on success (inside the sub-goal's neighbourhood) or
-on the first failure: ``slip``, ``tipover``, ``contact_lost``, ``diverged`` or
+on the first failure: ``slip``, ``tipover`` (the rover really tips), ``tilt_limit`` (roll
+or pitch past the planner's ``max_tilt_deg``), ``contact_lost``, ``diverged`` or
 ``timeout``.
 """
 

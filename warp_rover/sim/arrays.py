@@ -1,15 +1,17 @@
 """Device arrays of the batched simulator: a scene's static arrays and a batch's state.
 
 :class:`StaticArrays` holds the model arrays every batch of a scene shares (rest
-positions, friction, body masses and inertias, joint connectors). :class:`BatchArrays`
+heights and positions, the surface gradients, friction, body masses and inertias, joint
+connectors). :class:`BatchArrays`
 holds one batch's arrays in named groups, one per kind of data the kernels exchange:
 ``bodies``, ``wheels``, ``particles``, ``contacts``, ``program``, ``controller``,
 ``status``, ``metrics`` and ``frames``. Field names are the kernels' parameter names
 (without their ``_out`` suffix), so a launch reads as a mapping of one onto the other.
 
 Shapes use B (rollouts, the batch capacity), P (particles per rollout), S (segments per
-rollout), F (frames per rollout) and (wy, wx) (the grid window of a corridor); bodies and
-wheels follow the layout of ``kernels.types``.
+rollout), F (frames per rollout), (wy, wx) (the grid window of a corridor) and K (contact
+slots per wheel, ``SLICE_CONTACTS`` × the contact slices); bodies and wheels follow the
+layout of ``kernels.types``.
 """
 
 from __future__ import annotations
@@ -80,6 +82,10 @@ class StaticArrays:
     """Model arrays shared by every batch of a scene.
 
     Attributes:
+        heights: rest heights of the grid nodes [m], (ny, nx).
+        node_g: (−∂h/∂x, −∂h/∂y, 1) at every node, (ny·nx,) vec3: turns a particle
+            displacement into the height change of the displaced surface
+            (``kernels.contact``).
         rest_q: rest positions of every terrain particle [m], (ny·nx,) vec3.
         particle_mu: friction coefficient of every particle [-], (ny·nx,).
         body_mass: body masses [kg], (BODY_COUNT,).
@@ -88,6 +94,8 @@ class StaticArrays:
         connector_pa, connector_pb: the pair's points in each body's frame [m], (C,) vec3.
     """
 
+    heights: wp.array
+    node_g: wp.array
     rest_q: wp.array
     particle_mu: wp.array
     body_mass: wp.array
@@ -100,7 +108,11 @@ class StaticArrays:
     @classmethod
     def from_models(cls, terrain: TerrainModel, vehicle: VehicleModel, device: str) -> StaticArrays:
         """The arrays of ``terrain`` and ``vehicle`` on ``device``."""
+        hf = terrain.heightfield
+        normals = hf.node_normals().reshape(-1, 3)
         return cls(
+            heights=_to_device(hf.heights, float, device),
+            node_g=_to_device(normals / normals[:, 2:3], wp.vec3, device),
             rest_q=_to_device(terrain.rest_q, wp.vec3, device),
             particle_mu=_to_device(terrain.mu, float, device),
             body_mass=_to_device(vehicle.body_mass, float, device),
@@ -255,30 +267,28 @@ class ParticleArrays(_Group):
 
 @dataclass
 class ContactArrays(_Group):
-    """The wheel–terrain automaton of every corridor particle, and the grid window that
-    contact detection finds particles in.
+    """The friction anchor of every contact slot of every wheel, and the grid window that
+    maps the surface's nodes to corridor slots.
 
     Attributes:
-        contact_state: ``ContactState`` of each slot, (B, P) int32.
-        contact_delta: GRIP anchor displacement [m], (B, P) vec3.
-        contact_owner: wheel holding each slot's automaton, -1 for none, (B, P) int32.
+        contact_state: ``ContactState`` of each (wheel, slot), (B, WHEEL_COUNT, K) int32.
+        contact_delta: elasto-plastic anchor displacement [m], world frame,
+            (B, WHEEL_COUNT, K) vec3.
         window_origin: grid cell (i, j) of the window's corner, (B,) vec2i.
         window_slot: slot of the particle of each window cell, -1 for none, (B, wy, wx).
     """
 
     contact_state: wp.array
     contact_delta: wp.array
-    contact_owner: wp.array
     window_origin: wp.array
     window_slot: wp.array
 
     @classmethod
-    def allocate(cls, shape: BatchShape, device: str) -> ContactArrays:
-        dims = (shape.capacity, shape.particle_capacity)
+    def allocate(cls, shape: BatchShape, contact_slots: int, device: str) -> ContactArrays:
+        dims = (shape.capacity, WHEEL_COUNT, contact_slots)
         return cls(
             contact_state=zeros(dims, wp.int32, device),
             contact_delta=zeros(dims, wp.vec3, device),
-            contact_owner=zeros(dims, wp.int32, device),
             window_origin=zeros(shape.capacity, wp.vec2i, device),
             window_slot=zeros((shape.capacity, *shape.window), wp.int32, device),
         )
@@ -296,8 +306,9 @@ class ProgramArrays(_Group):
         seg_shape: TRACK segment (κ [1/m], length [m], direction ±1), (B, S) vec3.
         seg_count: segments of each rollout, (B,) int32.
         time_limit: simulated time at which the rollout ends [s], (B,).
-        tilt_limit: roll or pitch of a tip-over [rad], (B,).
+        tilt_limit: roll or pitch of the planner's TILT_LIMIT [rad], (B,).
         contact_check: 1 to fail with CONTACT_LOST, (B,) int32.
+        tip_check: 1 to fail with TIPOVER when the rover really tips, (B,) int32.
     """
 
     ctrl_mode: wp.array
@@ -309,6 +320,7 @@ class ProgramArrays(_Group):
     time_limit: wp.array
     tilt_limit: wp.array
     contact_check: wp.array
+    tip_check: wp.array
 
     @classmethod
     def allocate(cls, shape: BatchShape, device: str) -> ProgramArrays:
@@ -324,6 +336,7 @@ class ProgramArrays(_Group):
             time_limit=zeros(rollouts, float, device),
             tilt_limit=zeros(rollouts, float, device),
             contact_check=zeros(rollouts, wp.int32, device),
+            tip_check=zeros(rollouts, wp.int32, device),
         )
 
 
@@ -343,6 +356,9 @@ class ControllerArrays(_Group):
         v_ref: reference speed [m/s].
         yaw_int: yaw-rate PI integrator [rad/s].
         low_contact_time: time with fewer than four wheels in contact [s].
+        unstable_time: time statically unstable (force-angle margin < 0) [s].
+        ke_prev: the bodies' kinetic energy at the previous step of a relaxation [J]
+            (``kinetic_damping``).
     """
 
     sim_time: wp.array
@@ -356,6 +372,8 @@ class ControllerArrays(_Group):
     v_ref: wp.array
     yaw_int: wp.array
     low_contact_time: wp.array
+    unstable_time: wp.array
+    ke_prev: wp.array
 
     @classmethod
     def allocate(cls, rollouts: int, device: str) -> ControllerArrays:
@@ -371,6 +389,8 @@ class ControllerArrays(_Group):
             v_ref=zeros(rollouts, float, device),
             yaw_int=zeros(rollouts, float, device),
             low_contact_time=zeros(rollouts, float, device),
+            unstable_time=zeros(rollouts, float, device),
+            ke_prev=zeros(rollouts, float, device),
         )
 
 
@@ -491,15 +511,16 @@ class BatchArrays:
     frames: FrameArrays
 
     @classmethod
-    def allocate(cls, shape: BatchShape, device: str) -> BatchArrays:
-        """Zero-filled arrays for a batch of ``shape`` on ``device``."""
+    def allocate(cls, shape: BatchShape, device: str, *, contact_slots: int) -> BatchArrays:
+        """Zero-filled arrays for a batch of ``shape`` on ``device``, with
+        ``contact_slots`` friction anchors per wheel (``SLICE_CONTACTS`` × slices)."""
         rollouts = shape.capacity
         return cls(
             shape=shape,
             bodies=BodyArrays.allocate(rollouts, device),
             wheels=WheelArrays.allocate(rollouts, device),
             particles=ParticleArrays.allocate(rollouts, shape.particle_capacity, device),
-            contacts=ContactArrays.allocate(shape, device),
+            contacts=ContactArrays.allocate(shape, contact_slots, device),
             program=ProgramArrays.allocate(shape, device),
             controller=ControllerArrays.allocate(rollouts, device),
             status=StatusArrays.allocate(rollouts, device),

@@ -3,9 +3,12 @@
 A step is four launches over the whole batch, in this order::
 
     launch_control(...)   # programs, monitors, wheel targets, recording
-    launch_contact(...)   # wheel-terrain forces and the NONE/GRIP/SLIDE automaton
+    launch_contact(...)   # wheel-ground forces and the friction anchors of every contact
     launch_terrain(...)   # corridor particles, double-buffered (reads ``cur``)
-    launch_vehicle(...)   # joints, motors and Newton-Euler integration of the bodies
+    launch_vehicle(...)   # joints, motors, brakes and Newton-Euler integration
+
+A quasi-static relaxation adds ``launch_kinetic_damping`` after each step.
+``launch_sample_surface`` evaluates the contact surface at given points (tests, tools).
 
 Each function takes the settings struct and the array groups its kernel touches, passes
 the arrays the kernel only reads as ``inputs=`` and those it writes as ``outputs=``, and
@@ -27,7 +30,7 @@ from ..kernels import terrain as kernels_terrain
 from ..kernels.types import WHEEL_COUNT
 from ..params import PlannerParams, SimulationParams, TrackingGains, cruise_speed
 from ..terrain.model import TerrainModel
-from ..vehicle.model import VehicleModel
+from ..vehicle.model import GRAVITY, VehicleModel
 from .arrays import (
     BodyArrays,
     ContactArrays,
@@ -42,20 +45,24 @@ from .arrays import (
 )
 from .types import record_every
 
+TIP_TIME = 0.5
+"""A statically unstable rover (force-angle margin < 0) for this long has tipped [s]. A
+shorter time (0.1 s) gave false tip-overs while a front wheel bounced off a 20 cm step."""
+
 __all__ = [
     "GRAVITY",
+    "TIP_TIME",
     "body_params",
     "contact_params",
     "control_params",
     "launch_contact",
     "launch_control",
+    "launch_kinetic_damping",
+    "launch_sample_surface",
     "launch_terrain",
     "launch_vehicle",
     "terrain_params",
 ]
-
-GRAVITY = 9.81
-"""Gravitational acceleration [m/s²], along -z."""
 
 
 # ---------------------------------------------------------------------------- settings
@@ -95,6 +102,9 @@ def control_params(
     params.subgoal_tolerance = planner.subgoal_tolerance
     params.subgoal_heading = math.radians(planner.subgoal_heading_deg)
     params.contact_lost_s = planner.contact_lost_s
+    params.side_tip = math.radians(vehicle.static_tip_angle_deg())
+    params.pitch_tip = math.radians(vehicle.static_pitch_tip_angle_deg())
+    params.tip_time = TIP_TIME
     params.speed_bound = sim.max_speed_bound
     params.spin_bound = sim.max_speed_bound / v.wheel_radius * 2.0
     params.record_every = record_every(sim)
@@ -105,21 +115,20 @@ def control_params(
 def contact_params(
     terrain: TerrainModel, vehicle: VehicleModel, sim: SimulationParams
 ) -> kernels_contact.ContactParams:
-    """Settings of ``wheel_contact``."""
+    """Settings of ``wheel_contact`` (and ``sample_surface``): the wheel's contact gains
+    (``SimulationParams``, per wheel) shared equally by its ``contact_slices``."""
     v = vehicle.params
+    slices = int(sim.contact_slices)
     params = kernels_contact.ContactParams()
-    params.grid_nx = terrain.nx
-    params.grid_ny = terrain.ny
     params.spacing = float(terrain.spacing)
-    params.sphere_radius = float(terrain.sphere_radius)
     params.wheel_radius = float(v.wheel_radius)
     params.wheel_half_width = 0.5 * float(v.wheel_width)
-    params.contact_ke = sim.contact_stiffness
-    params.contact_kd = sim.contact_damping
-    params.tangent_ke = sim.tangential_stiffness
+    params.slices = slices
+    params.contact_ke = sim.contact_stiffness / slices
+    params.contact_kd = sim.contact_damping / slices
+    params.tangent_ke = sim.tangential_stiffness / slices
     params.grip_length = sim.grip_length
-    params.tangent_kd = sim.tangential_damping
-    params.regrip_speed = sim.regrip_speed
+    params.tangent_kd = sim.tangential_damping / slices
     params.dt = sim.dt
     return params
 
@@ -155,6 +164,8 @@ def body_params(
     params.susp_kd = v.suspension_damping
     params.susp_preload = vehicle.suspension_preload(GRAVITY)
     params.susp_travel = v.suspension_travel
+    params.bogie = int(v.bogie)
+    params.bogie_travel = v.bogie_travel
     params.roll_ke = v.roll_stiffness
     params.roll_kd = v.roll_damping
     params.roll_limit = math.radians(v.roll_limit_deg)
@@ -162,7 +173,6 @@ def body_params(
     params.roll_locked = int(roll_locked)
     params.motor_kp = v.motor_kp
     params.motor_kd = v.motor_kd
-    params.brake_kp = v.brake_kp
     params.motor_limit = v.motor_torque_limit
     params.brake_limit = v.brake_torque_limit
     params.gravity = GRAVITY
@@ -175,6 +185,7 @@ def body_params(
 
 def launch_control(
     params: kernels_control.ControlParams,
+    body_mass: wp.array,
     program: ProgramArrays,
     bodies: BodyArrays,
     wheels: WheelArrays,
@@ -185,14 +196,15 @@ def launch_control(
     *,
     record_cmd: bool = False,
 ) -> wp.Launch | None:
-    """``control_step``, one thread per rollout: reads the program, the bodies and the
-    wheels' contact results; writes the controller, status, wheel targets, metrics and
-    frames."""
+    """``control_step``, one thread per rollout: reads the program, the bodies (and their
+    masses, ``body_mass`` (BODY_COUNT,) [kg], for the tip-over check) and the wheels'
+    contact results; writes the controller, status, wheel targets, metrics and frames."""
     return wp.launch(
         kernels_control.control_step,
         dim=status.rollout_active.shape[0],
         inputs=[
             params,
+            body_mass,
             program.ctrl_mode,
             program.program_start,
             program.drive_cmd,
@@ -202,6 +214,7 @@ def launch_control(
             program.time_limit,
             program.tilt_limit,
             program.contact_check,
+            program.tip_check,
             bodies.body_x,
             bodies.body_quat,
             bodies.body_v,
@@ -222,6 +235,7 @@ def launch_control(
             controller.v_ref,
             controller.yaw_int,
             controller.low_contact_time,
+            controller.unstable_time,
             status.rollout_active,
             metrics.metric_max_dev,
             metrics.metric_max_heading_dev,
@@ -250,7 +264,7 @@ def launch_control(
 
 def launch_contact(
     params: kernels_contact.ContactParams,
-    particle_mu: wp.array,
+    static: StaticArrays,
     status: StatusArrays,
     bodies: BodyArrays,
     particles: ParticleArrays,
@@ -261,18 +275,21 @@ def launch_contact(
     record_cmd: bool = False,
 ) -> wp.Launch | None:
     """``wheel_contact``, one thread per (rollout, wheel), on particle buffer ``cur``:
-    updates the contact automaton, adds the reactions to ``particle_f`` and writes the
-    wheels' forces, loads and states."""
+    updates the friction anchors, adds the reactions to ``particle_f`` and writes the
+    wheels' forces, loads and states. The surface comes from ``static`` (rest heights,
+    gradients, rest positions, friction) and the corridor particles."""
     return wp.launch(
         kernels_contact.wheel_contact,
         dim=(status.rollout_active.shape[0], WHEEL_COUNT),
         inputs=[
             params,
-            particle_mu,
+            static.heights,
+            static.node_g,
+            static.rest_q,
+            static.particle_mu,
             status.rollout_active,
             contacts.window_origin,
             contacts.window_slot,
-            particles.particle_gid,
             bodies.body_x,
             bodies.body_quat,
             bodies.body_v,
@@ -283,7 +300,6 @@ def launch_contact(
         outputs=[
             contacts.contact_state,
             contacts.contact_delta,
-            contacts.contact_owner,
             particles.particle_f,
             wheels.wheel_f,
             wheels.wheel_t,
@@ -378,3 +394,72 @@ def launch_vehicle(
         device=status.rollout_active.device,
         record_cmd=record_cmd,
     )
+
+
+def launch_kinetic_damping(
+    static: StaticArrays,
+    status: StatusArrays,
+    particles: ParticleArrays,
+    bodies: BodyArrays,
+    controller: ControllerArrays,
+    *,
+    cur: int,
+    record_cmd: bool = False,
+) -> wp.Launch | None:
+    """``kinetic_damping`` after a step that wrote particle buffer ``cur``, one thread
+    per rollout: stops every body and particle of a rollout whose kinetic energy fell
+    since the last step (``controller.ke_prev``)."""
+    return wp.launch(
+        kernels_bodies.kinetic_damping,
+        dim=status.rollout_active.shape[0],
+        inputs=[
+            static.body_mass,
+            static.body_inertia,
+            status.rollout_active,
+            particles.particle_count,
+            bodies.body_quat,
+        ],
+        outputs=[
+            bodies.body_v,
+            bodies.body_w,
+            particles.particle_qd[cur],
+            controller.ke_prev,
+        ],
+        device=status.rollout_active.device,
+        record_cmd=record_cmd,
+    )
+
+
+def launch_sample_surface(
+    params: kernels_contact.ContactParams,
+    static: StaticArrays,
+    particles: ParticleArrays,
+    contacts: ContactArrays,
+    xy: wp.array,
+    *,
+    rollout: int,
+    cur: int = 0,
+) -> wp.array:
+    """The contact surface of ``rollout`` at the points ``xy`` ((N,) vec2 [m]) with its
+    particles of buffer ``cur``: (unit normal, height [m]) as ``wheel_contact`` sees it,
+    (N,) vec4."""
+    surface = wp.empty(xy.shape[0], dtype=wp.vec4, device=xy.device)
+    wp.launch(
+        kernels_contact.sample_surface,
+        dim=xy.shape[0],
+        inputs=[
+            params,
+            static.heights,
+            static.node_g,
+            static.rest_q,
+            contacts.window_origin,
+            contacts.window_slot,
+            particles.particle_q[cur],
+            particles.particle_qd[cur],
+            rollout,
+            xy,
+        ],
+        outputs=[surface],
+        device=xy.device,
+    )
+    return surface

@@ -2,7 +2,7 @@
 
 :func:`pack_specs` turns a list of :class:`RolloutSpec` into the host arrays of a
 :class:`PackedBatch` (corridor tables from ``terrain.reference.pack_corridors``, the grid
-windows, the soil and body state, the programs); :func:`write_batch` puts them on the
+windows, the soil, contact and body state, the programs); :func:`write_batch` puts them on the
 device and resets everything else a run accumulates. :func:`unpack_results` reads a run's
 arrays back into :class:`RolloutResult` objects.
 """
@@ -44,7 +44,6 @@ class PackedBatch:
     # contacts
     contact_state: np.ndarray
     contact_delta: np.ndarray
-    contact_owner: np.ndarray
     window_origin: np.ndarray
     window_slot: np.ndarray
     # bodies and wheels
@@ -64,14 +63,19 @@ class PackedBatch:
     time_limit: np.ndarray
     tilt_limit: np.ndarray
     contact_check: np.ndarray
+    tip_check: np.ndarray
     # controller and status
     yaw_int: np.ndarray
     v_ref: np.ndarray
     rollout_active: np.ndarray
 
 
-def pack_specs(specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShape) -> PackedBatch:
-    """Host arrays of ``specs`` for a batch of ``shape`` (which must fit them)."""
+def pack_specs(
+    specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShape, contact_slots: int
+) -> PackedBatch:
+    """Host arrays of ``specs`` for a batch of ``shape`` (which must fit them) with
+    ``contact_slots`` friction anchors per wheel. A spec's state whose contact arrays do
+    not have that many slots (or none) starts every contact in NONE."""
     rollouts = shape.capacity
     corridors = [np.asarray(s.corridor, dtype=np.int64) for s in specs]
     padding = [np.zeros(0, np.int64)] * (rollouts - len(specs))
@@ -79,15 +83,15 @@ def pack_specs(specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShap
         terrain, corridors + padding, shape.particle_capacity
     )
     particles = (rollouts, shape.particle_capacity)
-    soil = _Soil(
-        q=rest_q,
-        qd=np.zeros((*particles, 3)),
-        state=np.full(particles, ContactState.NONE, np.int32),
-        delta=np.zeros((*particles, 3)),
-        owner=np.full(particles, -1, np.int32),
-    )
+    soil = _Soil(q=rest_q, qd=np.zeros((*particles, 3)))
+    slots = (rollouts, WHEEL_COUNT, contact_slots)
+    contact_state = np.full(slots, ContactState.NONE, np.int32)
+    contact_delta = np.zeros((*slots, 3), _F32)
     for b, (ids, spec) in enumerate(zip(corridors, specs)):
         soil.restore(b, ids, spec.state)
+        if spec.state.contact_state.shape == slots[1:]:
+            contact_state[b] = spec.state.contact_state
+            contact_delta[b] = spec.state.contact_delta
     origin, slot = _windows(corridors, terrain.nx, shape)
     packed = PackedBatch(
         particle_gid=gid,
@@ -96,9 +100,8 @@ def pack_specs(specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShap
         particle_count=count,
         particle_q=soil.q.astype(_F32),
         particle_qd=soil.qd.astype(_F32),
-        contact_state=soil.state,
-        contact_delta=soil.delta.astype(_F32),
-        contact_owner=soil.owner,
+        contact_state=contact_state,
+        contact_delta=contact_delta,
         window_origin=origin,
         window_slot=slot,
         body_x=np.zeros((rollouts, BODY_COUNT, 3), _F32),
@@ -116,6 +119,7 @@ def pack_specs(specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShap
         time_limit=np.zeros(rollouts, _F32),
         tilt_limit=np.zeros(rollouts, _F32),
         contact_check=np.zeros(rollouts, np.int32),
+        tip_check=np.zeros(rollouts, np.int32),
         yaw_int=np.zeros(rollouts, _F32),
         v_ref=np.zeros(rollouts, _F32),
         rollout_active=np.zeros(rollouts, np.int32),
@@ -131,13 +135,11 @@ class _Soil:
 
     q: np.ndarray
     qd: np.ndarray
-    state: np.ndarray
-    delta: np.ndarray
-    owner: np.ndarray
 
     def restore(self, b: int, ids: np.ndarray, state: VehicleState) -> None:
-        """The soil ``state`` carries (moved or in contact) into rollout b's slots of the
-        corridor ``ids``; particles outside the corridor are dropped."""
+        """The soil ``state`` carries (moved particles) into rollout b's slots of the
+        corridor ``ids``; particles outside the corridor are dropped (they are static at
+        rest there)."""
         if not len(state.particle_gid):
             return
         m = len(ids)
@@ -145,9 +147,6 @@ class _Soil:
         ok = ids[pos] == state.particle_gid if m else np.zeros(0, bool)
         self.q[b, pos[ok]] = state.particle_q[ok]
         self.qd[b, pos[ok]] = state.particle_qd[ok]
-        self.state[b, pos[ok]] = state.contact_state[ok]
-        self.delta[b, pos[ok]] = state.contact_delta[ok]
-        self.owner[b, pos[ok]] = state.contact_owner[ok]
 
 
 def _windows(
@@ -204,6 +203,7 @@ def _pack_rollout(packed: PackedBatch, b: int, spec: RolloutSpec) -> None:
     packed.time_limit[b] = spec.settle + spec.duration
     packed.tilt_limit[b] = math.radians(spec.tilt_limit_deg)
     packed.contact_check[b] = int(spec.check_contact)
+    packed.tip_check[b] = int(spec.check_tip)
 
 
 def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
@@ -219,7 +219,6 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     particles.particle_f.zero_()
     contacts.contact_state.assign(packed.contact_state)
     contacts.contact_delta.assign(packed.contact_delta)
-    contacts.contact_owner.assign(packed.contact_owner)
     contacts.window_origin.assign(packed.window_origin)
     contacts.window_slot.assign(packed.window_slot)
 
@@ -243,6 +242,7 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     program.time_limit.assign(packed.time_limit)
     program.tilt_limit.assign(packed.tilt_limit)
     program.contact_check.assign(packed.contact_check)
+    program.tip_check.assign(packed.tip_check)
 
     controller = arrays.controller
     for array in (
@@ -254,6 +254,8 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
         controller.dub_radius,
         controller.dub_s,
         controller.low_contact_time,
+        controller.unstable_time,
+        controller.ke_prev,
     ):
         array.zero_()
     controller.replan_time.fill_(-1.0)  # no sub-path yet
@@ -365,16 +367,12 @@ class _EndStates:
         q = particles.particle_q[buffer][b, :c]
         qd = particles.particle_qd[buffer][b, :c]
         gid = particles.particle_gid[b, :c]
-        contact_state = contacts.contact_state[b, :c]
         wheels = bodies.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
         xy = q[:, :2].astype(np.float64)
         near = np.zeros(c, dtype=bool)
         for w in range(WHEEL_COUNT):
             near |= np.sum((xy - wheels[w]) ** 2, axis=1) < self.soil_radius**2
-        moved = near & (
-            (np.linalg.norm(q - self.rest_q[gid], axis=1) > 1e-6)
-            | (contact_state != ContactState.NONE)
-        )
+        moved = near & (np.linalg.norm(q - self.rest_q[gid], axis=1) > 1e-6)
         return VehicleState(
             body_x=bodies.body_x[b].astype(np.float64),
             body_quat=bodies.body_quat[b].astype(np.float64),
@@ -386,7 +384,6 @@ class _EndStates:
             particle_gid=gid[moved].astype(np.int64),
             particle_q=q[moved].astype(np.float64),
             particle_qd=qd[moved].astype(np.float64),
-            contact_state=contact_state[moved].copy(),
-            contact_delta=contacts.contact_delta[b, :c][moved].astype(np.float64),
-            contact_owner=contacts.contact_owner[b, :c][moved].copy(),
+            contact_state=contacts.contact_state[b].copy(),
+            contact_delta=contacts.contact_delta[b].astype(np.float64),
         )

@@ -4,6 +4,9 @@ A step is four launches over the whole batch (``sim.launches``). They are record
 (``record_cmd=True``) for each parity of the double-buffered particle state, so the step
 loop only replays them (about 6 µs each on the CPU). Finished or failed rollouts are
 masked inside the kernels; the loop stops as soon as every rollout is done.
+
+:meth:`RolloutBatch.relax` runs the same steps with ``kinetic_damping`` after each: a
+quasi-static relaxation of the loaded states to their static equilibrium.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from ..kernels.bodies import BodyParams
 from ..kernels.contact import ContactParams
 from ..kernels.control import ControlParams
 from ..kernels.terrain import TerrainParams
+from ..kernels.types import SLICE_CONTACTS
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
@@ -26,6 +30,7 @@ from .launches import (
     control_params,
     launch_contact,
     launch_control,
+    launch_kinetic_damping,
     launch_terrain,
     launch_vehicle,
     terrain_params,
@@ -74,6 +79,7 @@ class RolloutBatch:
         arrays: the batch's device arrays (``sim.arrays.BatchArrays``).
         params: the kernels' settings structs (``StepParams``).
         cmds: the step's launches for particle buffer 0 and 1 (``StepLaunches``).
+        relax_cmds: ``kinetic_damping`` after a step from buffer 0 and from buffer 1.
         rollout_count: rollouts loaded by the last :meth:`load`.
         steps: steps taken by the last :meth:`run`.
     """
@@ -101,7 +107,9 @@ class RolloutBatch:
             static = StaticArrays.from_models(terrain, vehicle, device)
         self.wake_radius = wake_radius
         self.static = static
-        self.arrays = BatchArrays.allocate(shape, device)
+        self.arrays = BatchArrays.allocate(
+            shape, device, contact_slots=SLICE_CONTACTS * int(sim.contact_slices)
+        )
         gains = gains if gains is not None else TrackingGains()
         self.params = StepParams(
             control=control_params(
@@ -112,6 +120,20 @@ class RolloutBatch:
             vehicle=body_params(vehicle, sim, roll_locked=roll_locked),
         )
         self.cmds = (self._record_step(0), self._record_step(1))
+        # Kinetic damping on the particle buffer each step wrote (1 - the one it read).
+        a = self.arrays
+        self.relax_cmds = tuple(
+            launch_kinetic_damping(
+                self.static,
+                a.status,
+                a.particles,
+                a.bodies,
+                a.controller,
+                cur=1 - cur,
+                record_cmd=True,
+            )
+            for cur in (0, 1)
+        )
         self.rollout_count = 0
         self.steps = 0
 
@@ -120,11 +142,11 @@ class RolloutBatch:
         a, st, params = self.arrays, self.static, self.params
         return StepLaunches(
             control=launch_control(
-                params.control, a.program, a.bodies, a.wheels, a.controller, a.status,
+                params.control, st.body_mass, a.program, a.bodies, a.wheels, a.controller, a.status,
                 a.metrics, a.frames, record_cmd=True,
             ),
             contact=launch_contact(
-                params.contact, st.particle_mu, a.status, a.bodies, a.particles, a.contacts,
+                params.contact, st, a.status, a.bodies, a.particles, a.contacts,
                 a.wheels, cur=cur, record_cmd=True,
             ),
             terrain=launch_terrain(
@@ -142,7 +164,8 @@ class RolloutBatch:
 
     def load(self, specs: list[RolloutSpec]) -> None:
         """Write the rollouts' initial states, corridors and programs to the device."""
-        write_batch(self.arrays, pack_specs(specs, self.terrain, self.shape))
+        slots = self.arrays.contacts.contact_state.shape[2]
+        write_batch(self.arrays, pack_specs(specs, self.terrain, self.shape, slots))
         self.rollout_count = len(specs)
 
     def run(self, max_steps: int, check_every: int = 50) -> int:
@@ -159,6 +182,21 @@ class RolloutBatch:
             wp.synchronize_device(self.device)
             if not active.numpy()[: self.rollout_count].any():
                 break
+        self.steps = steps
+        return steps
+
+    def relax(self, steps: int) -> int:
+        """Step the loaded rollouts ``steps`` times (rounded up to even, so the particle
+        state ends in buffer 0) with kinetic damping after every step: a quasi-static
+        relaxation to the static equilibrium (``kernels.bodies.kinetic_damping``).
+        Returns the steps taken."""
+        steps = steps + (steps & 1)
+        self.arrays.controller.ke_prev.zero_()
+        for k in range(steps):
+            for cmd in self.cmds[k & 1]:
+                cmd.launch()
+            self.relax_cmds[k & 1].launch()
+        wp.synchronize_device(self.device)
         self.steps = steps
         return steps
 

@@ -152,6 +152,19 @@ class Simulator:
             observer(rb, time.perf_counter() - start)
         return rb.results()
 
+    def relax(self, specs: list[RolloutSpec], steps: int) -> list[RolloutResult]:
+        """Quasi-static relaxation of each spec's state with its program (brakes on, for
+        a rest state) for ``steps`` steps, rounded up to even, with kinetic damping after
+        every step (``RolloutBatch.relax``). One batch on this thread; results in the
+        order of ``specs``, their end states the relaxed states."""
+        specs = list(specs)
+        if not specs:
+            return []
+        rb = self._batch(0, specs)
+        rb.load(specs)
+        rb.relax(steps)
+        return rb.results()
+
     def run(
         self, specs: list[RolloutSpec], *, batch_size: int | None = None
     ) -> list[RolloutResult]:

@@ -33,8 +33,9 @@ __all__ = [
 
 END_STATE_SOIL_RADIUS = 0.8
 """Soil carried into a rollout's end state [m]: the corridor particles within this
-horizontal distance of a wheel centre that left their rest position or are in contact.
-The next edge starts from that soil; farther particles are back at rest for it."""
+horizontal distance of a wheel centre that left their rest position (the friction
+anchors of the wheels' contacts are carried whole). The next edge starts from that soil;
+farther particles are back at rest for it."""
 
 WAKE_MARGIN = 0.2
 """Margin [m] of the sleeping radius over the wheel reach (see :func:`wake_radius`)."""
@@ -56,8 +57,12 @@ class RolloutSpec:
         segments: for "track", a list of (start pose (x, y, θ), κ [1/m], length [m],
             direction ±1).
         settle: time held with brakes before the program starts [s].
-        tilt_limit_deg: roll or pitch beyond which the rollout fails as a tip-over.
+        tilt_limit_deg: roll or pitch beyond which the rollout fails with "tilt_limit"
+            (the planner's margin). "tipover" is reported only when the rover really
+            tips (past its static tip angles, or statically unstable; kernels.control).
         check_contact: fail with contact_lost when fewer than four wheels touch.
+        check_tip: fail with tipover when the rover really tips (default; off only to
+            watch a tip-over happen in tests).
     """
 
     state: VehicleState
@@ -70,6 +75,7 @@ class RolloutSpec:
     settle: float = 0.0
     tilt_limit_deg: float = 80.0
     check_contact: bool = False
+    check_tip: bool = True
 
 
 @dataclass
@@ -130,8 +136,8 @@ class RolloutResult:
     """How one rollout went.
 
     Attributes:
-        outcome: ``Outcome`` label: "ok", "slip", "tipover", "contact_lost", "diverged"
-            or "timeout".
+        outcome: ``Outcome`` label: "ok", "slip", "tipover", "tilt_limit",
+            "contact_lost", "diverged" or "timeout".
         duration: simulated time from the program's start to the end [s] (the settle
             time before it is not counted).
         max_deviation: largest distance from the nominal segments [m] (TRACK only).

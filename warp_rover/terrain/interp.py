@@ -3,7 +3,9 @@
 This is the one interpolant of warp_rover's height model: ``HeightField.height_at``, the
 DEM resampler and the Warp function ``kernels.heightfield.height_normal`` all evaluate it,
 so placement, physics rest positions and export never disagree. At grid nodes it returns
-the node values exactly; its gradient there is the central difference.
+the node values exactly; its gradient there is the central difference. The contact
+surface adds the particles' height changes with cubic B-spline weights
+(:func:`bspline_weights`, the numpy twin of ``kernels.contact``'s).
 
 Grid convention: ``grid[j, i]`` is the sample at grid coordinates ``(gx, gy) = (i, j)``.
 Outside the grid the edge values are repeated (clamped indices).
@@ -13,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bicubic", "catmull_rom_weights"]
+__all__ = ["bicubic", "bspline_weights", "catmull_rom_weights"]
 
 
 def catmull_rom_weights(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,6 +47,19 @@ def catmull_rom_weights(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         axis=-1,
     )
     return w, dw
+
+
+def bspline_weights(t) -> np.ndarray:
+    """Uniform cubic B-spline weights of the four taps at offsets -1, 0, 1, 2 for fraction
+    ``t`` in [0, 1), shape ``t.shape + (4,)``: the interpolant of the particles' height
+    changes in the contact surface (``kernels.contact``), and the weights with which a
+    contact's reaction is spread to the nodes. Non-negative, summing to 1."""
+    t = np.asarray(t, dtype=np.float64)
+    u = 1.0 - t
+    return np.stack(
+        [u**3 / 6, (3 * t**3 - 6 * t**2 + 4) / 6, (-3 * t**3 + 3 * t**2 + 3 * t + 1) / 6,
+         t**3 / 6], axis=-1,
+    )  # fmt: skip
 
 
 def bicubic(

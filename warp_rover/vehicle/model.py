@@ -6,7 +6,10 @@ axle line lies ``chassis_height`` below the chassis centre.
 
 Suspension: the two point pairs of each axle pivot are soft along the chassis z axis
 (``suspension_stiffness`` per point, ``suspension_travel`` each way, preloaded so the
-chassis sits at zero deflection at rest), stiff in the other directions.
+chassis sits at zero deflection at rest), stiff in the other directions. With
+``bogie`` (the default) the middle and rear axles hang from a balance beam: their pivots
+carry equal forces, set by the beam pivot's deflection, and their height difference is
+free up to ``bogie_travel`` each way (``kernels.bodies``).
 
 Connector gains and the time step: each rotoid joint is two point pairs ``pair_spacing``
 apart on its axis, tied by spring–dampers of stiffness k = ``joint_stiffness`` and damping
@@ -31,10 +34,15 @@ from ..params import VehicleParams
 
 __all__ = [
     "BODY_NAMES",
+    "GRAVITY",
     "WHEEL_NAMES",
     "VehicleModel",
     "build_vehicle",
 ]
+
+GRAVITY = 9.81
+"""Gravitational acceleration [m/s²], along -z (the simulator, placement and rest state
+use this one value)."""
 
 BODY_NAMES = (
     "chassis",
@@ -119,6 +127,14 @@ class VehicleModel:
         h = self.params.wheel_radius + self.com_height_above_axles()
         return math.degrees(math.atan2(0.5 * (self.params.track + self.params.wheel_width), h))
 
+    def static_pitch_tip_angle_deg(self) -> float:
+        """Slope angle along the heading at which the rover tips over statically on rigid
+        ground: it pivots on the contact line of its downhill (end) axle, half the
+        wheelbase from the centre of mass, which sits h = wheel radius + CoM height above
+        the axles over the ground (CoM assumed over the middle axle)."""
+        h = self.params.wheel_radius + self.com_height_above_axles()
+        return math.degrees(math.atan2(self.params.axle_spacing, h))
+
 
 def _box_inertia(m, sx, sy, sz):
     return m / 12.0 * np.array([sy * sy + sz * sz, sx * sx + sz * sz, sx * sx + sy * sy])
@@ -146,7 +162,10 @@ def build_vehicle(params: VehicleParams) -> VehicleModel:
         offset += [np.array([x, half, -h]), np.array([x, -half, -h])]
     offset = np.array(offset)
 
-    pair = min(0.2, 0.5 * p.chassis_size[0])  # roll joints: pairs 0.2 m apart along x
+    # Roll joints: point pairs 0.6 m apart along x, so a braked axle barely pitches under
+    # its brake torque (axle pitch stiffness 7.2e4 N·m/rad, against 8e3 at the 0.2 m of a
+    # first sizing).
+    pair = min(0.6, 0.5 * p.chassis_size[0])
     wheel_pair = p.wheel_width  # wheel joints: pairs one wheel width apart along y
     ca, cb, pa, pb = [], [], [], []
     for k in range(3):  # chassis (a) – axle (b), rotoid about the chassis x axis
