@@ -228,11 +228,12 @@ def vehicle_step(
         body_f_out[b, FIRST_WHEEL + w] = body_f_out[b, FIRST_WHEEL + w] + wheel_f[b, w]
         body_t_out[b, FIRST_WHEEL + w] = body_t_out[b, FIRST_WHEEL + w] + wheel_t[b, w]
     # Common-mode deflection (and rate) of each axle pivot along the chassis z axis: the
-    # mean over its two point pairs (connectors 2k, 2k+1 belong to axle k).
+    # mean over its two point pairs (connectors 2k, 2k+1 belong to axle k; a model without
+    # connectors, as free bodies in a test, has none).
     zc = wp.quat_rotate(body_quat[b, CHASSIS], wp.vec3(0.0, 0.0, 1.0))
     dz_axle = wp.vec3(0.0)
     vz_axle = wp.vec3(0.0)
-    for c in range(2 * AXLE_COUNT):
+    for c in range(wp.min(2 * AXLE_COUNT, connector_a.shape[0])):
         k = c / 2
         ib = connector_b[c]
         ram = wp.quat_rotate(body_quat[b, CHASSIS], connector_pa[c])

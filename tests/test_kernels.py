@@ -1,15 +1,19 @@
 """Kernels alone, driven through their launch functions (``warp_rover.sim.launches``):
-the wheel–terrain contact automaton with one wheel and one particle, and the Newton–Euler
-integration of free rigid bodies.
+the wheel–ground contact with one wheel on a flat patch of the envelope surface, and the
+Newton–Euler integration of free rigid bodies.
 
-Contact set-up: wheel 0 (radius 0.25 m, width 0.2 m, axle along y) stands 5 mm deep on
-one particle (shell radius 2 cm, μ = 0.5) with the default contact law of
-``SimulationParams``; the other five wheels are far off the map. Nothing is integrated,
-so the normal force F_n = k_n · 5 mm stays the same, and a tangential wheel velocity
-v_t is imposed directly: the GRIP anchor then stretches by v_t·dt per step.
+Contact set-up: a flat 4 × 4 m grid (spacing 0.1 m, μ = 0.5), its 8 × 8 nodes around the
+wheel in the corridor at rest. Wheel 0 (radius 0.25 m, width 0.2 m, axle along y) stands
+5 mm deep off the nodes, with the default contact law of ``SimulationParams``: three
+slices, each a bottom contact with a third of the wheel's gains. The other five wheels
+are far above the map. Nothing is integrated, so the normal force F_n = k_n · 5 mm stays
+the same, and a tangential wheel velocity v_t is imposed directly: each friction anchor
+then stretches by v_t·dt per step.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -19,21 +23,30 @@ from scipy.spatial.transform import Rotation
 
 from warp_rover.kernels.bodies import BodyParams
 from warp_rover.kernels.contact import ContactParams
-from warp_rover.kernels.types import BODY_COUNT, FIRST_WHEEL, WHEEL_COUNT, ContactState, WheelMode
+from warp_rover.kernels.types import (
+    BODY_COUNT,
+    FIRST_WHEEL,
+    SLICE_CONTACTS,
+    WHEEL_COUNT,
+    ContactState,
+    WheelMode,
+)
 from warp_rover.params import SimulationParams
 from warp_rover.sim.arrays import BatchArrays, BatchShape, StaticArrays, zeros
-from warp_rover.sim.launches import launch_contact, launch_vehicle
+from warp_rover.sim.launches import launch_contact, launch_sample_surface, launch_vehicle
 from warp_rover.vehicle.quat import quat_rotate
 
 DEVICE = "cpu"
 SIM = SimulationParams()
+SLICES = SIM.contact_slices
+SLOTS = SLICE_CONTACTS * SLICES
 MU = 0.5
 NX = NY = 40
 SPACING = 0.1
-CELL = (20, 20)  # grid cell (i, j) of the particle
-PARTICLE = np.array([CELL[0] * SPACING, CELL[1] * SPACING, 0.0])
+WINDOW = (16, 16)  # corner node (i, j) of the 8 x 8 corridor nodes around the wheel
+CORRIDOR = 8
+WHEEL_XY = np.array([2.03, 2.0])  # 3 cm off the node row: the B-spline weights mix taps
 WHEEL_RADIUS = 0.25
-SPHERE_RADIUS = 0.02
 PENETRATION = 0.005
 
 
@@ -41,58 +54,95 @@ PENETRATION = 0.005
 
 
 def _contact_params() -> ContactParams:
+    """The simulator's settings: the wheel's gains shared by its slices."""
     params = ContactParams()
-    params.grid_nx, params.grid_ny, params.spacing = NX, NY, SPACING
-    params.sphere_radius = SPHERE_RADIUS
+    params.spacing = SPACING
     params.wheel_radius = WHEEL_RADIUS
     params.wheel_half_width = 0.1
-    params.contact_ke, params.contact_kd = SIM.contact_stiffness, SIM.contact_damping
-    params.tangent_ke, params.tangent_kd = SIM.tangential_stiffness, SIM.tangential_damping
-    params.grip_length, params.regrip_speed = SIM.grip_length, SIM.regrip_speed
+    params.slices = SLICES
+    params.contact_ke = SIM.contact_stiffness / SLICES
+    params.contact_kd = SIM.contact_damping / SLICES
+    params.tangent_ke = SIM.tangential_stiffness / SLICES
+    params.tangent_kd = SIM.tangential_damping / SLICES
+    params.grip_length = SIM.grip_length
     params.dt = SIM.dt
     return params
 
 
-class OneWheelOneParticle:
-    """Wheel 0 on one particle; ``step`` runs ``wheel_contact`` once."""
+def _flat_static() -> StaticArrays:
+    """A flat grid at z = 0: rest heights, surface gradients (0, 0, 1), rest positions,
+    μ everywhere; no bodies or connectors."""
+    i, j = np.meshgrid(np.arange(NX), np.arange(NY))
+    rest = np.stack([i * SPACING, j * SPACING, np.zeros_like(i, float)], -1).reshape(-1, 3)
+    f32 = np.float32
+    return StaticArrays(
+        heights=wp.array(np.zeros((NY, NX), f32), dtype=float, device=DEVICE),
+        node_g=wp.array(np.tile(f32([0, 0, 1]), (NX * NY, 1)), dtype=wp.vec3, device=DEVICE),
+        rest_q=wp.array(rest.astype(f32), dtype=wp.vec3, device=DEVICE),
+        particle_mu=wp.array(np.full(NX * NY, MU, f32), dtype=float, device=DEVICE),
+        body_mass=zeros(BODY_COUNT, float, DEVICE),
+        body_inertia=zeros(BODY_COUNT, wp.vec3, DEVICE),
+        connector_a=zeros(0, wp.int32, DEVICE),
+        connector_b=zeros(0, wp.int32, DEVICE),
+        connector_pa=zeros(0, wp.vec3, DEVICE),
+        connector_pb=zeros(0, wp.vec3, DEVICE),
+    )
+
+
+class OneWheelOnFlatPatch:
+    """Wheel 0 standing 5 mm deep on the flat patch; ``step`` runs ``wheel_contact`` once.
+    ``state`` and ``delta`` preset the bottom slot of every slice."""
 
     def __init__(self, state: ContactState, delta, wheel_velocity=(0.0, 0.0, 0.0)):
         self.params = _contact_params()
-        self.mu = wp.array(np.full(NX * NY, MU, np.float32), dtype=float, device=DEVICE)
-        a = BatchArrays.allocate(BatchShape(1, 1, (1, 1), 1, 1), DEVICE)
+        self.static = _flat_static()
+        n = CORRIDOR * CORRIDOR
+        a = BatchArrays.allocate(
+            BatchShape(1, n, (CORRIDOR, CORRIDOR), 1, 1), DEVICE, contact_slots=SLOTS
+        )
         self.arrays = a
         a.status.rollout_active.fill_(1)
-        a.contacts.window_origin.assign(np.array([CELL], np.int32))
-        a.contacts.window_slot.zero_()  # the one window cell holds slot 0
-        a.particles.particle_gid.fill_(CELL[1] * NX + CELL[0])
-        a.particles.particle_q[0].assign(PARTICLE[None, None].astype(np.float32))
-        body_x = np.full((1, BODY_COUNT, 3), 100.0)  # off the map: no candidate cells
-        height = WHEEL_RADIUS + SPHERE_RADIUS - PENETRATION
-        body_x[0, FIRST_WHEEL] = PARTICLE + np.array([0.0, 0.0, height])
+        a.contacts.window_origin.assign(np.array([WINDOW], np.int32))
+        a.contacts.window_slot.assign(np.arange(n, dtype=np.int32).reshape(1, CORRIDOR, CORRIDOR))
+        lj, li = np.divmod(np.arange(n), CORRIDOR)
+        gid = (WINDOW[1] + lj) * NX + WINDOW[0] + li
+        a.particles.particle_gid.assign(gid[None].astype(np.int32))
+        a.particles.particle_count.fill_(n)
+        a.particles.particle_q[0].assign(self.static.rest_q.numpy()[gid][None])
+        body_x = np.full((1, BODY_COUNT, 3), 100.0)  # far above the map: no contact
+        body_x[0, FIRST_WHEEL] = (*WHEEL_XY, WHEEL_RADIUS - PENETRATION)
         a.bodies.body_x.assign(body_x.astype(np.float32))
         a.bodies.body_quat.assign(np.tile(np.float32([0, 0, 0, 1]), (1, BODY_COUNT, 1)))
+        self.set_velocity(wheel_velocity)
+        cs = np.full((1, WHEEL_COUNT, SLOTS), ContactState.NONE, np.int32)
+        cd = np.zeros((1, WHEEL_COUNT, SLOTS, 3), np.float32)
+        cs[0, 0, :SLICES] = state
+        cd[0, 0, :SLICES] = delta
+        a.contacts.contact_state.assign(cs)
+        a.contacts.contact_delta.assign(cd)
+
+    def set_velocity(self, wheel_velocity) -> None:
         body_v = np.zeros((1, BODY_COUNT, 3), np.float32)
         body_v[0, FIRST_WHEEL] = wheel_velocity
-        a.bodies.body_v.assign(body_v)
-        a.contacts.contact_state.fill_(int(state))
-        a.contacts.contact_delta.assign(np.asarray(delta, np.float32)[None, None])
-        a.contacts.contact_owner.fill_(0 if state != ContactState.NONE else -1)
+        self.arrays.bodies.body_v.assign(body_v)
 
     def step(self):
         a = self.arrays
         a.particles.particle_f.zero_()  # as the terrain step leaves it
         launch_contact(
-            self.params, self.mu, a.status, a.bodies, a.particles, a.contacts, a.wheels, cur=0
+            self.params, self.static, a.status, a.bodies, a.particles, a.contacts, a.wheels, cur=0
         )
         return self
 
     @property
-    def state(self) -> int:
-        return int(self.arrays.contacts.contact_state.numpy()[0, 0])
+    def states(self) -> np.ndarray:
+        """States of wheel 0's slots, (SLOTS,)."""
+        return self.arrays.contacts.contact_state.numpy()[0, 0]
 
     @property
     def delta(self) -> np.ndarray:
-        return self.arrays.contacts.contact_delta.numpy()[0, 0].astype(np.float64)
+        """Anchors of wheel 0's bottom slots [m], (SLICES, 3)."""
+        return self.arrays.contacts.contact_delta.numpy()[0, 0, :SLICES].astype(np.float64)
 
     @property
     def force(self) -> np.ndarray:
@@ -103,101 +153,152 @@ class OneWheelOneParticle:
     def normal_force(self) -> float:
         return float(self.arrays.wheels.wheel_load.numpy()[0, 0])
 
+    @property
+    def wheel_state(self) -> int:
+        return int(self.arrays.wheels.wheel_state.numpy()[0, 0])
+
 
 @pytest.fixture(scope="module")
 def normal_force() -> float:
-    """F_n [N] of the set-up, as the kernel computes it (k_n · 5 mm = 1000 N)."""
-    f_n = OneWheelOneParticle(ContactState.NONE, (0.0, 0.0, 0.0)).step().normal_force
-    assert f_n == pytest.approx(SIM.contact_stiffness * PENETRATION, rel=1e-4)
-    return f_n
+    """F_n [N] of one slice, as the kernel computes it (k_n · 5 mm / 3 = 333 N): the three
+    slices carry k_n · 5 mm = 1000 N together."""
+    c = OneWheelOnFlatPatch(ContactState.NONE, (0.0, 0.0, 0.0)).step()
+    assert c.normal_force == pytest.approx(SIM.contact_stiffness * PENETRATION, rel=1e-4)
+    return c.normal_force / SLICES
 
 
 def _grip_stiffness(f_n: float) -> float:
-    return max(SIM.tangential_stiffness, f_n / SIM.grip_length)
+    """k_t of one slice [N/m] under its normal force ``f_n`` [N]."""
+    return max(SIM.tangential_stiffness / SLICES, f_n / SIM.grip_length)
 
 
 @pytest.mark.parametrize("load", [0.999, 1.001])
 def test_grip_holds_below_the_friction_limit_and_slides_above(normal_force, load):
-    """A GRIP contact at rest whose anchor carries a tangential force ``load`` x μ·F_n:
-    at 0.999 it stays in GRIP, the anchor does not move (no slip growth: the same
-    displacement to float32 precision) and F_t = -k_t·δ; at 1.001 it switches to SLIDE
-    with |F_t| = μ·F_n (relative 1e-5) against the anchor, which slips back to the
-    friction limit (δ = -F_t / k_t). The reaction on the particle is -F."""
+    """Every slice's anchor at rest carries a tangential force ``load`` × μ·F_n: at 0.999
+    the contacts stay in GRIP, the anchors do not move (the same displacement to float32
+    precision, 1e-6 relative) and F_t = −k_t·δ per slice (1e-5); at 1.001 they switch to
+    SLIDE with |F_t| = μ·F_n (1e-5 relative) against the anchor, which is projected back
+    onto the friction circle (δ = −F_t / k_t). The reactions on the 4 × 4 nodes of every
+    contact add up to −F (1e-5 of F_n): action = reaction."""
     k_t = _grip_stiffness(normal_force)
     delta = np.array([load * MU * normal_force / k_t, 0.0, 0.0])
-    c = OneWheelOneParticle(ContactState.GRIP, delta).step()
+    c = OneWheelOnFlatPatch(ContactState.GRIP, delta).step()
     f_t = c.force[:2]
-    assert c.force[2] == pytest.approx(normal_force, rel=1e-6)
+    total_n = SLICES * normal_force
+    assert c.force[2] == pytest.approx(total_n, rel=1e-6)
     if load < 1.0:
-        assert c.state == ContactState.GRIP
-        np.testing.assert_allclose(c.delta, delta, rtol=1e-6)
-        np.testing.assert_allclose(f_t, -k_t * delta[:2], rtol=1e-5)
-        assert np.linalg.norm(f_t) < MU * normal_force
+        assert np.all(c.states[:SLICES] == ContactState.GRIP)
+        np.testing.assert_allclose(c.delta, np.tile(delta, (SLICES, 1)), rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(f_t, -SLICES * k_t * delta[:2], rtol=1e-5, atol=1e-6)
+        assert np.linalg.norm(f_t) < MU * total_n
     else:
-        assert c.state == ContactState.SLIDE
-        assert np.linalg.norm(f_t) == pytest.approx(MU * normal_force, rel=1e-5)
+        assert np.all(c.states[:SLICES] == ContactState.SLIDE)
+        assert c.wheel_state == ContactState.SLIDE
+        assert np.linalg.norm(f_t) == pytest.approx(MU * total_n, rel=1e-5)
         assert f_t[0] < 0.0 and f_t[1] == 0.0
-        np.testing.assert_allclose(c.delta[:2], -f_t / k_t, rtol=1e-5)
-    particle_f = c.arrays.particles.particle_f.numpy()[0, 0]
-    np.testing.assert_allclose(particle_f, -c.force, rtol=1e-6)
+        np.testing.assert_allclose(c.delta[:, 0], -f_t[0] / SLICES / k_t, rtol=1e-5)
+    assert np.all(c.states[SLICES:] == ContactState.NONE)  # no second contact on a plane
+    reaction = c.arrays.particles.particle_f.numpy()[0].astype(np.float64).sum(axis=0)
+    np.testing.assert_allclose(reaction, -c.force, atol=1e-5 * total_n)
 
 
 def test_grip_stretches_without_slip_then_slides_at_mu_fn(normal_force):
-    """Under an imposed tangential velocity v_t = 0.02 m/s (above the regrip speed) the
-    GRIP anchor stretches by exactly v_t·dt per step (no slip: within 1e-4 relative of
-    k·v_t·dt after k steps) and F_t = -(k_t·δ + c_t·v_t), until the first step at which
-    that would exceed μ·F_n: there the contact switches to SLIDE, and from then on
-    |F_t| = μ·F_n (relative 1e-5), opposing v_t."""
+    """Under an imposed tangential velocity v_t = 0.02 m/s from NONE, each anchor
+    stretches by exactly v_t·dt per step (within 1e-4 relative of k·v_t·dt after k
+    steps) and F_t = −(k_t·δ + c_t·v_t) per slice, in GRIP, until the first step at which
+    k_t·δ would exceed μ·F_n (k > μ·grip_length / (v_t·dt), step 34): there every contact
+    switches to SLIDE, and from then on |F_t| = μ·F_n (1e-5 relative), opposing v_t, for
+    20 steps more."""
     v_t = 0.02
     k_t = _grip_stiffness(normal_force)
-    c = OneWheelOneParticle(ContactState.NONE, (0.0, 0.0, 0.0), wheel_velocity=(v_t, 0, 0))
+    c_t = SIM.tangential_damping / SLICES
+    c = OneWheelOnFlatPatch(ContactState.NONE, (0.0, 0.0, 0.0), wheel_velocity=(v_t, 0, 0))
     limit = MU * normal_force
-    # Steps until the spring and damper reach the limit: k_t·k·v_t·dt + c_t·v_t > μ·F_n.
-    switch = int(np.floor((limit - SIM.tangential_damping * v_t) / (k_t * v_t * SIM.dt))) + 1
-    for k in range(1, switch + 5):
+    switch = math.floor(limit / (k_t * v_t * SIM.dt)) + 1
+    assert switch == 34
+    for k in range(1, switch + 20):
         c.step()
-        f_t = c.force[0]
+        f_t = c.force[0] / SLICES
         if k < switch:
-            assert c.state == ContactState.GRIP, k
-            assert c.delta[0] == pytest.approx(k * v_t * SIM.dt, rel=1e-4), k
-            expected = -(k_t * k * v_t * SIM.dt + SIM.tangential_damping * v_t)
-            assert f_t == pytest.approx(expected, rel=1e-4), k
+            assert np.all(c.states[:SLICES] == ContactState.GRIP), k
+            np.testing.assert_allclose(c.delta[:, 0], k * v_t * SIM.dt, rtol=1e-4)
+            assert f_t == pytest.approx(-(k_t * k * v_t * SIM.dt + c_t * v_t), rel=1e-4), k
         else:
-            assert c.state == ContactState.SLIDE, k
+            assert np.all(c.states[:SLICES] == ContactState.SLIDE), k
             assert f_t == pytest.approx(-limit, rel=1e-5), k
 
 
-def test_slide_regrips_below_regrip_speed(normal_force):
-    """SLIDE with the anchor at half the friction limit (the load rose since it slid):
-    at a sliding speed of half ``regrip_speed`` it regrips, and GRIP's spring-damper
-    F_t = -k_t·(δ + v_t·dt) - c_t·v_t (relative 1e-5) holds it; at twice the regrip speed
-    in the same direction it keeps sliding at |F_t| = μ·F_n."""
+def test_slide_returns_to_grip_when_the_slip_reverses(normal_force):
+    """Sliding along +x (anchors on the friction circle), the slip velocity turns to
+    −0.02 m/s: at the very next step every contact is back in GRIP with no threshold,
+    the anchor shrinks by v_t·dt and F_t = −k_t·δ − c_t·v_t per slice (1e-5 relative), now
+    below μ·F_n, and it stays in GRIP while the anchor unloads (30 steps)."""
     k_t = _grip_stiffness(normal_force)
-    delta = np.array([0.5 * MU * normal_force / k_t, 0.0, 0.0])
-    slow = 0.5 * SIM.regrip_speed
-    c = OneWheelOneParticle(ContactState.SLIDE, delta, wheel_velocity=(slow, 0, 0)).step()
-    assert c.state == ContactState.GRIP
-    expected = -k_t * (delta[0] + slow * SIM.dt) - SIM.tangential_damping * slow
-    assert c.force[0] == pytest.approx(expected, rel=1e-5)
-    fast = 2.0 * SIM.regrip_speed
-    c = OneWheelOneParticle(ContactState.SLIDE, delta, wheel_velocity=(fast, 0, 0)).step()
-    assert c.state == ContactState.SLIDE
-    assert c.force[0] == pytest.approx(-MU * normal_force, rel=1e-5)
+    c_t = SIM.tangential_damping / SLICES
+    delta = np.array([MU * normal_force / k_t, 0.0, 0.0])
+    v_t = -0.02
+    c = OneWheelOnFlatPatch(ContactState.SLIDE, delta, wheel_velocity=(v_t, 0, 0))
+    for k in range(1, 31):
+        c.step()
+        assert np.all(c.states[:SLICES] == ContactState.GRIP), k
+        anchor = delta[0] + k * v_t * SIM.dt
+        np.testing.assert_allclose(c.delta[:, 0], anchor, rtol=1e-4)
+        f_t = c.force[0] / SLICES
+        if k == 1:
+            assert f_t == pytest.approx(-k_t * anchor - c_t * v_t, rel=1e-5)
+        assert abs(f_t) < MU * normal_force
 
 
-def test_slide_regrips_when_the_sliding_velocity_reverses(normal_force):
-    """SLIDE with the anchor at the friction limit (it slid along +x) and a sliding
-    velocity that turned to -x at twice the regrip speed: the slide passed through zero
-    within the step, so the contact regrips with the anchor carrying the friction force,
-    F_t = -k_t·(δ + v_t·dt) - c_t·v_t (relative 1e-5), now below μ·F_n."""
+def test_no_chatter_when_the_slip_direction_flickers(normal_force):
+    """Sliding along +x at 0.02 m/s with a lateral slip of ±0.004 m/s that flips sign
+    every step (the Nyquist-rate wobble that made the old law chatter): for 200 steps
+    every contact stays in SLIDE (no state flip), |F_t| = μ·F_n (1e-5 relative) at every
+    step, and the friction stays within 1° of the slide line: the anchor low-passes the
+    slip direction (a friction along the instantaneous velocity would swing ±11° every
+    step)."""
     k_t = _grip_stiffness(normal_force)
     delta = np.array([MU * normal_force / k_t, 0.0, 0.0])
-    v_t = -2.0 * SIM.regrip_speed
-    c = OneWheelOneParticle(ContactState.SLIDE, delta, wheel_velocity=(v_t, 0, 0)).step()
-    assert c.state == ContactState.GRIP
-    expected = -k_t * (delta[0] + v_t * SIM.dt) - SIM.tangential_damping * v_t
-    assert c.force[0] == pytest.approx(expected, rel=1e-5)
-    assert abs(c.force[0]) < MU * normal_force
+    c = OneWheelOnFlatPatch(ContactState.SLIDE, delta)
+    limit = SLICES * MU * normal_force
+    worst = 0.0
+    for k in range(200):
+        c.set_velocity((0.02, 0.004 if k % 2 == 0 else -0.004, 0.0))
+        c.step()
+        assert np.all(c.states[:SLICES] == ContactState.SLIDE), k
+        f_t = c.force[:2]
+        assert np.linalg.norm(f_t) == pytest.approx(limit, rel=1e-5), k
+        worst = max(worst, math.degrees(abs(math.atan2(f_t[1], -f_t[0]))))
+    assert worst < 1.0, worst
+
+
+def test_surface_at_rest_is_the_heightfield_and_follows_the_particles():
+    """``sample_surface`` on the flat patch: at rest the surface is z = 0 with normal
+    (0, 0, 1) everywhere (1e-7 m); a corridor particle pushed down by 1 cm lowers the
+    surface above its node by w(0)² · 1 cm = (2/3)² cm (the cubic B-spline weight of a
+    node at its own position, 1e-6 m), half a spacing away by w(½)·w(0) (23/48 · 2/3), and
+    two spacings away not at all."""
+    c = OneWheelOnFlatPatch(ContactState.NONE, (0.0, 0.0, 0.0))
+    a = c.arrays
+    # On node (20, 20), half a spacing along x, two spacings along x, anywhere.
+    pts = np.array([[2.0, 2.0], [2.05, 2.0], [2.2, 2.0], [1.63, 1.77]], np.float32)
+    xy = wp.array(pts, dtype=wp.vec2, device=DEVICE)
+
+    def sample():
+        out = launch_sample_surface(c.params, c.static, a.particles, a.contacts, xy, rollout=0)
+        return out.numpy().astype(np.float64)
+
+    rest = sample()
+    np.testing.assert_allclose(rest[:, 3], 0.0, atol=1e-7)
+    np.testing.assert_allclose(rest[:, :3], np.tile([0.0, 0.0, 1.0], (len(pts), 1)), atol=1e-7)
+    q = a.particles.particle_q[0].numpy()
+    slot = (20 - WINDOW[1]) * CORRIDOR + (20 - WINDOW[0])  # node (20, 20) at (2.0, 2.0)
+    q[0, slot, 2] -= 0.01
+    a.particles.particle_q[0].assign(q)
+    moved = sample()
+    w0, w_half = 2.0 / 3.0, 23.0 / 48.0
+    assert moved[0, 3] == pytest.approx(-0.01 * w0 * w0, abs=1e-6)
+    assert moved[1, 3] == pytest.approx(-0.01 * w_half * w0, abs=1e-6)
+    assert moved[2, 3] == pytest.approx(0.0, abs=1e-9)
 
 
 # --------------------------------------------------------------------------- bodies
@@ -228,6 +329,8 @@ def _run_free_bodies(gravity: float, dt: float = FREE_DT) -> BatchArrays:
     """``FREE_SECONDS`` of ``vehicle_step`` at ``dt`` on ten unconnected bodies."""
     empty = np.zeros(0, np.int32)
     static = StaticArrays(
+        heights=zeros((2, 2), float, DEVICE),
+        node_g=zeros(4, wp.vec3, DEVICE),
         rest_q=zeros(1, wp.vec3, DEVICE),
         particle_mu=zeros(1, float, DEVICE),
         body_mass=wp.array(np.full(BODY_COUNT, 2.0, np.float32), dtype=float, device=DEVICE),
@@ -237,7 +340,7 @@ def _run_free_bodies(gravity: float, dt: float = FREE_DT) -> BatchArrays:
         connector_pa=zeros(0, wp.vec3, DEVICE),
         connector_pb=zeros(0, wp.vec3, DEVICE),
     )
-    a = BatchArrays.allocate(BatchShape(1, 1, (1, 1), 1, 1), DEVICE)
+    a = BatchArrays.allocate(BatchShape(1, 1, (1, 1), 1, 1), DEVICE, contact_slots=SLOTS)
     a.status.rollout_active.fill_(1)
     a.wheels.wheel_mode.fill_(int(WheelMode.FREE))
     a.bodies.body_x.assign(X0[None].astype(np.float32))
@@ -352,9 +455,10 @@ def test_free_body_rotation_matches_the_reference_orientation():
 
 
 def test_wheel_contact_is_launched_for_every_wheel():
-    """``launch_contact`` covers the six wheels of every rollout: with the particle under
-    wheel 0 only wheel 0 carries a load, the other five report NONE and zero force."""
-    c = OneWheelOneParticle(ContactState.NONE, (0.0, 0.0, 0.0)).step()
+    """``launch_contact`` covers the six wheels of every rollout: with only wheel 0 on
+    the ground, wheel 0 carries a load (GRIP) and the other five report NONE and zero
+    load."""
+    c = OneWheelOnFlatPatch(ContactState.NONE, (0.0, 0.0, 0.0)).step()
     load = c.arrays.wheels.wheel_load.numpy()[0]
     state = c.arrays.wheels.wheel_state.numpy()[0]
     assert load.shape == (WHEEL_COUNT,)

@@ -56,14 +56,15 @@ def test_icy_side_slope_fails_with_slip():
     assert outcomes[0.8].outcome == "ok"
 
 
-def test_side_slope_past_stability_fails_with_tipover():
-    """A side slope steeper than the tip-over margin (35° > max_tilt 30°, μ high enough
-    not to slide) fails with ``tipover``."""
+def test_side_slope_past_the_tilt_limit_fails_with_tilt_limit():
+    """A side slope steeper than the planner's tilt limit (35° > max_tilt 30°, μ high
+    enough not to slide) but far below the static tip angle (57°) fails with
+    ``tilt_limit``, not ``tipover``: the rover still stands."""
     w = plane_world(size=(16.0, 12.0), slope=35.0, direction=90.0, mu=1.5, start=(4.0, 6.0, 0.0))
     st = w.rest_state(w.scene.start)
     r = rollout_edges(w, [_edge(st, 0.0)])[0]
-    assert r.outcome == "tipover"
-    assert math.degrees(r.max_roll) > w.scene.planner.max_tilt_deg
+    assert r.outcome == "tilt_limit"
+    assert w.scene.planner.max_tilt_deg < math.degrees(r.max_roll) < 45.0
 
 
 def test_edge_from_moving_state_continues_smoothly(flat, flat_start):

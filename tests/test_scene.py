@@ -404,6 +404,33 @@ BAD = [
     ("tolerance-0", {"tail": "tolerance = [0.0, 20.0]"}, "goal.tolerance", "> 0"),
     ("soil-density", {"terrain": "[terrain.soil]\ndensity = 0.0"}, "terrain.soil.density", "in ["),
     ("dt", {"tail": "[simulation]\ndt = 0.1"}, "simulation.dt", "in ["),
+    # the contact and bogie parameters of issue 11, and the ones it removed
+    (
+        "slices-0",
+        {"tail": "[simulation]\ncontact_slices = 0"},
+        "simulation.contact_slices",
+        "an integer in",
+    ),
+    (
+        "slices-float",
+        {"tail": "[simulation]\ncontact_slices = 2.5"},
+        "simulation.contact_slices",
+        "an integer",
+    ),
+    ("bogie-travel", {"tail": "[vehicle]\nbogie_travel = -0.1"}, "vehicle.bogie_travel", "in ["),
+    ("bogie-string", {"tail": '[vehicle]\nbogie = "yes"'}, "vehicle.bogie", "true or false"),
+    (
+        "regrip-removed",
+        {"tail": "[simulation]\nregrip_speed = 0.01"},
+        "simulation.regrip_speed",
+        "unknown key",
+    ),
+    (
+        "brake-kp-removed",
+        {"tail": "[vehicle]\nbrake_kp = 4000.0"},
+        "vehicle.brake_kp",
+        "unknown key",
+    ),
     ("slope", {"terrain": "[terrain.plane]\nslope_deg = 80.0"}, "terrain.plane.slope_deg", "in ["),
     ("negative-seed", {"terrain": "seed = -1"}, "terrain.seed", "an integer in"),
     # unknown choices

@@ -70,18 +70,18 @@ def flat_rest(make_world):
 
 def test_rest_loads_sum_to_weight_and_rover_stays_put(flat_rest):
     """At rest on flat ground the six normal loads add up to m·g = 273 kg x 9.81 within
-    2% in every recorded frame, and the chassis drifts less than 1 cm in 5 s (hold mode,
-    from the settled state). Measured: 0.998 to 1.001 m·g, 446 N on each wheel, drift
-    below 0.1 mm."""
+    0.5% in every recorded frame, and the chassis drifts less than 1 mm in 5 s (hold
+    mode, from the settled state). Measured: 0.99998 to 1.00000 m·g, 446.4 N on each
+    wheel, drift below 0.001 mm."""
     world, state, res = flat_rest
     assert world.vehicle.total_mass == pytest.approx(TOTAL_MASS)
     traj = res.trajectory
     assert res.outcome == "ok"
     assert traj.t[-1] == pytest.approx(5.0, abs=0.03)
     total = traj.wheel_load[traj.t > 0.05].sum(axis=1)
-    assert np.all(np.abs(total / WEIGHT - 1.0) < 0.02), (total.min(), total.max())
+    assert np.all(np.abs(total / WEIGHT - 1.0) < 0.005), (total.min(), total.max())
     drift = np.linalg.norm(traj.body_pose[:, 0, :3] - state.body_x[0], axis=1)
-    assert drift.max() < 0.01
+    assert drift.max() < 0.001
 
 
 def test_inertia_tensors_from_shapes(make_world):
@@ -123,8 +123,9 @@ def test_joint_separation_at_rest(flat_rest):
 def test_straight_drive_holds_speed_and_line(make_world):
     """Straight drive on flat ground, μ = 0.8, commanded 1 m/s: from 1 s on the speed is
     within 5% of the command, the chassis drifts sideways less than 5 cm over the first
-    10 m, and every wheel's |slip ratio| stays below 5%. Measured: 0.990 to 1.012 m/s,
-    4 mm sideways, |slip| at most 0.026 (mean 0.004)."""
+    10 m, and every wheel's |slip ratio| stays below 5%. Measured: 0.9998 to 1.0002 m/s,
+    under 0.01 mm sideways, |slip| at most 0.0005 (before the contact on the smooth
+    envelope: 0.990 to 1.012 m/s, 4 mm, 0.026)."""
     world = make_world(size=(14.0, 4.0), start=(1.5, 2.0, 0.0))
     state, res = drive(world, 1.0, 0.0, 11.0)
     traj = res.trajectory
@@ -143,15 +144,15 @@ def test_straight_drive_holds_speed_and_line(make_world):
 def test_skid_turn_follows_commanded_yaw_rate(make_world, v):
     """Skid-steer turn on flat ground, μ = 0.8, commanded ω = 0.3 rad/s (with v = 0.5 m/s
     and on the spot): the yaw-rate loop makes the mean yaw rate over 2 to 5 s match the
-    command within 15% (open-loop skid steering would give about half of it).
-    Measured: 0.284 rad/s (v = 0.5), 0.287 rad/s (v = 0)."""
+    command within 5% (open-loop skid steering would give about half of it).
+    Measured: 0.302 rad/s (v = 0.5), 0.301 rad/s (v = 0)."""
     world = make_world(size=(8.0, 8.0), start=(4.0, 4.0, 0.0))
     _, res = drive(world, v, 0.3, 5.0, margin=0.4)
     traj = res.trajectory
     assert res.outcome == "ok"
     m = (traj.t >= 2.0) & (traj.t <= 5.0)
     rate = np.polyfit(traj.t[m], heading(traj.body_pose)[m], 1)[0]
-    assert rate == pytest.approx(0.3, rel=0.15)
+    assert rate == pytest.approx(0.3, rel=0.05)
 
 
 # --------------------------------------------------------------------------- articulation
@@ -192,9 +193,10 @@ def crossing(make_world, features, x_range, *, roll_locked=False, seconds=12.0):
 def test_articulation_keeps_every_wheel_on_rough_ground(make_world):
     """Crossing a rough patch (8 cm bumps alternating under the left and right tracks),
     the roll joints keep each of the six wheels in contact (GRIP or SLIDE) in at least
-    90% of the recorded frames while any wheel is on a bump. Measured: 0.97 (FL) to 1.0."""
+    95% of the recorded frames while any wheel is on a bump. Measured: 1.0 for all six
+    (before: 0.97 FL to 1.0)."""
     share = crossing(make_world, ALTERNATING_BUMPS, BUMPS_X)
-    assert share.min() >= 0.90, share
+    assert share.min() >= 0.95, share
 
 
 @pytest.mark.parametrize(
@@ -206,30 +208,23 @@ def test_locked_roll_joints_lose_contact(make_world, features, x_range):
     """With the axle roll joints locked the rover is rigid in roll, and on ground that
     differs between the left and right tracks the wheels lose contact markedly more
     often: the mean share of the six drops by at least 0.1, and the least-touching
-    wheel's share drops too. Measured (free → locked), mean / least: bumps 0.99 → 0.71 /
-    0.97 → 0.58; ditch 0.91 → 0.74 / 0.74 → 0.65."""
+    wheel's share drops too. Measured (free → locked), mean / least: bumps 1.00 → 0.81 /
+    1.00 → 0.75; ditch 0.995 → 0.86 / 0.98 → 0.78."""
     free = crossing(make_world, features, x_range)
     locked = crossing(make_world, features, x_range, roll_locked=True)
     assert locked.mean() <= free.mean() - 0.1, (free, locked)
     assert locked.min() < free.min(), (free, locked)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "20 cm step under the left wheels: the least-touching wheel is in contact in 71% "
-        "of the frames (FL..RR 0.79 0.77 0.71 1.00 0.85 1.00). The chassis is rigid in "
-        "pitch and the 6 cm, 2.5e4 N/m suspension cannot level a 10 cm axle-height "
-        "mismatch. A soft suspension (6e3 N/m, 12 cm) keeps all six at 100%, but then a "
-        "braked rover creeps on slopes near the friction limit while it settles, so the "
-        "stiffer one is the default."
-    ),
-)
 def test_articulation_keeps_every_wheel_on_a_20cm_step(make_world):
-    """Climbing a 20 cm step under the left wheels, each wheel is in contact in at least
-    90% of the frames in which some left wheel is on the step edge."""
+    """Climbing a 20 cm step under the left wheels at 0.5 m/s, each wheel is in contact in
+    at least 95% of the frames in which some left wheel is on the step edge. The bogie
+    (middle and rear axles on a balance beam) lets the chassis pitch over the step
+    without unloading a wheel, and each wheel's second contacts (kernels.contact) climb
+    the step face instead of driving into it. Measured: FL..RR 0.97 1.00 0.98 1.00 0.98
+    1.00 (0.71 least before the bogie and the second contacts)."""
     share = crossing(make_world, LEFT_STEP, STEP_X)
-    assert share.min() >= 0.90, share
+    assert share.min() >= 0.95, share
 
 
 # --------------------------------------------------------------------------- energy
@@ -287,14 +282,25 @@ def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
     zc = quat_rotate(q[0], np.array([0.0, 0.0, 1.0]))
     yc = quat_rotate(q[0], np.array([0.0, 1.0, 0.0]))
     preload = v.suspension_preload(G)
+    means = []
     for axle in range(3):
         pair = d[2 * axle : 2 * axle + 2]
         dz = pair @ zc
         mean = dz.mean()
+        means.append(mean)
         lateral = pair - dz[:, None] * zc
         energy += 0.5 * k * float((lateral**2).sum() + ((dz - mean) ** 2).sum())
-        energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
-        energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
+        if axle == 0 or not p.bogie:
+            energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
+            energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
+    if p.bogie:
+        # Middle and rear pivots on the balance beam: a spring on their mean deflection
+        # (four points), their half-difference free up to bogie_travel.
+        d_b, d_diff = 0.5 * (means[1] + means[2]), 0.5 * (means[1] - means[2])
+        energy += 2.0 * p.suspension_stiffness * d_b**2 + 4.0 * preload * d_b
+        energy += 2.0 * k * max(abs(d_b) - p.suspension_travel, 0.0) ** 2
+        energy += 2.0 * k * max(abs(d_diff) - p.bogie_travel, 0.0) ** 2
+    for axle in range(3):
         ya = quat_rotate(q[1 + axle], np.array([0.0, 1.0, 0.0]))
         roll = math.atan2(ya @ zc, ya @ yc)
         energy += 0.5 * p.roll_stiffness * roll**2
@@ -326,9 +332,9 @@ def test_free_drop_never_gains_energy(make_world):
     """Dropped from 0.3 m onto flat terrain with the motors off (mode "free"), the total
     mechanical energy (see mechanical_energy; potential measured from the rover resting
     on the surface, so E0 = m·g·0.3 = 803 J) never rises more than 1% of E0 above E0,
-    sampled every 10 steps over 1.5 s. Measured: E(t) never exceeds E0 (0.9 J below after
-    10 ms, 10 J below after 50 ms as the preloaded suspension extends against its
-    damper), about -5 J at rest."""
+    sampled every 10 steps over 1.5 s. Measured: E(t) never exceeds E0 (2.1 J below after
+    15 ms, 11.6 J below after 75 ms as the preloaded suspension extends against its
+    damper), +1.0 J at rest (the reference is the relaxed rest state)."""
     world = make_world(size=(6.0, 5.0), start=(3.0, 2.5, 0.0))
     pose = world.scene.start
     z_ref = world.rest_state(pose).body_x[:, 2]
