@@ -14,6 +14,10 @@ sections, one module each:
 - :mod:`~warp_rover.bench.targets`: ``TARGETS`` and ``targets(report)``;
 - :mod:`~warp_rover.bench.report`: the plain-text table;
 - :mod:`~warp_rover.bench.machine`: ``machine_info``, the machine and its load.
+
+Not part of ``run_bench``: :mod:`~warp_rover.bench.fidelity`, the strip worlds and
+chatter signals of the physical-fidelity protocols (``tools/fidelity.py``, shared with
+the physics tests).
 """
 
 from __future__ import annotations
