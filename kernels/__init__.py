@@ -8,8 +8,8 @@ compiles about twice as fast.
 Parameters follow one discipline (checked by ``tests/test_kernel_discipline.py``):
 
 - scalar settings come in one ``@wp.struct`` per kernel (``ControlParams``,
-  ``ContactParams``, ``TerrainParams``, ``BodyParams``, ``PlacementParams``,
-  ``RayGrid``), first, under ``# Model:``;
+  ``ContactParams``, ``TerrainParams``, ``ActiveSetParams``, ``BodyParams``,
+  ``PlacementParams``, ``RayGrid``), first, under ``# Model:``;
 - arrays are grouped under comments (``# Model:``, ``# State in:``, ``# In:``,
   ``# State in/out:``, ``# Out:``); an array the kernel writes is suffixed ``_out``,
   unless it is state the kernel reads and updates in place, which sits in an ``in/out``

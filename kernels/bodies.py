@@ -31,6 +31,7 @@ wheels spin at several rad/s while the chassis yaws and rolls, so it is kept.
 
 import warp as wp
 
+from .lanes import vec8
 from .types import (
     AXLE_COUNT,
     BODY_COUNT,
@@ -379,20 +380,23 @@ def kinetic_damping(
     body_inertia: wp.array[wp.vec3],
     # In:
     rollout_active: wp.array[wp.int32],
-    particle_count: wp.array[wp.int32],
     body_quat: wp.array2d[wp.quat],
     # State in/out (one thread owns rollout b):
     body_v: wp.array2d[wp.vec3],
     body_w: wp.array2d[wp.vec3],
-    particle_qd: wp.array2d[wp.vec3],
     ke_prev: wp.array[float],
+    # Out (both particle velocity buffers):
+    particle_qd_0_out: wp.array3d[vec8],
+    particle_qd_1_out: wp.array3d[vec8],
 ):
     """Quasi-static relaxation (dynamic relaxation with kinetic damping), one thread per
     rollout, run after each step: when the bodies' kinetic energy [J] falls below the
     value of the previous step (``ke_prev``: a peak has passed), every body and particle
     velocity of the rollout is set to zero. Each mode then stops at its first
     kinetic-energy peak, so the rover creeps into its static equilibrium without
-    overshoot."""
+    overshoot. Both particle buffers ((B, 3, NB) blocks, ``kernels.terrain``) are
+    cleared: a block outside the terrain's active set is not written by the next steps,
+    and both its buffers must keep holding the same (now still) state."""
     b = wp.tid()
     if rollout_active[b] == 0:
         return
@@ -406,7 +410,9 @@ def kinetic_damping(
         for i in range(BODY_COUNT):
             body_v[b, i] = wp.vec3(0.0)
             body_w[b, i] = wp.vec3(0.0)
-        for p in range(particle_count[b]):
-            particle_qd[b, p] = wp.vec3(0.0)
+        for k in range(particle_qd_0_out.shape[2]):
+            for c in range(3):
+                particle_qd_0_out[b, c, k] = vec8(0.0)
+                particle_qd_1_out[b, c, k] = vec8(0.0)
         ke = 0.0
     ke_prev[b] = ke

@@ -57,7 +57,8 @@ in the tangent plane):
 import warp as wp
 
 from .heightfield import _cr_dw, _cr_w
-from .types import FIRST_WHEEL, ContactState
+from .lanes import vec8
+from .types import FIRST_WHEEL, LANES, ContactState
 
 wp.set_module_options({"enable_backward": False})
 
@@ -81,6 +82,7 @@ class ContactParams:
     grip_length: float  # GRIP displacement at the friction limit per unit μ [m]
     tangent_kd: float  # GRIP damping of one slice [N·s/m]
     dt: float  # time step [s]
+    window: wp.vec2i  # (rows, cells per row) of the batch's particle windows
 
 
 @wp.func
@@ -118,24 +120,43 @@ def _cell(v: float, spacing: float, n: int) -> wp.vec2:
 
 
 @wp.func
-def _slot(
+def _window_cell(
     window_origin: wp.vec2i,
-    window_slot: wp.array3d[wp.int32],
-    b: int,
+    window: wp.vec2i,
     i: int,
     j: int,
     nx: int,
     ny: int,
 ) -> int:
-    """Corridor slot of node (i, j) in rollout b, or -1 (static: outside the corridor or
-    the map)."""
+    """Cell of node (i, j) in a rollout's window (``kernels.terrain``: rows of ``window[1]``
+    cells), or -1 outside the window or the map (static ground). A window cell outside
+    the corridor holds its rest state, so it reads as static ground too."""
     if i < 0 or j < 0 or i >= nx or j >= ny:
         return -1
     li = i - window_origin[0]
     lj = j - window_origin[1]
-    if li < 0 or lj < 0 or lj >= window_slot.shape[1] or li >= window_slot.shape[2]:
+    if li < 0 or lj < 0 or lj >= window[0] or li >= window[1]:
         return -1
-    return window_slot[b, lj, li]
+    return lj * window[1] + li
+
+
+@wp.func
+def _cell_vec3(a: wp.array3d[vec8], b: int, cell: int) -> wp.vec3:
+    """The (x, y, z) of window cell ``cell`` of rollout b in a (B, 3, NB) block array."""
+    k = 1 + cell / LANES
+    lane = cell - (k - 1) * LANES
+    return wp.vec3(a[b, 0, k][lane], a[b, 1, k][lane], a[b, 2, k][lane])
+
+
+@wp.func
+def _cell_add(a_out: wp.array3d[vec8], b: int, cell: int, v: wp.vec3):
+    """Adds ``v`` to window cell ``cell`` of rollout b (atomically: the wheels of a
+    rollout run on different threads)."""
+    k = 1 + cell / LANES
+    lane = cell - (k - 1) * LANES
+    a_out[b, 0, k][lane] += v[0]
+    a_out[b, 1, k][lane] += v[1]
+    a_out[b, 2, k][lane] += v[2]
 
 
 @wp.func
@@ -154,10 +175,10 @@ def _surface(
     heights: wp.array2d[float],
     node_g: wp.array[wp.vec3],
     rest_q: wp.array[wp.vec3],
-    particle_q: wp.array2d[wp.vec3],
-    particle_qd: wp.array2d[wp.vec3],
+    particle_q: wp.array3d[vec8],
+    particle_qd: wp.array3d[vec8],
     org: wp.vec2i,
-    window_slot: wp.array3d[wp.int32],
+    window: wp.vec2i,
     b: int,
     spacing: float,
     x: float,
@@ -190,15 +211,15 @@ def _surface(
             hx += wyc[r] * dwxc[q] * h0
             hy += dwyc[r] * wxc[q] * h0
             if full != 0:
-                slot = _slot(org, window_slot, b, ii, jj, nx, ny)
-                if slot >= 0:
+                cell = _window_cell(org, window, ii, jj, nx, ny)
+                if cell >= 0:
                     gid = jj * nx + ii
-                    dh = wp.dot(node_g[gid], particle_q[b, slot] - rest_q[gid])
+                    dh = wp.dot(node_g[gid], _cell_vec3(particle_q, b, cell) - rest_q[gid])
                     h += wyb[r] * wxb[q] * dh
                     hx += wyb[r] * dwxb[q] * dh
                     hy += dwyb[r] * wxb[q] * dh
                     if full == 2:
-                        vs += (wyb[r] * wxb[q]) * particle_qd[b, slot]
+                        vs += (wyb[r] * wxb[q]) * _cell_vec3(particle_qd, b, cell)
     n = wp.normalize(wp.vec3(-hx / spacing, -hy / spacing, 1.0))
     return wp.vec4(n[0], n[1], n[2], h), vs
 
@@ -225,7 +246,7 @@ def _contact(
     heights: wp.array2d[float],
     particle_mu: wp.array[float],
     org: wp.vec2i,
-    window_slot: wp.array3d[wp.int32],
+    window: wp.vec2i,
     b: int,
     w: int,
     k: int,
@@ -240,7 +261,7 @@ def _contact(
     contact_state: wp.array3d[wp.int32],
     contact_delta: wp.array3d[wp.vec3],
     # Out (accumulated):
-    particle_f_out: wp.array2d[wp.vec3],
+    particle_f_out: wp.array3d[vec8],
 ) -> wp.vec4:
     """One contact of wheel w (centre xw, velocity vw, spin ww) at its point p (normal n,
     penetration pen > 0 [m], surface material velocity vs), automaton slot k: normal
@@ -293,9 +314,9 @@ def _contact(
     for r in range(4):
         jj = j0 + r - 1
         for q in range(4):
-            slot = _slot(org, window_slot, b, i0 + q - 1, jj, nx, ny)
-            if slot >= 0:
-                wp.atomic_add(particle_f_out, b, slot, -(wy[r] * wx[q]) * f)
+            cell = _window_cell(org, window, i0 + q - 1, jj, nx, ny)
+            if cell >= 0:
+                _cell_add(particle_f_out, b, cell, -(wy[r] * wx[q]) * f)
     signed = fn
     if state == ContactState.SLIDE:
         signed = -fn
@@ -319,19 +340,18 @@ def wheel_contact(
     # Batch:
     rollout_active: wp.array[wp.int32],
     window_origin: wp.array[wp.vec2i],
-    window_slot: wp.array3d[wp.int32],
     # State in:
     body_x: wp.array2d[wp.vec3],
     body_quat: wp.array2d[wp.quat],
     body_v: wp.array2d[wp.vec3],
     body_w: wp.array2d[wp.vec3],
-    particle_q: wp.array2d[wp.vec3],
-    particle_qd: wp.array2d[wp.vec3],
+    particle_q: wp.array3d[vec8],
+    particle_qd: wp.array3d[vec8],
     # State in/out (the friction anchor of every contact slot of every wheel):
     contact_state: wp.array3d[wp.int32],
     contact_delta: wp.array3d[wp.vec3],
     # Out (particle_f_out accumulates: the terrain step clears it after use):
-    particle_f_out: wp.array2d[wp.vec3],
+    particle_f_out: wp.array3d[vec8],
     wheel_f_out: wp.array2d[wp.vec3],
     wheel_t_out: wp.array2d[wp.vec3],
     wheel_load_out: wp.array2d[float],
@@ -349,6 +369,7 @@ def wheel_contact(
     b, w = wp.tid()
     if rollout_active[b] == 0:
         return
+    window = params.window
     slices = params.slices
     radius = params.wheel_radius
     spacing = params.spacing
@@ -373,7 +394,7 @@ def wheel_contact(
         xw + ((2.0 * (float(mid_k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width) * axis
     )
     hn_mid, _vz = _surface(
-        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b, spacing,
+        heights, node_g, rest_q, particle_q, particle_qd, org, window, b, spacing,
         c_mid[0] - radius * up[0], c_mid[1] - radius * up[1], 0,
     )  # fmt: skip
     nc = wp.vec3(hn_mid[0], hn_mid[1], hn_mid[2])
@@ -402,14 +423,14 @@ def wheel_contact(
         hn = hn_mid
         if k != mid_k:
             hn, _vz = _surface(
-                heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b,
+                heights, node_g, rest_q, particle_q, particle_qd, org, window, b,
                 spacing, p0[0], p0[1], 0,
             )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
         pen0 = (hn[3] - p0[2]) * n[2]
         p = c - radius * wp.normalize(n - wp.dot(n, axis) * axis)
         hn, vs = _surface(
-            heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b, spacing,
+            heights, node_g, rest_q, particle_q, particle_qd, org, window, b, spacing,
             p[0], p[1], 2,
         )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
@@ -419,14 +440,14 @@ def wheel_contact(
             # far off and the fixed point jumps; the lowest point is then the deeper one.
             p = p0
             hn, vs = _surface(
-                heights, node_g, rest_q, particle_q, particle_qd, org, window_slot, b,
+                heights, node_g, rest_q, particle_q, particle_qd, org, window, b,
                 spacing, p[0], p[1], 2,
             )  # fmt: skip
             n = wp.vec3(hn[0], hn[1], hn[2])
             pen = (hn[3] - p[2]) * n[2]
         if pen > 0.0:
             res = _contact(
-                params, heights, particle_mu, org, window_slot, b, w, k, xw, vw, ww, p, n,
+                params, heights, particle_mu, org, window, b, w, k, xw, vw, ww, p, n,
                 pen, vs, contact_state, contact_delta, particle_f_out,
             )  # fmt: skip
             f = wp.vec3(res[0], res[1], res[2])
@@ -458,7 +479,7 @@ def wheel_contact(
                     phi = sg * (0.52 + 0.24 * float(a))
                     r = _rim(c, up_n, fwd, radius, phi)
                     hr, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
                         b, spacing, r[0], r[1], 1,
                     )  # fmt: skip
                     g = r[2] - hr[3]
@@ -470,11 +491,11 @@ def wheel_contact(
                     r0 = _rim(c, up_n, fwd, radius, best_phi - step)
                     r2 = _rim(c, up_n, fwd, radius, best_phi + step)
                     h0, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
                         b, spacing, r0[0], r0[1], 1,
                     )  # fmt: skip
                     h2, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
                         b, spacing, r2[0], r2[1], 1,
                     )  # fmt: skip
                     g0 = r0[2] - h0[3]
@@ -491,20 +512,20 @@ def wheel_contact(
                     sep = wp.dot(wp.normalize(q2 - c), wp.normalize(p - c))
                     mid = _rim(c, up_n, fwd, radius, 0.5 * phi2)
                     hm, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window_slot,
+                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
                         b, spacing, mid[0], mid[1], 1,
                     )  # fmt: skip
                     if pen <= 0.0 or (sep < 0.9 and mid[2] > hm[3]):
                         hn2, vs2 = _surface(
                             heights, node_g, rest_q, particle_q, particle_qd, org,
-                            window_slot, b, spacing, q2[0], q2[1], 2,
+                            window, b, spacing, q2[0], q2[1], 2,
                         )  # fmt: skip
                         n2 = wp.vec3(hn2[0], hn2[1], hn2[2])
                         pen2 = (hn2[3] - q2[2]) * n2[2]
                         if pen2 > 0.0:
                             found = 1
                             res = _contact(
-                                params, heights, particle_mu, org, window_slot, b, w, slot,
+                                params, heights, particle_mu, org, window, b, w, slot,
                                 xw, vw, ww, q2, n2, pen2, vs2, contact_state, contact_delta,
                                 particle_f_out,
                             )  # fmt: skip
@@ -537,9 +558,8 @@ def sample_surface(
     node_g: wp.array[wp.vec3],
     rest_q: wp.array[wp.vec3],
     window_origin: wp.array[wp.vec2i],
-    window_slot: wp.array3d[wp.int32],
-    particle_q: wp.array2d[wp.vec3],
-    particle_qd: wp.array2d[wp.vec3],
+    particle_q: wp.array3d[vec8],
+    particle_qd: wp.array3d[vec8],
     rollout: int,
     xy: wp.array[wp.vec2],
     surface_out: wp.array[wp.vec4],
@@ -549,7 +569,7 @@ def sample_surface(
     the fidelity tool). One thread per point."""
     t = wp.tid()
     hn, _vs = _surface(
-        heights, node_g, rest_q, particle_q, particle_qd, window_origin[rollout], window_slot,
+        heights, node_g, rest_q, particle_q, particle_qd, window_origin[rollout], params.window,
         rollout, params.spacing, xy[t][0], xy[t][1], 1,
     )  # fmt: skip
     surface_out[t] = hn

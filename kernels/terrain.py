@@ -1,30 +1,59 @@
-"""Particle terrain: connector forces, gravity and semi-implicit Euler over a batch.
+"""Particle terrain: connector forces, gravity and semi-implicit Euler, on the active set.
 
-Each rollout b owns up to ``P`` corridor particles. Particle p of rollout b is linked to
-its rest position (the soil below) and to each of its 8 grid neighbours by spring–dampers.
-A neighbour outside the corridor is held at its rest position; a neighbour outside the map
-does not exist. Rest lengths come from the rest positions (precomputed per connector), and
-the anchor carries the particle's weight, so the rest configuration is an equilibrium under
-gravity.
+**The model.** Each rollout b integrates the particles of its corridor. A particle is
+linked to its rest position (the soil below) and to each of its 8 grid neighbours by
+spring–dampers; a neighbour outside the corridor is held at its rest position, one
+outside the map does not exist. Rest lengths come from the rest positions (precomputed
+per connector), and the anchor carries the particle's weight, so the rest configuration
+is an equilibrium under gravity.
 
-Sleeping: with ``wake_radius`` > 0, a particle farther than that from every wheel centre
-(horizontally), within 20 µm of its rest position and slower than 1 mm/s keeps its state
-without being integrated. The anchor is ten times stiffer than a neighbour connector, so
-a wheel's load decays by about 20× per cell and such a particle would not move.
+**The layout.** A rollout's particles live in its grid *window*: the corridor's bounding
+box with a one-cell halo, ``window_rows`` rows of ``window_blocks_x`` blocks of ``LANES``
+cells (``kernels.types.LANES``; a block is one ``vec8`` per quantity, see
+``kernels.lanes``). Every window cell holds a state; a cell outside the corridor holds its
+rest position and zero velocity and is never integrated, so a corridor particle reads
+each neighbour from a fixed offset (±1 lane, ± one row of blocks) with no neighbour
+table, and the halo means a corridor particle's neighbours are always in the window.
+Arrays are (B, component, block); block 0 and the last one are padding.
+
+**Sleeping** (with ``wake_radius`` > 0): a particle farther than that from every wheel
+centre (horizontally), within 20 µm of its rest position and slower than 1 mm/s keeps its
+state without being integrated. The anchor is ten times stiffer than a neighbour
+connector, so a wheel's load decays by about 20× per cell and such a particle would not
+move.
+
+**The active set** pays only for the soil that can move. ``terrain_active_set`` (one
+thread per rollout, every step) keeps a compact list of the window's blocks that hold a
+corridor particle that is awake or may wake before the list is rebuilt: one within
+``wake_radius + margin`` of a wheel, or not at rest. It rebuilds the list when a wheel
+has moved more than ``margin`` (horizontally) since the last rebuild, or after
+``period`` steps (particles left at rest behind the wheels drop out). ``terrain_step``
+steps the listed blocks only. A particle outside the set is at rest and farther than
+``wake_radius`` from every wheel at every step until the next rebuild, so the sleeping
+rule above would keep it exactly as it is: stepping the set gives bit for bit what
+stepping every block gives. A block leaving the set has its state copied into the other
+buffer (both buffers then hold the frozen state), and the contact reactions that landed
+outside the set are cleared, as the sleeping rule drops them.
 """
 
 import warp as wp
 
-from .types import (
-    CHASSIS,
-    FIRST_WHEEL,
-    NEIGHBOR_COUNT,
-    NEIGHBOR_NONE,
-    NEIGHBOR_OFFSETS,
-    WHEEL_COUNT,
+from .lanes import (
+    SIMD_CPU_FLAGS,
+    lanes_and,
+    lanes_any,
+    lanes_greater,
+    lanes_less,
+    lanes_next,
+    lanes_or,
+    lanes_prev,
+    lanes_sqrt,
+    lanes_where,
+    vec8,
 )
+from .types import FIRST_WHEEL, NEIGHBOR_COUNT, NEIGHBOR_OFFSETS, WHEEL_COUNT
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options({"enable_backward": False, "cpu_compiler_flags": SIMD_CPU_FLAGS})
 
 # Neighbour offsets (di, dj) as vectors a kernel can index by k.
 _vec8i = wp.types.vector(length=NEIGHBOR_COUNT, dtype=wp.int32)
@@ -35,19 +64,15 @@ NEIGHBOR_DJ = wp.constant(_vec8i(*(dj for _, dj in NEIGHBOR_OFFSETS)))
 # is not integrated (its motion would be below float32 resolution of the map anyway).
 SLEEP_OFFSET = wp.constant(2.0e-5)
 SLEEP_SPEED = wp.constant(1.0e-3)
-# Horizontal reach of the wheel centres from the chassis centre [m], with a margin for a
-# tilted chassis (the six-wheel preset's is 0.89 m).
-ROVER_REACH = wp.constant(1.5)
-
-# Launch dim is (B, ceil(P / PARTICLES_PER_THREAD)).
-PARTICLES_PER_THREAD = wp.constant(4)
+# Extra reach of the active set over wake_radius + margin [m]: float rounding of the
+# distances cannot then put a particle that the sleeping rule wakes outside the set.
+SET_SLACK = wp.constant(1.0e-3)
 
 
 @wp.struct
 class TerrainParams:
-    """Settings of ``terrain_step``: the particle model and the sleeping radius."""
+    """Settings of ``terrain_step``: the particle model, the sleeping radius, the window."""
 
-    grid_nx: int  # particles per grid row
     particle_mass: float  # [kg]
     anchor_ke: float  # spring to the rest position [N/m]
     anchor_kd: float  # [N·s/m]
@@ -55,131 +80,186 @@ class TerrainParams:
     neighbor_kd: float  # [N·s/m]
     dt: float  # time step [s]
     wake_radius: float  # sleeping radius around the wheels [m]; <= 0 integrates every particle
+    window_blocks_x: int  # blocks per window row
+    blocks_per_thread: int  # listed blocks one thread steps (CPU: several, GPU: 1)
+
+
+@wp.struct
+class ActiveSetParams:
+    """Settings of ``terrain_active_set``."""
+
+    wake_radius: float  # sleeping radius around the wheels [m]; <= 0: every corridor block
+    margin: float  # how far a wheel may move before the set is rebuilt [m]
+    period: int  # steps between rebuilds at most
+    window_rows: int  # rows of the window
+    window_blocks_x: int  # blocks per window row
 
 
 @wp.func
-def _step_particle(
+def _neighbor(a: wp.array3d[vec8], b: int, c: int, k: int, di: int) -> vec8:
+    """Component c of the neighbours at lane offset ``di`` (-1, 0, 1) of block k."""
+    if di == 0:
+        return a[b, c, k]
+    if di > 0:
+        return lanes_next(a[b, c, k], a[b, c, k + 1])
+    return lanes_prev(a[b, c, k - 1], a[b, c, k])
+
+
+@wp.func
+def _near_wheels(body_x: wp.array2d[wp.vec3], b: int, x: vec8, y: vec8, radius: float) -> vec8:
+    """Mask of the lanes whose particle (x, y) lies within ``radius`` [m] of a wheel centre
+    (horizontally)."""
+    r2 = radius * radius
+    near = vec8(0.0)
+    for w in range(WHEEL_COUNT):
+        c = body_x[b, FIRST_WHEEL + w]
+        dx = vec8(c[0]) - x
+        dy = vec8(c[1]) - y
+        near = lanes_or(near, lanes_less(wp.cw_mul(dx, dx) + wp.cw_mul(dy, dy), r2))
+    return near
+
+
+@wp.func
+def _moving(x: vec8, y: vec8, z: vec8, rx: vec8, ry: vec8, rz: vec8, vx: vec8, vy: vec8, vz: vec8):
+    """Mask of the lanes not at rest: faster than SLEEP_SPEED or farther than SLEEP_OFFSET
+    from their rest position (rx, ry, rz)."""
+    ox = x - rx
+    oy = y - ry
+    oz = z - rz
+    offset2 = wp.cw_mul(ox, ox) + wp.cw_mul(oy, oy) + wp.cw_mul(oz, oz)
+    speed2 = wp.cw_mul(vx, vx) + wp.cw_mul(vy, vy) + wp.cw_mul(vz, vz)
+    return lanes_or(
+        lanes_greater(speed2, SLEEP_SPEED * SLEEP_SPEED),
+        lanes_greater(offset2, SLEEP_OFFSET * SLEEP_OFFSET),
+    )
+
+
+@wp.func
+def _step_block(
     b: int,
-    p: int,
+    k: int,
     # Model:
     params: TerrainParams,
-    rest_q: wp.array[wp.vec3],
     # Batch:
-    particle_gid: wp.array2d[wp.int32],
-    particle_neighbor: wp.array3d[wp.int32],
-    particle_rest_length: wp.array3d[float],
-    particle_count: wp.array[wp.int32],
-    rollout_active: wp.array[wp.int32],
+    particle_rest: wp.array3d[vec8],
+    particle_rest_length: wp.array3d[vec8],
+    particle_corridor: wp.array2d[vec8],
     # In (where the wheels are, for sleeping):
     body_x: wp.array2d[wp.vec3],
     # State in:
-    particle_q_in: wp.array2d[wp.vec3],
-    particle_qd_in: wp.array2d[wp.vec3],
+    particle_q_in: wp.array3d[vec8],
+    particle_qd_in: wp.array3d[vec8],
     # In/out (contact reactions, cleared here after use):
-    particle_f: wp.array2d[wp.vec3],
+    particle_f: wp.array3d[vec8],
     # State out:
-    particle_q_out: wp.array2d[wp.vec3],
-    particle_qd_out: wp.array2d[wp.vec3],
+    particle_q_out: wp.array3d[vec8],
+    particle_qd_out: wp.array3d[vec8],
 ):
-    if p >= particle_count[b]:
-        return
-    # A finished rollout's particles stay as they are in the buffer last written (the
-    # host reads that one), so masked rollouts cost nothing here.
-    if rollout_active[b] == 0:
-        return
-    x = particle_q_in[b, p]
-    v = particle_qd_in[b, p]
-    gid = particle_gid[b, p]
-    x0 = rest_q[gid]
+    """One step of the 8 cells of block k of rollout b (see the module docstring)."""
+    x = particle_q_in[b, 0, k]
+    y = particle_q_in[b, 1, k]
+    z = particle_q_in[b, 2, k]
+    vx = particle_qd_in[b, 0, k]
+    vy = particle_qd_in[b, 1, k]
+    vz = particle_qd_in[b, 2, k]
+    rx = particle_rest[b, 0, k]
+    ry = particle_rest[b, 1, k]
+    rz = particle_rest[b, 2, k]
+    awake = particle_corridor[b, k]
     if params.wake_radius > 0.0:
         # A particle far from every wheel and at rest stays asleep: it would not move.
-        awake = int(0)
-        if wp.length_sq(v) > SLEEP_SPEED * SLEEP_SPEED:
-            awake = 1
-        if wp.length_sq(x - x0) > SLEEP_OFFSET * SLEEP_OFFSET:
-            awake = 1
-        r2 = params.wake_radius * params.wake_radius
-        # One test against a circle around the chassis rules out most far particles.
-        cc = body_x[b, CHASSIS]
-        far = params.wake_radius + ROVER_REACH
-        if (cc[0] - x[0]) * (cc[0] - x[0]) + (cc[1] - x[1]) * (cc[1] - x[1]) < far * far:
-            for w in range(WHEEL_COUNT):
-                c = body_x[b, FIRST_WHEEL + w]
-                dx = c[0] - x[0]
-                dy = c[1] - x[1]
-                if dx * dx + dy * dy < r2:
-                    awake = 1
-        if awake == 0:
-            particle_q_out[b, p] = x
-            particle_qd_out[b, p] = v
-            particle_f[b, p] = wp.vec3(0.0)
-            return
+        near = _near_wheels(body_x, b, x, y, params.wake_radius)
+        awake = lanes_and(awake, lanes_or(near, _moving(x, y, z, rx, ry, rz, vx, vy, vz)))
     # Gravity (-m g z) and the anchor's preload (+m g z: the soil below carries the
     # weight) cancel exactly at every position, so neither is written out.
-    f = particle_f[b, p] - params.anchor_ke * (x - x0) - params.anchor_kd * v
-    particle_f[b, p] = wp.vec3(0.0)
-    gi = gid % params.grid_nx
-    gj = gid / params.grid_nx
-    for k in range(NEIGHBOR_COUNT):
-        j = particle_neighbor[b, p, k]
-        if j == NEIGHBOR_NONE:
-            continue
-        xj = wp.vec3(0.0)
-        vj = wp.vec3(0.0)
-        if j >= 0:
-            xj = particle_q_in[b, j]
-            vj = particle_qd_in[b, j]
-        else:
-            xj = rest_q[(gj + NEIGHBOR_DJ[k]) * params.grid_nx + gi + NEIGHBOR_DI[k]]
-        d = xj - x
-        length = wp.length(d)
-        rest_length = particle_rest_length[b, p, k]
-        if length > 1.0e-9:
-            u = d / length
-            f += u * (
-                params.neighbor_ke * (length - rest_length) + params.neighbor_kd * wp.dot(vj - v, u)
-            )
-    v = v + f * (params.dt / params.particle_mass)
-    particle_qd_out[b, p] = v
-    particle_q_out[b, p] = x + v * params.dt
+    fx = particle_f[b, 0, k] - params.anchor_ke * (x - rx) - params.anchor_kd * vx
+    fy = particle_f[b, 1, k] - params.anchor_ke * (y - ry) - params.anchor_kd * vy
+    fz = particle_f[b, 2, k] - params.anchor_ke * (z - rz) - params.anchor_kd * vz
+    particle_f[b, 0, k] = vec8(0.0)
+    particle_f[b, 1, k] = vec8(0.0)
+    particle_f[b, 2, k] = vec8(0.0)
+    for n in range(NEIGHBOR_COUNT):
+        di = NEIGHBOR_DI[n]
+        kn = k + NEIGHBOR_DJ[n] * params.window_blocks_x
+        dx = _neighbor(particle_q_in, b, 0, kn, di) - x
+        dy = _neighbor(particle_q_in, b, 1, kn, di) - y
+        dz = _neighbor(particle_q_in, b, 2, kn, di) - z
+        dvx = _neighbor(particle_qd_in, b, 0, kn, di) - vx
+        dvy = _neighbor(particle_qd_in, b, 1, kn, di) - vy
+        dvz = _neighbor(particle_qd_in, b, 2, kn, di) - vz
+        rest_length = particle_rest_length[b, n, k]
+        length = lanes_sqrt(wp.cw_mul(dx, dx) + wp.cw_mul(dy, dy) + wp.cw_mul(dz, dz))
+        ux = wp.cw_div(dx, length)
+        uy = wp.cw_div(dy, length)
+        uz = wp.cw_div(dz, length)
+        s = params.neighbor_ke * (length - rest_length) + params.neighbor_kd * (
+            wp.cw_mul(dvx, ux) + wp.cw_mul(dvy, uy) + wp.cw_mul(dvz, uz)
+        )
+        # A connector exists where its rest length is set (>= 0; -1: the neighbour is off
+        # the map); a degenerate one (length ~ 0) has no direction and pulls nothing.
+        on = lanes_and(lanes_greater(rest_length, -0.5), lanes_greater(length, 1.0e-9))
+        fx += lanes_where(on, wp.cw_mul(ux, s), vec8(0.0))
+        fy += lanes_where(on, wp.cw_mul(uy, s), vec8(0.0))
+        fz += lanes_where(on, wp.cw_mul(uz, s), vec8(0.0))
+    h = params.dt / params.particle_mass
+    nvx = vx + fx * h
+    nvy = vy + fy * h
+    nvz = vz + fz * h
+    particle_qd_out[b, 0, k] = lanes_where(awake, nvx, vx)
+    particle_qd_out[b, 1, k] = lanes_where(awake, nvy, vy)
+    particle_qd_out[b, 2, k] = lanes_where(awake, nvz, vz)
+    particle_q_out[b, 0, k] = lanes_where(awake, x + nvx * params.dt, x)
+    particle_q_out[b, 1, k] = lanes_where(awake, y + nvy * params.dt, y)
+    particle_q_out[b, 2, k] = lanes_where(awake, z + nvz * params.dt, z)
 
 
 @wp.kernel
 def terrain_step(
     # Model:
     params: TerrainParams,
-    rest_q: wp.array[wp.vec3],
-    # Batch:
-    particle_gid: wp.array2d[wp.int32],
-    particle_neighbor: wp.array3d[wp.int32],
-    particle_rest_length: wp.array3d[float],
-    particle_count: wp.array[wp.int32],
+    # Batch (the window of each rollout and its active set):
+    particle_rest: wp.array3d[vec8],
+    particle_rest_length: wp.array3d[vec8],
+    particle_corridor: wp.array2d[vec8],
     rollout_active: wp.array[wp.int32],
+    active_block: wp.array2d[wp.int32],
+    active_block_count: wp.array[wp.int32],
     # In (where the wheels are, for sleeping):
     body_x: wp.array2d[wp.vec3],
     # State in:
-    particle_q_in: wp.array2d[wp.vec3],
-    particle_qd_in: wp.array2d[wp.vec3],
+    particle_q_in: wp.array3d[vec8],
+    particle_qd_in: wp.array3d[vec8],
     # In/out (contact reactions, cleared here after use):
-    particle_f: wp.array2d[wp.vec3],
+    particle_f: wp.array3d[vec8],
     # State out:
-    particle_q_out: wp.array2d[wp.vec3],
-    particle_qd_out: wp.array2d[wp.vec3],
+    particle_q_out: wp.array3d[vec8],
+    particle_qd_out: wp.array3d[vec8],
 ):
-    """One step for ``PARTICLES_PER_THREAD`` consecutive particles of rollout b: a
-    Warp CPU task has a fixed cost that one particle does not amortise."""
+    """One step of listed blocks t·n .. t·n + n - 1 of rollout b (n =
+    ``blocks_per_thread``): a Warp CPU task has a fixed cost that one block does not
+    amortise.
+
+    ``particle_rest`` (B, 3, NB) rest positions [m] of the window cells;
+    ``particle_rest_length`` (B, 8, NB) rest length [m] of each neighbour connector, -1
+    where the neighbour is off the map; ``particle_corridor`` (B, NB) 1.0 for the cells
+    of the corridor; ``active_block`` (B, NB) the listed blocks, ``active_block_count``
+    (B,) how many; ``body_x`` (B, BODY_COUNT) body positions [m]. State: positions [m]
+    and velocities [m/s], (B, 3, NB) each; ``particle_f`` (B, 3, NB) contact reactions
+    [N]. A finished rollout is left as it is (the host reads its last written buffer).
+    """
     b, t = wp.tid()
-    for k in range(PARTICLES_PER_THREAD):
-        _step_particle(
+    if rollout_active[b] == 0:
+        return
+    lo = t * params.blocks_per_thread
+    hi = wp.min(lo + params.blocks_per_thread, active_block_count[b])
+    for i in range(lo, hi):
+        _step_block(
             b,
-            t * PARTICLES_PER_THREAD + k,
+            active_block[b, i],
             params,
-            rest_q,
-            particle_gid,
-            particle_neighbor,
+            particle_rest,
             particle_rest_length,
-            particle_count,
-            rollout_active,
+            particle_corridor,
             body_x,
             particle_q_in,
             particle_qd_in,
@@ -187,3 +267,90 @@ def terrain_step(
             particle_q_out,
             particle_qd_out,
         )
+
+
+@wp.kernel
+def terrain_active_set(
+    # Model:
+    params: ActiveSetParams,
+    # Batch:
+    particle_rest: wp.array3d[vec8],
+    particle_corridor: wp.array2d[vec8],
+    rollout_active: wp.array[wp.int32],
+    # In (where the wheels are):
+    body_x: wp.array2d[wp.vec3],
+    # State in:
+    particle_q_in: wp.array3d[vec8],
+    particle_qd_in: wp.array3d[vec8],
+    # State in/out (the set of rollout b; one thread owns it):
+    active_age: wp.array[wp.int32],
+    active_anchor: wp.array2d[wp.vec3],
+    active_flag: wp.array2d[wp.int32],
+    # Out (the list, and the blocks leaving it):
+    active_block_out: wp.array2d[wp.int32],
+    active_block_count_out: wp.array[wp.int32],
+    particle_q_out: wp.array3d[vec8],
+    particle_qd_out: wp.array3d[vec8],
+    particle_f_out: wp.array3d[vec8],
+):
+    """Keeps rollout b's active set (see the module docstring), one thread per rollout,
+    before the contact and terrain launches of a step that reads buffer ``_in``.
+
+    ``active_age`` (B,) steps since the last rebuild (< 0: rebuild now, as after a load);
+    ``active_anchor`` (B, WHEEL_COUNT) the wheel centres [m] at that rebuild;
+    ``active_flag`` (B, NB) 1 for the blocks in the set. On a rebuild it writes the list
+    (``active_block_out`` (B, NB), ``active_block_count_out`` (B,)), copies each block
+    leaving the set from buffer ``_in`` into ``particle_q_out``/``particle_qd_out`` (the
+    other buffer) and clears ``particle_f_out`` outside the set.
+    """
+    b = wp.tid()
+    if rollout_active[b] == 0:
+        return
+    age = active_age[b]
+    rebuild = int(0)
+    if age < 0 or age + 1 >= params.period:
+        rebuild = 1
+    m2 = params.margin * params.margin
+    for w in range(WHEEL_COUNT):
+        d = body_x[b, FIRST_WHEEL + w] - active_anchor[b, w]
+        if d[0] * d[0] + d[1] * d[1] > m2:
+            rebuild = 1
+    if rebuild == 0:
+        active_age[b] = age + 1
+        return
+    reach = params.wake_radius + params.margin + SET_SLACK
+    bx = params.window_blocks_x
+    count = int(0)
+    # The first and last rows are the halo: no corridor cell there.
+    for k in range(1 + bx, 1 + (params.window_rows - 1) * bx):
+        corridor = particle_corridor[b, k]
+        inside = int(0)
+        if lanes_any(corridor) != 0:
+            if params.wake_radius <= 0.0:
+                inside = 1
+            else:
+                x = particle_q_in[b, 0, k]
+                y = particle_q_in[b, 1, k]
+                moving = _moving(
+                    x, y, particle_q_in[b, 2, k],
+                    particle_rest[b, 0, k], particle_rest[b, 1, k], particle_rest[b, 2, k],
+                    particle_qd_in[b, 0, k], particle_qd_in[b, 1, k], particle_qd_in[b, 2, k],
+                )  # fmt: skip
+                near = _near_wheels(body_x, b, x, y, reach)
+                inside = lanes_any(lanes_and(corridor, lanes_or(near, moving)))
+        if inside != 0:
+            active_block_out[b, count] = k
+            count += 1
+        else:
+            if active_flag[b, k] != 0:
+                # Leaving the set: both buffers hold the frozen state from now on.
+                for c in range(3):
+                    particle_q_out[b, c, k] = particle_q_in[b, c, k]
+                    particle_qd_out[b, c, k] = particle_qd_in[b, c, k]
+            for c in range(3):
+                particle_f_out[b, c, k] = vec8(0.0)
+        active_flag[b, k] = inside
+    active_block_count_out[b] = count
+    for w in range(WHEEL_COUNT):
+        active_anchor[b, w] = body_x[b, FIRST_WHEEL + w]
+    active_age[b] = 0

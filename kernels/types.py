@@ -17,6 +17,7 @@ __all__ = [
     "CHASSIS",
     "FIRST_AXLE",
     "FIRST_WHEEL",
+    "LANES",
     "NEIGHBOR_AT_REST",
     "NEIGHBOR_COUNT",
     "NEIGHBOR_NONE",
@@ -118,3 +119,9 @@ NEIGHBOR_OFFSETS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1),
 NEIGHBOR_COUNT = len(NEIGHBOR_OFFSETS)
 NEIGHBOR_AT_REST = -1
 NEIGHBOR_NONE = -2
+
+# Terrain windows (``kernels.terrain``): each row of a rollout's grid window is cut into
+# blocks of LANES consecutive cells, stepped together as one vec8 per quantity. Block 0
+# and the last block of the block axis are padding, so a block's row neighbours
+# (k +- 1 +- blocks per row) always exist in memory.
+LANES = 8

@@ -71,7 +71,7 @@ def test_rollout_figures_positive_and_batching_changes_nothing(quick_bench):
     assert 500 < ro["edges"]["corridor_particles"]["mean"] < 2000
     assert ro["scene"]["dt_s"] > 0
     kp = ro["kernel_profile"]
-    assert set(kp["kernel_share"]) == {"control", "contact", "terrain", "vehicle"}
+    assert set(kp["kernel_share"]) == {"control", "active_set", "contact", "terrain", "vehicle"}
     assert math.isclose(sum(kp["kernel_share"].values()), 1.0, rel_tol=1e-9)
     for check in ro["cross_check"].values():
         assert check["agree"] is True and check["same_outcomes"] is True

@@ -8,8 +8,9 @@ Warp's kernel analyser checks it), read from the source:
   splits them into ``inputs=`` and ``outputs=``;
 - settings come in ``@wp.struct``s: a kernel takes at most two loose scalars.
 
-Writes are ``a[...] = ...``, ``a[...] += ...``, ``wp.atomic_*(a, ...)``, and passing
-``a`` to a function of the same module that writes that parameter.
+Writes are ``a[...] = ...``, ``a[...] += ...`` (also on a component, ``a[...][lane] +=
+...``), ``wp.atomic_*(a, ...)``, and passing ``a`` to a function of the same module that
+writes that parameter.
 """
 
 from __future__ import annotations
@@ -59,6 +60,9 @@ def _direct_writes(fn: ast.FunctionDef) -> tuple[set[str], list[tuple[str, list]
         elif isinstance(node, ast.AugAssign):
             targets = [node.target]
         for t in targets:
+            # a[i] = ..., and a[i][lane] += ... (a component of an array's vector)
+            while isinstance(t, ast.Subscript) and isinstance(t.value, ast.Subscript):
+                t = t.value
             if isinstance(t, ast.Subscript) and isinstance(t.value, ast.Name):
                 written.add(t.value.id)
         if isinstance(node, ast.Call):
@@ -117,14 +121,14 @@ def _functions() -> list:
 def test_every_kernel_module_has_kernels_or_functions():
     """The analyser sees every kernel module (a module it cannot parse would pass the
     checks below vacuously): each has at least one ``@wp.kernel`` or ``@wp.func``, and
-    all together hold the ten kernels of the project."""
+    all together hold the eleven kernels of the project."""
     kernels = set()
     for path in MODULES:
         info = _analyse(path)
         assert info, path.name
         kernels |= {name for name, f in info.items() if f["kind"] == "wp.kernel"}
     assert kernels == {
-        "control_step", "wheel_contact", "terrain_step", "vehicle_step",
+        "control_step", "wheel_contact", "terrain_step", "terrain_active_set", "vehicle_step",
         "kinetic_damping", "sample_surface", "place_configurations", "sample_heights",
         "eval_dubins_csc", "cast_down",
     }  # fmt: skip

@@ -14,6 +14,7 @@ then stretches by v_t·dt per step.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -34,6 +35,7 @@ from warp_rover.kernels.types import (
 from warp_rover.params import SimulationParams
 from warp_rover.sim.arrays import BatchArrays, BatchShape, StaticArrays, zeros
 from warp_rover.sim.launches import launch_contact, launch_sample_surface, launch_vehicle
+from warp_rover.sim.windows import CorridorWindows
 from warp_rover.vehicle.quat import quat_rotate
 
 DEVICE = "cpu"
@@ -45,6 +47,7 @@ NX = NY = 40
 SPACING = 0.1
 WINDOW = (16, 16)  # corner node (i, j) of the 8 x 8 corridor nodes around the wheel
 CORRIDOR = 8
+PARTICLE_WINDOW = (CORRIDOR + 2, 16)  # their particle window: the halo, rows of 2 blocks
 WHEEL_XY = np.array([2.03, 2.0])  # 3 cm off the node row: the B-spline weights mix taps
 WHEEL_RADIUS = 0.25
 PENETRATION = 0.005
@@ -66,6 +69,7 @@ def _contact_params() -> ContactParams:
     params.tangent_kd = SIM.tangential_damping / SLICES
     params.grip_length = SIM.grip_length
     params.dt = SIM.dt
+    params.window = wp.vec2i(*PARTICLE_WINDOW)
     return params
 
 
@@ -98,17 +102,18 @@ class OneWheelOnFlatPatch:
         self.static = _flat_static()
         n = CORRIDOR * CORRIDOR
         a = BatchArrays.allocate(
-            BatchShape(1, n, (CORRIDOR, CORRIDOR), 1, 1), DEVICE, contact_slots=SLOTS
+            BatchShape(1, n, PARTICLE_WINDOW, 1, 1), DEVICE, contact_slots=SLOTS
         )
         self.arrays = a
         a.status.rollout_active.fill_(1)
-        a.contacts.window_origin.assign(np.array([WINDOW], np.int32))
-        a.contacts.window_slot.assign(np.arange(n, dtype=np.int32).reshape(1, CORRIDOR, CORRIDOR))
         lj, li = np.divmod(np.arange(n), CORRIDOR)
         gid = (WINDOW[1] + lj) * NX + WINDOW[0] + li
-        a.particles.particle_gid.assign(gid[None].astype(np.int32))
+        self.windows = CorridorWindows([gid], NX, PARTICLE_WINDOW)
+        grid = SimpleNamespace(rest_q=self.static.rest_q.numpy().astype(np.float64), nx=NX, ny=NY)
+        tables = self.windows.tables(grid)
+        a.contacts.window_origin.assign(tables.window_origin)
         a.particles.particle_count.fill_(n)
-        a.particles.particle_q[0].assign(self.static.rest_q.numpy()[gid][None])
+        a.particles.particle_q[0].assign(tables.particle_rest)
         body_x = np.full((1, BODY_COUNT, 3), 100.0)  # far above the map: no contact
         body_x[0, FIRST_WHEEL] = (*WHEEL_XY, WHEEL_RADIUS - PENETRATION)
         a.bodies.body_x.assign(body_x.astype(np.float32))
@@ -198,7 +203,7 @@ def test_grip_holds_below_the_friction_limit_and_slides_above(normal_force, load
         assert f_t[0] < 0.0 and f_t[1] == 0.0
         np.testing.assert_allclose(c.delta[:, 0], -f_t[0] / SLICES / k_t, rtol=1e-5)
     assert np.all(c.states[SLICES:] == ContactState.NONE)  # no second contact on a plane
-    reaction = c.arrays.particles.particle_f.numpy()[0].astype(np.float64).sum(axis=0)
+    reaction = c.arrays.particles.particle_f.numpy()[0].astype(np.float64).sum(axis=(1, 2))
     np.testing.assert_allclose(reaction, -c.force, atol=1e-5 * total_n)
 
 
@@ -292,7 +297,7 @@ def test_surface_at_rest_is_the_heightfield_and_follows_the_particles():
     np.testing.assert_allclose(rest[:, :3], np.tile([0.0, 0.0, 1.0], (len(pts), 1)), atol=1e-7)
     q = a.particles.particle_q[0].numpy()
     slot = (20 - WINDOW[1]) * CORRIDOR + (20 - WINDOW[0])  # node (20, 20) at (2.0, 2.0)
-    q[0, slot, 2] -= 0.01
+    q[0, 2, c.windows.block[0][slot], c.windows.lane[0][slot]] -= 0.01
     a.particles.particle_q[0].assign(q)
     moved = sample()
     w0, w_half = 2.0 / 3.0, 23.0 / 48.0
@@ -340,7 +345,7 @@ def _run_free_bodies(gravity: float, dt: float = FREE_DT) -> BatchArrays:
         connector_pa=zeros(0, wp.vec3, DEVICE),
         connector_pb=zeros(0, wp.vec3, DEVICE),
     )
-    a = BatchArrays.allocate(BatchShape(1, 1, (1, 1), 1, 1), DEVICE, contact_slots=SLOTS)
+    a = BatchArrays.allocate(BatchShape(1, 1, (1, 8), 1, 1), DEVICE, contact_slots=SLOTS)
     a.status.rollout_active.fill_(1)
     a.wheels.wheel_mode.fill_(int(WheelMode.FREE))
     a.bodies.body_x.assign(X0[None].astype(np.float32))

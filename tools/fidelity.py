@@ -58,6 +58,8 @@ from warp_rover.scene import parse_scene
 from warp_rover.sim.arrays import BatchShape
 from warp_rover.sim.rollout_batch import RolloutBatch
 from warp_rover.sim.types import RolloutSpec
+from warp_rover.sim.windows import window_for
+from warp_rover.terrain.model import rest_lengths
 from warp_rover.vehicle.model import GRAVITY
 from warp_rover.vehicle.quat import quat_rotate
 from warp_rover.world import World
@@ -451,7 +453,7 @@ def elastic_energy(world, rb) -> float:
     springs) and the soil (particle kinetic energy, anchor and neighbour springs) of
     rollout 0; the contact springs are left out (non-negative, zero before contact)."""
     v, t, p = world.vehicle, world.terrain, world.vehicle.params
-    bodies, particles = rb.arrays.bodies, rb.arrays.particles
+    bodies = rb.arrays.bodies
     x = bodies.body_x.numpy()[0].astype(np.float64)
     q = bodies.body_quat.numpy()[0].astype(np.float64)
     a, b = v.connector_a, v.connector_b
@@ -484,12 +486,10 @@ def elastic_energy(world, rb) -> float:
         energy += 0.5 * p.roll_stiffness * roll**2
         over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)
         energy += 0.5 * p.roll_limit_stiffness * over**2
-    n = int(particles.particle_count.numpy()[0])
-    gid = particles.particle_gid.numpy()[0, :n]
-    nbr = particles.particle_neighbor.numpy()[0, :n]
-    rest_len = particles.particle_rest_length.numpy()[0, :n].astype(np.float64)
-    pq = particles.particle_q[0].numpy()[0, :n].astype(np.float64)
-    pqd = particles.particle_qd[0].numpy()[0, :n].astype(np.float64)
+    gid, pq, pqd = rb.corridor_particles(0)
+    pq, pqd = pq.astype(np.float64), pqd.astype(np.float64)
+    nbr = t.local_neighbors(gid)
+    rest_len = rest_lengths(t, gid, nbr)
     energy += 0.5 * t.particle_mass * float((pqd**2).sum())
     energy += 0.5 * t.anchor_ke * float(((pq - t.rest_q[gid]) ** 2).sum())
     di = np.array([1, 1, 0, -1, -1, -1, 0, 1])
@@ -520,11 +520,10 @@ def drop_energy(threads, log) -> dict:
                            corridor=world.footprint_corridor(np.array([pose]), 0.3))  # fmt: skip
         ids = np.asarray(spec.corridor)
         t = world.terrain
-        i, j = ids % t.nx, ids // t.nx
         shape = BatchShape(
             capacity=1,
             particle_capacity=len(ids),
-            window=(int(j.max() - j.min() + 1), int(i.max() - i.min() + 1)),
+            window=window_for([ids], t.nx),
             segment_capacity=1,
             frame_capacity=200,
         )

@@ -9,7 +9,8 @@ holds one batch's arrays in named groups, one per kind of data the kernels excha
 (without their ``_out`` suffix), so a launch reads as a mapping of one onto the other.
 
 Shapes use B (rollouts, the batch capacity), P (particles per rollout), S (segments per
-rollout), F (frames per rollout), (wy, wx) (the grid window of a corridor) and K (contact
+rollout), F (frames per rollout), (wy, wx) (the grid window of a corridor), NB (its
+blocks of ``LANES`` cells, ``sim.windows``) and K (contact
 slots per wheel, ``SLICE_CONTACTS`` × the contact slices); bodies and wheels follow the
 layout of ``kernels.types``.
 """
@@ -21,9 +22,11 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import warp as wp
 
+from ..kernels.lanes import vec8
 from ..kernels.types import BODY_COUNT, NEIGHBOR_COUNT, WHEEL_COUNT
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
+from .windows import window_blocks
 
 __all__ = [
     "BatchArrays",
@@ -131,7 +134,8 @@ class BatchShape:
     Attributes:
         capacity: B, rollouts.
         particle_capacity: P, corridor particles per rollout.
-        window: (wy, wx), grid cells of the window around a corridor.
+        window: (wy, wx), grid cells of the particle window around a corridor (its
+            bounding box and a halo, ``sim.windows``; wx a multiple of ``LANES``).
         segment_capacity: S, nominal segments per rollout.
         frame_capacity: F, recorded frames per rollout.
     """
@@ -228,60 +232,81 @@ class WheelArrays(_Group):
 
 @dataclass
 class ParticleArrays(_Group):
-    """Corridor particles: the batch tables and the double-buffered state.
+    """The particle windows of a batch (``kernels.terrain``): tables, double-buffered
+    state and the active set. NB is the window's block count (``sim.windows``); a
+    (B, C, NB) array of ``vec8`` holds component c of the 8 cells of each block.
 
     Attributes:
-        particle_gid: global id of each slot's particle, (B, P) int32.
-        particle_neighbor: slot of each neighbour, or ``NEIGHBOR_AT_REST`` /
-            ``NEIGHBOR_NONE``, (B, P, 8) int32.
-        particle_rest_length: rest length of each neighbour connector [m], (B, P, 8).
+        particle_rest: rest positions of the window cells [m], (B, 3, NB) vec8.
+        particle_rest_length: rest length of each neighbour connector [m], (B, 8, NB)
+            vec8; -1 where there is none (neighbour off the map, cell off the corridor).
+        particle_corridor: 1.0 for the corridor's cells, (B, NB) vec8.
         particle_count: corridor size of each rollout, (B,) int32.
-        particle_q: positions [m], two buffers of (B, P) vec3; a step reads buffer
+        particle_q: positions [m], two buffers of (B, 3, NB) vec8; a step reads buffer
             ``cur`` and writes ``1 - cur``.
         particle_qd: velocities [m/s], two buffers like ``particle_q``.
-        particle_f: contact reactions of this step [N], (B, P) vec3 (cleared by
+        particle_f: contact reactions of this step [N], (B, 3, NB) vec8 (cleared by
             ``terrain_step`` after use).
+        active_block: the blocks of the active set, (B, NB) int32, the first
+            ``active_block_count`` of each row.
+        active_block_count: (B,) int32.
+        active_flag: 1 for a block in the set, (B, NB) int32.
+        active_age: steps since the set was rebuilt, (B,) int32; -1 rebuilds it now.
+        active_anchor: wheel centres at the last rebuild [m], (B, WHEEL_COUNT) vec3.
     """
 
-    particle_gid: wp.array
-    particle_neighbor: wp.array
+    particle_rest: wp.array
     particle_rest_length: wp.array
+    particle_corridor: wp.array
     particle_count: wp.array
     particle_q: tuple[wp.array, wp.array]
     particle_qd: tuple[wp.array, wp.array]
     particle_f: wp.array
+    active_block: wp.array
+    active_block_count: wp.array
+    active_flag: wp.array
+    active_age: wp.array
+    active_anchor: wp.array
 
     @classmethod
-    def allocate(cls, rollouts: int, particles: int, device: str) -> ParticleArrays:
-        dims = (rollouts, particles)
+    def allocate(cls, rollouts: int, window: tuple[int, int], device: str) -> ParticleArrays:
+        """Zeroed arrays for ``rollouts`` windows of (wy, wx) cells."""
+        nb = window_blocks(window)
+
+        def state():
+            return zeros((rollouts, 3, nb), vec8, device)
+
         return cls(
-            particle_gid=zeros(dims, wp.int32, device),
-            particle_neighbor=zeros((*dims, NEIGHBOR_COUNT), wp.int32, device),
-            particle_rest_length=zeros((*dims, NEIGHBOR_COUNT), float, device),
+            particle_rest=state(),
+            particle_rest_length=zeros((rollouts, NEIGHBOR_COUNT, nb), vec8, device),
+            particle_corridor=zeros((rollouts, nb), vec8, device),
             particle_count=zeros(rollouts, wp.int32, device),
-            particle_q=(zeros(dims, wp.vec3, device), zeros(dims, wp.vec3, device)),
-            particle_qd=(zeros(dims, wp.vec3, device), zeros(dims, wp.vec3, device)),
-            particle_f=zeros(dims, wp.vec3, device),
+            particle_q=(state(), state()),
+            particle_qd=(state(), state()),
+            particle_f=state(),
+            active_block=zeros((rollouts, nb), wp.int32, device),
+            active_block_count=zeros(rollouts, wp.int32, device),
+            active_flag=zeros((rollouts, nb), wp.int32, device),
+            active_age=zeros(rollouts, wp.int32, device),
+            active_anchor=zeros((rollouts, WHEEL_COUNT), wp.vec3, device),
         )
 
 
 @dataclass
 class ContactArrays(_Group):
-    """The friction anchor of every contact slot of every wheel, and the grid window that
-    maps the surface's nodes to corridor slots.
+    """The friction anchor of every contact slot of every wheel, and where each rollout's
+    particle window lies on the grid.
 
     Attributes:
         contact_state: ``ContactState`` of each (wheel, slot), (B, WHEEL_COUNT, K) int32.
         contact_delta: elasto-plastic anchor displacement [m], world frame,
             (B, WHEEL_COUNT, K) vec3.
-        window_origin: grid cell (i, j) of the window's corner, (B,) vec2i.
-        window_slot: slot of the particle of each window cell, -1 for none, (B, wy, wx).
+        window_origin: grid cell (i, j) of the particle window's cell (0, 0), (B,) vec2i.
     """
 
     contact_state: wp.array
     contact_delta: wp.array
     window_origin: wp.array
-    window_slot: wp.array
 
     @classmethod
     def allocate(cls, shape: BatchShape, contact_slots: int, device: str) -> ContactArrays:
@@ -290,7 +315,6 @@ class ContactArrays(_Group):
             contact_state=zeros(dims, wp.int32, device),
             contact_delta=zeros(dims, wp.vec3, device),
             window_origin=zeros(shape.capacity, wp.vec2i, device),
-            window_slot=zeros((shape.capacity, *shape.window), wp.int32, device),
         )
 
 
@@ -519,7 +543,7 @@ class BatchArrays:
             shape=shape,
             bodies=BodyArrays.allocate(rollouts, device),
             wheels=WheelArrays.allocate(rollouts, device),
-            particles=ParticleArrays.allocate(rollouts, shape.particle_capacity, device),
+            particles=ParticleArrays.allocate(rollouts, shape.window, device),
             contacts=ContactArrays.allocate(shape, contact_slots, device),
             program=ProgramArrays.allocate(shape, device),
             controller=ControllerArrays.allocate(rollouts, device),

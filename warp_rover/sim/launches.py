@@ -1,11 +1,12 @@
 """One thin launch function per simulator kernel, and the settings structs they take.
 
-A step is four launches over the whole batch, in this order::
+A step is five launches over the whole batch, in this order::
 
-    launch_control(...)   # programs, monitors, wheel targets, recording
-    launch_contact(...)   # wheel-ground forces and the friction anchors of every contact
-    launch_terrain(...)   # corridor particles, double-buffered (reads ``cur``)
-    launch_vehicle(...)   # joints, motors, brakes and Newton-Euler integration
+    launch_control(...)     # programs, monitors, wheel targets, recording
+    launch_active_set(...)  # the terrain's active set, rebuilt as the wheels advance
+    launch_contact(...)     # wheel-ground forces and the friction anchors of every contact
+    launch_terrain(...)     # the active set's particles, double-buffered (reads ``cur``)
+    launch_vehicle(...)     # joints, motors, brakes and Newton-Euler integration
 
 A quasi-static relaxation adds ``launch_kinetic_damping`` after each step.
 ``launch_sample_surface`` evaluates the contact surface at given points (tests, tools).
@@ -27,7 +28,7 @@ from ..kernels import bodies as kernels_bodies
 from ..kernels import contact as kernels_contact
 from ..kernels import control as kernels_control
 from ..kernels import terrain as kernels_terrain
-from ..kernels.types import WHEEL_COUNT
+from ..kernels.types import LANES, WHEEL_COUNT
 from ..params import PlannerParams, SimulationParams, TrackingGains, cruise_speed
 from ..terrain.model import TerrainModel
 from ..vehicle.model import GRAVITY, VehicleModel
@@ -49,12 +50,30 @@ TIP_TIME = 0.5
 """A statically unstable rover (force-angle margin < 0) for this long has tipped [s]. A
 shorter time (0.1 s) gave false tip-overs while a front wheel bounced off a 20 cm step."""
 
+ACTIVE_MARGIN = 0.1
+"""How far a wheel may move [m] before the terrain's active set is rebuilt: the set
+reaches this much beyond the sleeping radius (one grid cell at the default spacing; at
+1 m/s, 67 steps of 1.5 ms). A larger margin steps more blocks, a smaller one rebuilds
+more often."""
+
+ACTIVE_PERIOD = 64
+"""Steps between rebuilds of the active set at most, so that particles left at rest
+behind the wheels drop out of it even when the rover stands still."""
+
+BLOCKS_PER_THREAD_CPU = 4
+"""Listed blocks (of 8 particles) one thread of ``terrain_step`` steps on a CPU: a Warp
+CPU task has a fixed cost; on a GPU each thread steps one block."""
+
 __all__ = [
+    "ACTIVE_MARGIN",
+    "ACTIVE_PERIOD",
     "GRAVITY",
     "TIP_TIME",
+    "active_set_params",
     "body_params",
     "contact_params",
     "control_params",
+    "launch_active_set",
     "launch_contact",
     "launch_control",
     "launch_kinetic_damping",
@@ -113,10 +132,15 @@ def control_params(
 
 
 def contact_params(
-    terrain: TerrainModel, vehicle: VehicleModel, sim: SimulationParams
+    terrain: TerrainModel,
+    vehicle: VehicleModel,
+    sim: SimulationParams,
+    *,
+    window: tuple[int, int],
 ) -> kernels_contact.ContactParams:
-    """Settings of ``wheel_contact`` (and ``sample_surface``): the wheel's contact gains
-    (``SimulationParams``, per wheel) shared equally by its ``contact_slices``."""
+    """Settings of ``wheel_contact`` (and ``sample_surface``) on particle windows of
+    ``window`` (wy, wx) cells: the wheel's contact gains (``SimulationParams``, per wheel)
+    shared equally by its ``contact_slices``."""
     v = vehicle.params
     slices = int(sim.contact_slices)
     params = kernels_contact.ContactParams()
@@ -130,16 +154,22 @@ def contact_params(
     params.grip_length = sim.grip_length
     params.tangent_kd = sim.tangential_damping / slices
     params.dt = sim.dt
+    params.window = wp.vec2i(int(window[0]), int(window[1]))
     return params
 
 
 def terrain_params(
-    terrain: TerrainModel, *, dt: float, wake_radius: float
+    terrain: TerrainModel,
+    *,
+    dt: float,
+    wake_radius: float,
+    window: tuple[int, int],
+    device: str = "cpu",
 ) -> kernels_terrain.TerrainParams:
     """Settings of ``terrain_step`` at time step ``dt`` [s] with sleeping radius
-    ``wake_radius`` [m] (0: every particle is integrated)."""
+    ``wake_radius`` [m] (0: every particle is integrated) on particle windows of
+    ``window`` (wy, wx) cells."""
     params = kernels_terrain.TerrainParams()
-    params.grid_nx = terrain.nx
     params.particle_mass = float(terrain.particle_mass)
     params.anchor_ke = float(terrain.anchor_ke)
     params.anchor_kd = float(terrain.anchor_kd)
@@ -147,6 +177,27 @@ def terrain_params(
     params.neighbor_kd = float(terrain.neighbor_kd)
     params.dt = float(dt)
     params.wake_radius = float(wake_radius)
+    params.window_blocks_x = int(window[1]) // LANES
+    params.blocks_per_thread = BLOCKS_PER_THREAD_CPU if wp.get_device(device).is_cpu else 1
+    return params
+
+
+def active_set_params(
+    *,
+    wake_radius: float,
+    window: tuple[int, int],
+    margin: float = ACTIVE_MARGIN,
+    period: int = ACTIVE_PERIOD,
+) -> kernels_terrain.ActiveSetParams:
+    """Settings of ``terrain_active_set`` for sleeping radius ``wake_radius`` [m] on
+    windows of ``window`` (wy, wx) cells: rebuilt when a wheel moved ``margin`` [m], or
+    after ``period`` steps."""
+    params = kernels_terrain.ActiveSetParams()
+    params.wake_radius = float(wake_radius)
+    params.margin = float(margin)
+    params.period = int(period)
+    params.window_rows = int(window[0])
+    params.window_blocks_x = int(window[1]) // LANES
     return params
 
 
@@ -277,7 +328,7 @@ def launch_contact(
     """``wheel_contact``, one thread per (rollout, wheel), on particle buffer ``cur``:
     updates the friction anchors, adds the reactions to ``particle_f`` and writes the
     wheels' forces, loads and states. The surface comes from ``static`` (rest heights,
-    gradients, rest positions, friction) and the corridor particles."""
+    gradients, rest positions, friction) and the particle windows."""
     return wp.launch(
         kernels_contact.wheel_contact,
         dim=(status.rollout_active.shape[0], WHEEL_COUNT),
@@ -289,7 +340,6 @@ def launch_contact(
             static.particle_mu,
             status.rollout_active,
             contacts.window_origin,
-            contacts.window_slot,
             bodies.body_x,
             bodies.body_quat,
             bodies.body_v,
@@ -311,9 +361,8 @@ def launch_contact(
     )
 
 
-def launch_terrain(
-    params: kernels_terrain.TerrainParams,
-    rest_q: wp.array,
+def launch_active_set(
+    params: kernels_terrain.ActiveSetParams,
     particles: ParticleArrays,
     rollout_active: wp.array,
     body_x: wp.array,
@@ -321,22 +370,64 @@ def launch_terrain(
     cur: int,
     record_cmd: bool = False,
 ) -> wp.Launch | None:
-    """``terrain_step`` from particle buffer ``cur`` into ``1 - cur``, consuming (and
-    clearing) the contact reactions; ``body_x`` (B, BODY_COUNT) says where particles
-    wake. One thread per ``PARTICLES_PER_THREAD`` particles of a rollout."""
-    rollouts, capacity = particles.particle_gid.shape
+    """``terrain_active_set``, one thread per rollout, before the step's contact and
+    terrain launches on particle buffer ``cur``: rebuilds the active set of each rollout
+    whose wheels (``body_x`` (B, BODY_COUNT)) moved past the margin or whose set is
+    ``period`` steps old; a block leaving the set is copied into buffer ``1 - cur``."""
+    nxt = 1 - cur
+    return wp.launch(
+        kernels_terrain.terrain_active_set,
+        dim=rollout_active.shape[0],
+        inputs=[
+            params,
+            particles.particle_rest,
+            particles.particle_corridor,
+            rollout_active,
+            body_x,
+            particles.particle_q[cur],
+            particles.particle_qd[cur],
+        ],
+        outputs=[
+            particles.active_age,
+            particles.active_anchor,
+            particles.active_flag,
+            particles.active_block,
+            particles.active_block_count,
+            particles.particle_q[nxt],
+            particles.particle_qd[nxt],
+            particles.particle_f,
+        ],
+        device=rollout_active.device,
+        record_cmd=record_cmd,
+    )
+
+
+def launch_terrain(
+    params: kernels_terrain.TerrainParams,
+    particles: ParticleArrays,
+    rollout_active: wp.array,
+    body_x: wp.array,
+    *,
+    cur: int,
+    record_cmd: bool = False,
+) -> wp.Launch | None:
+    """``terrain_step`` of each rollout's active set from particle buffer ``cur`` into
+    ``1 - cur``, consuming (and clearing) the contact reactions; ``body_x`` (B,
+    BODY_COUNT) says where particles wake. One thread per ``blocks_per_thread`` listed
+    blocks of a rollout."""
+    rollouts, blocks = particles.active_block.shape
     nxt = 1 - cur
     return wp.launch(
         kernels_terrain.terrain_step,
-        dim=(rollouts, -(-capacity // kernels_terrain.PARTICLES_PER_THREAD)),
+        dim=(rollouts, -(-blocks // params.blocks_per_thread)),
         inputs=[
             params,
-            rest_q,
-            particles.particle_gid,
-            particles.particle_neighbor,
+            particles.particle_rest,
             particles.particle_rest_length,
-            particles.particle_count,
+            particles.particle_corridor,
             rollout_active,
+            particles.active_block,
+            particles.active_block_count,
             body_x,
             particles.particle_q[cur],
             particles.particle_qd[cur],
@@ -346,7 +437,7 @@ def launch_terrain(
             particles.particle_q[nxt],
             particles.particle_qd[nxt],
         ],
-        device=particles.particle_gid.device,
+        device=rollout_active.device,
         record_cmd=record_cmd,
     )
 
@@ -403,12 +494,11 @@ def launch_kinetic_damping(
     bodies: BodyArrays,
     controller: ControllerArrays,
     *,
-    cur: int,
     record_cmd: bool = False,
 ) -> wp.Launch | None:
-    """``kinetic_damping`` after a step that wrote particle buffer ``cur``, one thread
-    per rollout: stops every body and particle of a rollout whose kinetic energy fell
-    since the last step (``controller.ke_prev``)."""
+    """``kinetic_damping`` after a step, one thread per rollout: stops every body and
+    particle (both buffers) of a rollout whose kinetic energy fell since the last step
+    (``controller.ke_prev``)."""
     return wp.launch(
         kernels_bodies.kinetic_damping,
         dim=status.rollout_active.shape[0],
@@ -416,14 +506,14 @@ def launch_kinetic_damping(
             static.body_mass,
             static.body_inertia,
             status.rollout_active,
-            particles.particle_count,
             bodies.body_quat,
         ],
         outputs=[
             bodies.body_v,
             bodies.body_w,
-            particles.particle_qd[cur],
             controller.ke_prev,
+            particles.particle_qd[0],
+            particles.particle_qd[1],
         ],
         device=status.rollout_active.device,
         record_cmd=record_cmd,
@@ -453,7 +543,6 @@ def launch_sample_surface(
             static.node_g,
             static.rest_q,
             contacts.window_origin,
-            contacts.window_slot,
             particles.particle_q[cur],
             particles.particle_qd[cur],
             rollout,

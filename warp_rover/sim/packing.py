@@ -1,10 +1,10 @@
 """Host side of a batch: rollout specs packed into the device arrays, results read back.
 
 :func:`pack_specs` turns a list of :class:`RolloutSpec` into the host arrays of a
-:class:`PackedBatch` (corridor tables from ``terrain.reference.pack_corridors``, the grid
-windows, the soil, contact and body state, the programs); :func:`write_batch` puts them on the
-device and resets everything else a run accumulates. :func:`unpack_results` reads a run's
-arrays back into :class:`RolloutResult` objects.
+:class:`PackedBatch` (the particle windows of ``sim.windows``, the soil, contact and body
+state, the programs); :func:`write_batch` puts them on the device and resets everything
+else a run accumulates (the terrain's active sets are rebuilt at the first step).
+:func:`unpack_results` reads a run's arrays back into :class:`RolloutResult` objects.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import numpy as np
 
 from ..kernels.types import BODY_COUNT, FIRST_WHEEL, WHEEL_COUNT, ContactState, Mode, Outcome
 from ..terrain.model import TerrainModel
-from ..terrain.reference import pack_corridors
 from ..vehicle.quat import quat_x_axis
 from ..vehicle.state import VehicleState
 from .arrays import BatchArrays, BatchShape, ControllerArrays, FrameArrays
 from .types import END_STATE_SOIL_RADIUS, RolloutResult, RolloutSpec, Trajectory
+from .windows import CorridorWindows
 
 __all__ = ["PackedBatch", "pack_specs", "unpack_results", "write_batch"]
 
@@ -31,13 +31,15 @@ _F32 = np.float32
 class PackedBatch:
     """Initial values of a batch on the host, named as the device arrays they go to.
 
-    Shapes as in ``sim.arrays``; rows past the last spec are padding (inactive).
+    Shapes as in ``sim.arrays`` (block arrays as (…, NB, LANES)); rows past the last spec
+    are padding (inactive). ``windows`` maps the corridor particles to window cells.
     """
 
+    windows: CorridorWindows
     # particles
-    particle_gid: np.ndarray
-    particle_neighbor: np.ndarray
+    particle_rest: np.ndarray
     particle_rest_length: np.ndarray
+    particle_corridor: np.ndarray
     particle_count: np.ndarray
     particle_q: np.ndarray
     particle_qd: np.ndarray
@@ -45,7 +47,6 @@ class PackedBatch:
     contact_state: np.ndarray
     contact_delta: np.ndarray
     window_origin: np.ndarray
-    window_slot: np.ndarray
     # bodies and wheels
     body_x: np.ndarray
     body_quat: np.ndarray
@@ -79,31 +80,28 @@ def pack_specs(
     rollouts = shape.capacity
     corridors = [np.asarray(s.corridor, dtype=np.int64) for s in specs]
     padding = [np.zeros(0, np.int64)] * (rollouts - len(specs))
-    gid, neighbor, rest_length, count, rest_q = pack_corridors(
-        terrain, corridors + padding, shape.particle_capacity
-    )
-    particles = (rollouts, shape.particle_capacity)
-    soil = _Soil(q=rest_q, qd=np.zeros((*particles, 3)))
+    windows = CorridorWindows(corridors + padding, terrain.nx, shape.window)
+    tables = windows.tables(terrain)
+    soil = _Soil(windows, q=tables.particle_rest.copy(), qd=np.zeros_like(tables.particle_rest))
     slots = (rollouts, WHEEL_COUNT, contact_slots)
     contact_state = np.full(slots, ContactState.NONE, np.int32)
     contact_delta = np.zeros((*slots, 3), _F32)
-    for b, (ids, spec) in enumerate(zip(corridors, specs)):
-        soil.restore(b, ids, spec.state)
+    for b, spec in enumerate(specs):
+        soil.restore(b, spec.state)
         if spec.state.contact_state.shape == slots[1:]:
             contact_state[b] = spec.state.contact_state
             contact_delta[b] = spec.state.contact_delta
-    origin, slot = _windows(corridors, terrain.nx, shape)
     packed = PackedBatch(
-        particle_gid=gid,
-        particle_neighbor=neighbor,
-        particle_rest_length=rest_length.astype(_F32),
-        particle_count=count,
-        particle_q=soil.q.astype(_F32),
-        particle_qd=soil.qd.astype(_F32),
+        windows=windows,
+        particle_rest=tables.particle_rest,
+        particle_rest_length=tables.particle_rest_length,
+        particle_corridor=tables.particle_corridor,
+        particle_count=tables.particle_count,
+        particle_q=soil.q,
+        particle_qd=soil.qd,
         contact_state=contact_state,
         contact_delta=contact_delta,
-        window_origin=origin,
-        window_slot=slot,
+        window_origin=tables.window_origin,
         body_x=np.zeros((rollouts, BODY_COUNT, 3), _F32),
         body_quat=np.tile(np.array([0, 0, 0, 1], _F32), (rollouts, BODY_COUNT, 1)),
         body_v=np.zeros((rollouts, BODY_COUNT, 3), _F32),
@@ -131,42 +129,25 @@ def pack_specs(
 
 @dataclass
 class _Soil:
-    """Corridor particle state being packed: rest, unless a spec's state carries it."""
+    """Window particle state being packed, (B, 3, NB, LANES) float32 each: rest, unless a
+    spec's state carries it."""
 
+    windows: CorridorWindows
     q: np.ndarray
     qd: np.ndarray
 
-    def restore(self, b: int, ids: np.ndarray, state: VehicleState) -> None:
-        """The soil ``state`` carries (moved particles) into rollout b's slots of the
-        corridor ``ids``; particles outside the corridor are dropped (they are static at
-        rest there)."""
+    def restore(self, b: int, state: VehicleState) -> None:
+        """The soil ``state`` carries (moved particles) into rollout b's corridor cells;
+        particles outside the corridor are dropped (they are static at rest there)."""
         if not len(state.particle_gid):
             return
+        ids = self.windows.gid[b]
         m = len(ids)
         pos = np.clip(np.searchsorted(ids, state.particle_gid), 0, max(m - 1, 0))
         ok = ids[pos] == state.particle_gid if m else np.zeros(0, bool)
-        self.q[b, pos[ok]] = state.particle_q[ok]
-        self.qd[b, pos[ok]] = state.particle_qd[ok]
-
-
-def _windows(
-    corridors: list[np.ndarray], grid_nx: int, shape: BatchShape
-) -> tuple[np.ndarray, np.ndarray]:
-    """Grid window of each corridor: its corner cell (i, j), (B, 2) int32, and the slot of
-    the particle in each cell, -1 for none, (B, wy, wx) int32."""
-    wy, wx = shape.window
-    origin = np.zeros((shape.capacity, 2), np.int32)
-    slot = np.full((shape.capacity, wy, wx), -1, np.int32)
-    for b, ids in enumerate(corridors):
-        if not len(ids):
-            continue
-        i, j = ids % grid_nx, ids // grid_nx
-        origin[b] = (i.min(), j.min())
-        local_i, local_j = i - i.min(), j - j.min()
-        if local_i.max() >= wx or local_j.max() >= wy:
-            raise ValueError("corridor larger than the allocated window")
-        slot[b, local_j, local_i] = np.arange(len(ids))
-    return origin, slot
+        blocks, lanes = self.windows.block[b][pos[ok]], self.windows.lane[b][pos[ok]]
+        self.q[b][:, blocks, lanes] = state.particle_q[ok].T
+        self.qd[b][:, blocks, lanes] = state.particle_qd[ok].T
 
 
 def _reference_speed(spec: RolloutSpec) -> float:
@@ -210,17 +191,21 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     """Put ``packed`` on the device and reset what a run accumulates: clock, controller
     memory, status, metrics, frame counter, contact results and the contact reactions."""
     particles, contacts = arrays.particles, arrays.contacts
-    particles.particle_gid.assign(packed.particle_gid)
-    particles.particle_neighbor.assign(packed.particle_neighbor)
+    particles.particle_rest.assign(packed.particle_rest)
     particles.particle_rest_length.assign(packed.particle_rest_length)
+    particles.particle_corridor.assign(packed.particle_corridor)
     particles.particle_count.assign(packed.particle_count)
-    particles.particle_q[0].assign(packed.particle_q)
-    particles.particle_qd[0].assign(packed.particle_qd)
+    # Both buffers: a block outside the active set is never written by a step.
+    for k in (0, 1):
+        particles.particle_q[k].assign(packed.particle_q)
+        particles.particle_qd[k].assign(packed.particle_qd)
     particles.particle_f.zero_()
+    particles.active_flag.zero_()
+    particles.active_block_count.zero_()
+    particles.active_age.fill_(-1)  # rebuild every set at the first step
     contacts.contact_state.assign(packed.contact_state)
     contacts.contact_delta.assign(packed.contact_delta)
     contacts.window_origin.assign(packed.window_origin)
-    contacts.window_slot.assign(packed.window_slot)
 
     bodies, wheels = arrays.bodies, arrays.wheels
     bodies.body_x.assign(packed.body_x)
@@ -270,6 +255,7 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
 
 def unpack_results(
     arrays: BatchArrays,
+    windows: CorridorWindows,
     rollout_count: int,
     steps: int,
     rest_q: np.ndarray,
@@ -280,6 +266,7 @@ def unpack_results(
 
     Args:
         arrays: the batch's device arrays.
+        windows: where the loaded corridors' particles sit in the windows.
         rollout_count: rollouts loaded (the rest of the batch is padding).
         steps: steps the batch ran.
         rest_q: rest positions of the whole map [m], (ny·nx, 3): a corridor particle
@@ -291,7 +278,7 @@ def unpack_results(
     metrics = arrays.metrics.numpy()
     start = arrays.program.program_start.numpy()
     frames = arrays.frames.numpy()
-    ends = _EndStates(arrays, controller, rest_q, steps, soil_radius)
+    ends = _EndStates(arrays, windows, controller, rest_q, steps, soil_radius)
     results = []
     for b in range(rollout_count):
         outcome = int(status.rollout_status[b])
@@ -339,6 +326,7 @@ class _EndStates:
     def __init__(
         self,
         arrays: BatchArrays,
+        windows: CorridorWindows,
         controller: ControllerArrays,
         rest_q: np.ndarray,
         steps: int,
@@ -346,7 +334,9 @@ class _EndStates:
     ):
         self.bodies = arrays.bodies.numpy()
         self.wheel_angle_error = arrays.wheels.wheel_angle_error.numpy()
-        self.particles = arrays.particles.numpy()
+        self.windows = windows
+        self.particle_q = tuple(a.numpy() for a in arrays.particles.particle_q)
+        self.particle_qd = tuple(a.numpy() for a in arrays.particles.particle_qd)
         self.contacts = arrays.contacts.numpy()
         self.controller = controller
         # Each finished rollout's particles were last written at the step before it
@@ -357,16 +347,16 @@ class _EndStates:
         self.soil_radius = soil_radius
 
     def particle_count(self, b: int) -> int:
-        return int(self.particles.particle_count[b])
+        return self.windows.count(b)
 
     def state(self, b: int, outcome: int) -> VehicleState:
         """Rollout b's end state; ``outcome`` says which particle buffer holds it."""
-        bodies, particles, contacts = self.bodies, self.particles, self.contacts
+        bodies, contacts = self.bodies, self.contacts
         c = self.particle_count(b)
         buffer = int(self.done_at[b]) & 1 if outcome != Outcome.RUNNING else self.steps & 1
-        q = particles.particle_q[buffer][b, :c]
-        qd = particles.particle_qd[buffer][b, :c]
-        gid = particles.particle_gid[b, :c]
+        q = self.windows.gather(self.particle_q[buffer], b)
+        qd = self.windows.gather(self.particle_qd[buffer], b)
+        gid = self.windows.gid[b]
         wheels = bodies.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
         xy = q[:, :2].astype(np.float64)
         near = np.zeros(c, dtype=bool)

@@ -1,6 +1,6 @@
 """A batch of up to B rollouts: device arrays, recorded launches, load, run, results.
 
-A step is four launches over the whole batch (``sim.launches``). They are recorded once
+A step is five launches over the whole batch (``sim.launches``). They are recorded once
 (``record_cmd=True``) for each parity of the double-buffered particle state, so the step
 loop only replays them (about 6 µs each on the CPU). Finished or failed rollouts are
 masked inside the kernels; the loop stops as soon as every rollout is done.
@@ -18,16 +18,20 @@ import warp as wp
 from ..kernels.bodies import BodyParams
 from ..kernels.contact import ContactParams
 from ..kernels.control import ControlParams
-from ..kernels.terrain import TerrainParams
+from ..kernels.terrain import ActiveSetParams, TerrainParams
 from ..kernels.types import SLICE_CONTACTS
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from .arrays import BatchArrays, BatchShape, StaticArrays
 from .launches import (
+    ACTIVE_MARGIN,
+    ACTIVE_PERIOD,
+    active_set_params,
     body_params,
     contact_params,
     control_params,
+    launch_active_set,
     launch_contact,
     launch_control,
     launch_kinetic_damping,
@@ -38,23 +42,26 @@ from .launches import (
 from .packing import pack_specs, unpack_results, write_batch
 from .types import RolloutResult, RolloutSpec
 from .types import wake_radius as default_wake_radius
+from .windows import CorridorWindows
 
 __all__ = ["RolloutBatch", "StepLaunches", "StepParams"]
 
 
 class StepParams(NamedTuple):
-    """The settings structs of the four kernels of a step."""
+    """The settings structs of the five kernels of a step."""
 
     control: ControlParams
+    active_set: ActiveSetParams
     contact: ContactParams
     terrain: TerrainParams
     vehicle: BodyParams
 
 
 class StepLaunches(NamedTuple):
-    """The four recorded launches of one step, in the order they run."""
+    """The five recorded launches of one step, in the order they run."""
 
     control: wp.Launch
+    active_set: wp.Launch
     contact: wp.Launch
     terrain: wp.Launch
     vehicle: wp.Launch
@@ -73,13 +80,18 @@ class RolloutBatch:
         roll_locked: hold every roll joint at its stop (no articulation).
         wake_radius: sleeping radius of the terrain step [m] (default: ``wake_radius``
             of ``sim.types``).
+        active_margin, active_period: the terrain's active set: margin [m] and longest
+            time between rebuilds [steps] (``sim.launches``; a margin larger than the
+            map puts every corridor block in the set, for the tests).
         gains: the TRACK controller's gains.
 
     Attributes:
         arrays: the batch's device arrays (``sim.arrays.BatchArrays``).
         params: the kernels' settings structs (``StepParams``).
         cmds: the step's launches for particle buffer 0 and 1 (``StepLaunches``).
-        relax_cmds: ``kinetic_damping`` after a step from buffer 0 and from buffer 1.
+        relax_cmd: ``kinetic_damping``, after a step.
+        windows: where the last :meth:`load`'s corridor particles sit in the particle
+            windows (``sim.windows.CorridorWindows``).
         rollout_count: rollouts loaded by the last :meth:`load`.
         steps: steps taken by the last :meth:`run`.
     """
@@ -97,6 +109,8 @@ class RolloutBatch:
         roll_locked: bool = False,
         wake_radius: float | None = None,
         gains: TrackingGains | None = None,
+        active_margin: float = ACTIVE_MARGIN,
+        active_period: int = ACTIVE_PERIOD,
     ):
         self.terrain = terrain
         self.shape = shape
@@ -115,43 +129,46 @@ class RolloutBatch:
             control=control_params(
                 sim, planner, vehicle, gains, frame_capacity=shape.frame_capacity
             ),
-            contact=contact_params(terrain, vehicle, sim),
-            terrain=terrain_params(terrain, dt=sim.dt, wake_radius=wake_radius),
+            active_set=active_set_params(
+                wake_radius=wake_radius,
+                window=shape.window,
+                margin=active_margin,
+                period=active_period,
+            ),
+            contact=contact_params(terrain, vehicle, sim, window=shape.window),
+            terrain=terrain_params(
+                terrain, dt=sim.dt, wake_radius=wake_radius, window=shape.window, device=device
+            ),
             vehicle=body_params(vehicle, sim, roll_locked=roll_locked),
         )
         self.cmds = (self._record_step(0), self._record_step(1))
-        # Kinetic damping on the particle buffer each step wrote (1 - the one it read).
         a = self.arrays
-        self.relax_cmds = tuple(
-            launch_kinetic_damping(
-                self.static,
-                a.status,
-                a.particles,
-                a.bodies,
-                a.controller,
-                cur=1 - cur,
-                record_cmd=True,
-            )
-            for cur in (0, 1)
+        self.relax_cmd = launch_kinetic_damping(
+            self.static, a.status, a.particles, a.bodies, a.controller, record_cmd=True
         )
+        self.windows = CorridorWindows([], terrain.nx, shape.window)
         self.rollout_count = 0
         self.steps = 0
 
     def _record_step(self, cur: int) -> StepLaunches:
-        """The step's four launches reading particle buffer ``cur``, recorded."""
+        """The step's five launches reading particle buffer ``cur``, recorded."""
         a, st, params = self.arrays, self.static, self.params
         return StepLaunches(
             control=launch_control(
                 params.control, st.body_mass, a.program, a.bodies, a.wheels, a.controller, a.status,
                 a.metrics, a.frames, record_cmd=True,
             ),
+            active_set=launch_active_set(
+                params.active_set, a.particles, a.status.rollout_active, a.bodies.body_x,
+                cur=cur, record_cmd=True,
+            ),
             contact=launch_contact(
                 params.contact, st, a.status, a.bodies, a.particles, a.contacts,
                 a.wheels, cur=cur, record_cmd=True,
             ),
             terrain=launch_terrain(
-                params.terrain, st.rest_q, a.particles, a.status.rollout_active,
-                a.bodies.body_x, cur=cur, record_cmd=True,
+                params.terrain, a.particles, a.status.rollout_active, a.bodies.body_x,
+                cur=cur, record_cmd=True,
             ),
             vehicle=launch_vehicle(
                 params.vehicle, st, a.status, a.wheels, a.bodies, a.metrics, record_cmd=True
@@ -165,7 +182,9 @@ class RolloutBatch:
     def load(self, specs: list[RolloutSpec]) -> None:
         """Write the rollouts' initial states, corridors and programs to the device."""
         slots = self.arrays.contacts.contact_state.shape[2]
-        write_batch(self.arrays, pack_specs(specs, self.terrain, self.shape, slots))
+        packed = pack_specs(specs, self.terrain, self.shape, slots)
+        write_batch(self.arrays, packed)
+        self.windows = packed.windows
         self.rollout_count = len(specs)
 
     def run(self, max_steps: int, check_every: int = 50) -> int:
@@ -195,11 +214,21 @@ class RolloutBatch:
         for k in range(steps):
             for cmd in self.cmds[k & 1]:
                 cmd.launch()
-            self.relax_cmds[k & 1].launch()
+            self.relax_cmd.launch()
         wp.synchronize_device(self.device)
         self.steps = steps
         return steps
 
+    def corridor_particles(self, b: int, buffer: int = 0):
+        """Rollout b's corridor particles in particle buffer ``buffer``, in corridor order:
+        (global ids (n,) int64, positions [m] (n, 3), velocities [m/s] (n, 3), float32)."""
+        p = self.arrays.particles
+        q = self.windows.gather(p.particle_q[buffer].numpy(), b)
+        qd = self.windows.gather(p.particle_qd[buffer].numpy(), b)
+        return self.windows.gid[b], q, qd
+
     def results(self) -> list[RolloutResult]:
         """Results of the rollouts of the last :meth:`load`, after :meth:`run`."""
-        return unpack_results(self.arrays, self.rollout_count, self.steps, self.terrain.rest_q)
+        return unpack_results(
+            self.arrays, self.windows, self.rollout_count, self.steps, self.terrain.rest_q
+        )

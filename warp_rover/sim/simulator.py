@@ -14,14 +14,14 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
-import numpy as np
-
+from ..kernels.types import LANES
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from .arrays import BatchShape, StaticArrays
 from .rollout_batch import RolloutBatch
 from .types import RolloutResult, RolloutSpec, record_rate_hz
+from .windows import window_need
 
 __all__ = ["Simulator", "StepLoopObserver", "split_longest_first"]
 
@@ -93,17 +93,14 @@ class Simulator:
         self._lock = threading.Lock()
 
     def _need(self, specs: list[RolloutSpec]) -> BatchShape:
-        """The shape ``specs`` need: rollouts, largest corridor, its grid window, most
-        segments and most frames."""
+        """The shape ``specs`` need: rollouts, largest corridor, its particle window
+        (``sim.windows``), most segments and most frames."""
         nx = self.terrain.nx
         particles = max((len(s.corridor) for s in specs), default=1)
         wy = wx = 1
         for s in specs:
-            ids = np.asarray(s.corridor)
-            if len(ids):
-                i, j = ids % nx, ids // nx
-                wx = max(wx, int(i.max() - i.min() + 1))
-                wy = max(wy, int(j.max() - j.min() + 1))
+            need_y, need_x = window_need(s.corridor, nx)
+            wy, wx = max(wy, need_y), max(wx, need_x)
         segments = max((len(s.segments) for s in specs), default=1)
         duration = max(s.settle + s.duration for s in specs)
         frames = int(math.ceil(duration * record_rate_hz(self.sim))) + 4
@@ -120,7 +117,7 @@ class Simulator:
             shape = BatchShape(
                 capacity=_round_up(need.capacity, 4),
                 particle_capacity=_round_up(need.particle_capacity, 256),
-                window=(_round_up(need.window[0], 16), _round_up(need.window[1], 16)),
+                window=(_round_up(need.window[0], 8), _round_up(need.window[1], 2 * LANES)),
                 segment_capacity=_round_up(need.segment_capacity, 4),
                 frame_capacity=_round_up(need.frame_capacity, 64),
             )

@@ -1,7 +1,8 @@
-"""A driver for the terrain kernel alone: corridors of B rollouts stepped by Warp.
+"""A driver for the terrain kernels alone: corridors of B rollouts stepped by Warp.
 
-:class:`TerrainBatch` allocates the kernel's arrays for a list of corridors, records the
-launch once for each parity of the double-buffered state and replays it; with
+:class:`TerrainBatch` allocates the kernels' arrays for a list of corridors (particle
+windows, ``sim.windows``), records the active-set and terrain launches once for each
+parity of the double-buffered state and replays them; with
 ``threads=2`` the batch is split in two halves, each with its own arrays, stepped by its
 own host thread (a Warp CPU launch releases the GIL, so the two halves run on two cores).
 It is what the terrain benchmark and the kernel-against-numpy tests drive.
@@ -15,12 +16,19 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
-from ..kernels.terrain import TerrainParams
-from ..kernels.types import BODY_COUNT, CHASSIS, FIRST_WHEEL, WHEEL_COUNT
+from ..kernels.terrain import ActiveSetParams, TerrainParams
+from ..kernels.types import BODY_COUNT, CHASSIS, FIRST_WHEEL, LANES, WHEEL_COUNT
 from ..terrain.model import TerrainModel
-from ..terrain.reference import pack_corridors
 from .arrays import ParticleArrays, zeros
-from .launches import launch_terrain, terrain_params
+from .launches import (
+    ACTIVE_MARGIN,
+    ACTIVE_PERIOD,
+    active_set_params,
+    launch_active_set,
+    launch_terrain,
+    terrain_params,
+)
+from .windows import CorridorWindows, window_for
 
 __all__ = ["TerrainBatch"]
 
@@ -30,39 +38,69 @@ class _Slice:
 
     def __init__(
         self,
-        rest_q: wp.array,
-        params: TerrainParams,
-        tables: tuple[np.ndarray, ...],
+        model: TerrainModel,
+        corridors: list[np.ndarray],
+        settings: tuple[float, float, dict],
         device: str,
     ):
-        gid, neighbor, rest_length, count, q = tables
-        rollouts, capacity = gid.shape
-        self.particles = ParticleArrays.allocate(rollouts, capacity, device)
+        dt, wake_radius, active = settings
+        window = window_for(corridors, model.nx)
+        self.windows = CorridorWindows(corridors, model.nx, window)
+        tables = self.windows.tables(model)
+        rollouts = len(corridors)
+        self.particles = ParticleArrays.allocate(rollouts, window, device)
         p = self.particles
-        p.particle_gid.assign(gid)
-        p.particle_neighbor.assign(neighbor)
-        p.particle_rest_length.assign(rest_length.astype(np.float32))
-        p.particle_count.assign(count)
-        for buffer in p.particle_q:
-            buffer.assign(q.astype(np.float32))
+        p.particle_rest.assign(tables.particle_rest)
+        p.particle_rest_length.assign(tables.particle_rest_length)
+        p.particle_corridor.assign(tables.particle_corridor)
+        p.particle_count.assign(tables.particle_count)
         self.rollout_active = wp.array(np.ones(rollouts, np.int32), dtype=wp.int32, device=device)
         # Chassis, three axles, six wheels, as the simulator lays them out.
         self.body_x = zeros((rollouts, BODY_COUNT), wp.vec3, device)
+        params: TerrainParams = terrain_params(
+            model, dt=dt, wake_radius=wake_radius, window=window, device=device
+        )
+        set_params: ActiveSetParams = active_set_params(
+            wake_radius=wake_radius, window=window, **active
+        )
         self.cmds = [
-            launch_terrain(
-                params, rest_q, p, self.rollout_active, self.body_x, cur=cur, record_cmd=True
+            (
+                launch_active_set(
+                    set_params, p, self.rollout_active, self.body_x, cur=cur, record_cmd=True
+                ),
+                launch_terrain(
+                    params, p, self.rollout_active, self.body_x, cur=cur, record_cmd=True
+                ),
             )
             for cur in (0, 1)
         ]
+        self.reset()
+
+    def reset(self) -> None:
+        """Every particle at rest with zero velocity and force; the sets rebuilt at the
+        next step."""
+        p = self.particles
+        for k in (0, 1):
+            wp.copy(p.particle_q[k], p.particle_rest)
+            p.particle_qd[k].zero_()
+        p.particle_f.zero_()
+        p.active_flag.zero_()
+        p.active_age.fill_(-1)
         self.cur = 0
 
     def run(self, steps: int) -> None:
         cmds = self.cmds
         cur = self.cur
         for _ in range(steps):
-            cmds[cur].launch()
+            for cmd in cmds[cur]:
+                cmd.launch()
             cur ^= 1
         self.cur = cur
+
+    def read(self, array: wp.array) -> list[np.ndarray]:
+        """Each rollout's corridor particles of a (B, 3, NB) block array, (n, 3) each."""
+        host = array.numpy()
+        return [self.windows.gather(host, b) for b in range(self.windows.rollouts)]
 
 
 class TerrainBatch:
@@ -77,6 +115,9 @@ class TerrainBatch:
         threads: host threads; the batch is split into this many contiguous slices, each
             with its own arrays and recorded launches. 1 on a GPU device.
         device: Warp device of every array and launch.
+        active_margin, active_period: the active set's margin [m] and longest time
+            between rebuilds [steps] (default: ``sim.launches``'s ``ACTIVE_MARGIN`` and
+            ``ACTIVE_PERIOD``).
 
     Attributes:
         particle_count: corridor sizes, shape (B,).
@@ -92,6 +133,8 @@ class TerrainBatch:
         wake_radius: float = 0.0,
         threads: int = 1,
         device: str = "cpu",
+        active_margin: float = ACTIVE_MARGIN,
+        active_period: int = ACTIVE_PERIOD,
     ):
         if not corridors:
             raise ValueError("at least one corridor is needed")
@@ -105,11 +148,11 @@ class TerrainBatch:
         self.particle_count = np.array([len(c) for c in corridors], dtype=np.int32)
         self.particle_capacity = max(int(self.particle_count.max()), 1)
         self.rest_q = wp.array(model.rest_q.astype(np.float32), dtype=wp.vec3, device=device)
-        params = terrain_params(model, dt=self.dt, wake_radius=self.wake_radius)
+        active = {"margin": float(active_margin), "period": int(active_period)}
         bounds = np.linspace(0, len(corridors), n_thr + 1).round().astype(int)
         self._ranges = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.slices = [
-            _Slice(self.rest_q, params, pack_corridors(model, corridors[a:b]), device)
+            _Slice(model, corridors[a:b], (self.dt, self.wake_radius, active), device)
             for a, b in self._ranges
         ]
         self._pool = ThreadPoolExecutor(n_thr) if n_thr > 1 else None
@@ -124,8 +167,8 @@ class TerrainBatch:
 
     @property
     def slot_count(self) -> int:
-        """Particle slots allocated over every slice (rollouts x padded capacity)."""
-        return sum(int(np.prod(s.particles.particle_gid.shape)) for s in self.slices)
+        """Window cells allocated over every slice (rollouts x blocks x LANES)."""
+        return sum(int(np.prod(s.particles.particle_corridor.shape)) * LANES for s in self.slices)
 
     def close(self) -> None:
         """Stop the worker threads."""
@@ -151,28 +194,36 @@ class TerrainBatch:
 
     def _gather(self, name: str) -> np.ndarray:
         out = np.zeros((self.rollout_count, self.particle_capacity, 3), np.float32)
-        for s, (lo, hi) in zip(self.slices, self._ranges):
-            v = getattr(s.particles, name)[s.cur].numpy()
-            out[lo:hi, : v.shape[1]] = v
+        for s, (lo, _hi) in zip(self.slices, self._ranges):
+            for b, values in enumerate(s.read(getattr(s.particles, name)[s.cur])):
+                out[lo + b, : len(values)] = values
         return out
 
     def positions(self) -> np.ndarray:
-        """Particle positions [m], shape (B, P, 3); padding slots are zero."""
+        """Particle positions [m], shape (B, P, 3), in corridor order; padding slots are
+        zero."""
         return self._gather("particle_q")
 
     def velocities(self) -> np.ndarray:
         """Particle velocities [m/s], shape (B, P, 3); padding slots are zero."""
         return self._gather("particle_qd")
 
+    def active_counts(self) -> np.ndarray:
+        """Blocks (of LANES cells) in each rollout's active set after the last step,
+        shape (B,)."""
+        return np.concatenate([s.particles.active_block_count.numpy() for s in self.slices])
+
     def set_forces(self, force: np.ndarray) -> None:
-        """External forces [N] for the next step only (the kernel clears them after use),
-        shape (B, P, 3) or broadcastable to it."""
+        """External forces [N] on the corridor particles for the next step only (the
+        kernel clears them after use), shape (B, P, 3) or broadcastable to it."""
         f = np.broadcast_to(
             np.asarray(force, np.float32), (self.rollout_count, self.particle_capacity, 3)
         )
-        for s, (lo, hi) in zip(self.slices, self._ranges):
-            particle_f = s.particles.particle_f
-            particle_f.assign(np.ascontiguousarray(f[lo:hi, : particle_f.shape[1]]))
+        for s, (lo, _hi) in zip(self.slices, self._ranges):
+            host = np.zeros((*s.particles.particle_f.shape, LANES), np.float32)
+            for b in range(s.windows.rollouts):
+                s.windows.scatter(host, b, f[lo + b, : s.windows.count(b)])
+            s.particles.particle_f.assign(host)
 
     def set_bodies(self, body_x: np.ndarray) -> None:
         """Body positions [m], shape (B, 10, 3): chassis (0), axles (1..3), wheels (4..9),
@@ -183,7 +234,7 @@ class TerrainBatch:
 
     def set_wheels(self, wheel_x: np.ndarray) -> None:
         """Wheel centres [m], shape (B, 6, 3) or broadcastable; the chassis is put at
-        their mean and the axles at the origin (the kernel reads neither's axles)."""
+        their mean and the axles at the origin (the kernels read neither)."""
         w = np.broadcast_to(np.asarray(wheel_x, np.float64), (self.rollout_count, WHEEL_COUNT, 3))
         x = np.zeros((self.rollout_count, BODY_COUNT, 3))
         x[:, CHASSIS] = w.mean(axis=1)
@@ -193,21 +244,18 @@ class TerrainBatch:
     def reset(self) -> None:
         """Put every particle back at rest with zero velocity and force."""
         for s in self.slices:
-            p = s.particles
-            q = self.model.rest_q[p.particle_gid.numpy()].astype(np.float32)
-            for k in (0, 1):
-                p.particle_q[k].assign(q)
-                p.particle_qd[k].zero_()
-            p.particle_f.zero_()
-            s.cur = 0
+            s.reset()
 
     def static_bytes(self) -> int:
-        """Bytes of the batch tables (gid, neighbour ids, rest lengths, counts, flags)."""
+        """Bytes of the window tables (rest positions and rest lengths, corridor mask,
+        counts, flags) and the active set."""
         total = 0
         for s in self.slices:
             p = s.particles
-            tables = (p.particle_gid, p.particle_neighbor, p.particle_rest_length)
-            total += sum(a.capacity for a in (*tables, p.particle_count, s.rollout_active))
+            tables = (p.particle_rest, p.particle_rest_length, p.particle_corridor)
+            active = (p.active_block, p.active_block_count, p.active_flag, p.active_age)
+            total += sum(a.capacity for a in (*tables, *active, p.particle_count))
+            total += s.rollout_active.capacity + p.active_anchor.capacity
         return total
 
     def state_bytes(self) -> int:

@@ -1,8 +1,9 @@
 """A numpy twin of ``kernels.terrain.terrain_step`` and the corridor batch tables.
 
 :class:`TerrainReference` is the same step as the Warp kernel written as plain vectorised
-numpy, in float64 or float32: the trusted reference the kernel is tested against, and the
-baseline of the terrain benchmark. :func:`pack_corridors` builds the batch tables (ids,
+numpy, in float64 or float32, on a compact layout of the corridor (a neighbour table, no
+window, every particle visited): the trusted reference the kernel is tested against, and
+the baseline of the terrain benchmark. :func:`pack_corridors` builds the batch tables (ids,
 neighbours, rest lengths) of a list of corridors, for both.
 """
 
@@ -139,11 +140,8 @@ class TerrainReference:
         awake = (v**2).sum(-1) > t(kt.SLEEP_SPEED) ** 2
         awake |= ((x - self.x0) ** 2).sum(-1) > t(kt.SLEEP_OFFSET) ** 2
         body_x = np.asarray(body_x, dtype=self.dtype)
-        # The kernel tests the wheels only within wake_radius + ROVER_REACH of the chassis.
-        far = self.wake_radius + t(kt.ROVER_REACH)
-        near_chassis = ((body_x[:, None, 0, :2] - x[..., :2]) ** 2).sum(-1) < far * far
         dxy = body_x[:, None, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2] - x[:, :, None, :2]
-        awake |= near_chassis & ((dxy**2).sum(-1) < self.wake_radius**2).any(-1)
+        awake |= ((dxy**2).sum(-1) < self.wake_radius**2).any(-1)
         return awake
 
     def step(self, particle_q, particle_qd, particle_f, body_x=None):

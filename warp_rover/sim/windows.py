@@ -1,0 +1,173 @@
+"""Corridors in particle windows: the host side of the terrain's layout.
+
+A rollout's particles live in its grid window (``kernels.terrain``): the bounding box of
+its corridor with a one-cell halo, ``wy`` rows of ``wx`` cells (``wx`` a multiple of
+``LANES``), cut into blocks of ``LANES`` cells; block 0 and the last block are padding.
+Device arrays are (B, component, NB) of ``vec8`` (NB = wy·wx / LANES + 2), which numpy
+sees as (B, component, NB, LANES). :class:`CorridorWindows` maps each rollout's corridor
+particles (sorted global ids) to their (block, lane) and builds the window tables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels.types import LANES
+from ..terrain.model import TerrainModel, neighbor_offsets
+
+__all__ = ["CorridorWindows", "WindowTables", "window_blocks", "window_for", "window_need"]
+
+HALO = 1
+"""Cells of rest ground around a corridor's bounding box in its window: every corridor
+particle's 8 neighbours are then in the window."""
+
+
+def window_blocks(window: tuple[int, int]) -> int:
+    """Blocks NB of a (wy, wx) window, the two padding blocks included."""
+    wy, wx = window
+    if wx % LANES:
+        raise ValueError(f"window width {wx} is not a multiple of {LANES}")
+    return wy * wx // LANES + 2
+
+
+def window_need(ids: np.ndarray, grid_nx: int) -> tuple[int, int]:
+    """(wy, wx) a corridor of global ids ``ids`` needs: its bounding box and the halo,
+    before any rounding (wx is not yet a multiple of LANES)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    if not len(ids):
+        return (1 + 2 * HALO, 1 + 2 * HALO)
+    i, j = ids % grid_nx, ids // grid_nx
+    return (int(j.max() - j.min()) + 1 + 2 * HALO, int(i.max() - i.min()) + 1 + 2 * HALO)
+
+
+def window_for(corridors: list[np.ndarray], grid_nx: int) -> tuple[int, int]:
+    """The smallest (wy, wx) window that holds every corridor of ``corridors`` (wx rounded
+    up to a multiple of LANES)."""
+    need = [window_need(c, grid_nx) for c in corridors] or [window_need([], grid_nx)]
+    wy = max(n[0] for n in need)
+    wx = max(n[1] for n in need)
+    return wy, -(-wx // LANES) * LANES
+
+
+@dataclass
+class WindowTables:
+    """Host arrays of a batch's particle windows, named as the device arrays.
+
+    Attributes:
+        particle_rest: rest positions [m], (B, 3, NB, LANES) float32; 0 off the map.
+        particle_rest_length: rest length [m] of each neighbour connector, (B, 8, NB,
+            LANES) float32; -1 where the neighbour is off the map, and for every cell
+            outside the corridor (never integrated).
+        particle_corridor: 1.0 for the corridor's cells, (B, NB, LANES) float32.
+        particle_count: corridor sizes, (B,) int32.
+        window_origin: grid cell (i, j) of each window's cell (0, 0), (B, 2) int32.
+    """
+
+    particle_rest: np.ndarray
+    particle_rest_length: np.ndarray
+    particle_corridor: np.ndarray
+    particle_count: np.ndarray
+    window_origin: np.ndarray
+
+
+class CorridorWindows:
+    """Where the corridor particles of each rollout of a batch sit in its window.
+
+    Args:
+        corridors: sorted global particle ids of each rollout's corridor (B arrays; empty
+            for a padding row).
+        grid_nx: particles per grid row of the map.
+        window: (wy, wx) of the batch, at least :func:`window_need` of every corridor,
+            wx a multiple of LANES.
+
+    Attributes:
+        gid: the corridors (B arrays of int64).
+        origin: grid cell (i, j) of each window's cell (0, 0), (B, 2) int64.
+        block, lane: block index and lane of each corridor particle (B arrays).
+    """
+
+    def __init__(self, corridors: list[np.ndarray], grid_nx: int, window: tuple[int, int]):
+        self.window = (int(window[0]), int(window[1]))
+        self.blocks = window_blocks(self.window)
+        self.grid_nx = int(grid_nx)
+        wy, wx = self.window
+        self.gid = [np.asarray(c, dtype=np.int64) for c in corridors]
+        self.origin = np.zeros((len(self.gid), 2), np.int64)
+        self.block, self.lane = [], []
+        for b, ids in enumerate(self.gid):
+            i, j = ids % grid_nx, ids // grid_nx
+            if len(ids):
+                self.origin[b] = (i.min() - HALO, j.min() - HALO)
+                li, lj = i - self.origin[b, 0], j - self.origin[b, 1]
+                if li.max() + HALO >= wx or lj.max() + HALO >= wy:
+                    raise ValueError("corridor larger than the allocated window")
+            else:
+                li = lj = np.zeros(0, np.int64)
+            cell = lj * wx + li
+            self.block.append(1 + cell // LANES)
+            self.lane.append(cell % LANES)
+
+    @property
+    def rollouts(self) -> int:
+        return len(self.gid)
+
+    def count(self, b: int) -> int:
+        """Corridor particles of rollout b."""
+        return len(self.gid[b])
+
+    def grid(self, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """Grid indices (i, j) of every cell of rollout b's window, each (wy, wx)."""
+        wy, wx = self.window
+        lj, li = np.mgrid[0:wy, 0:wx]
+        return li + self.origin[b, 0], lj + self.origin[b, 1]
+
+    def gather(self, a: np.ndarray, b: int) -> np.ndarray:
+        """Rollout b's corridor particles of a (B, C, NB, LANES) host copy, (n, C), in
+        corridor order."""
+        return a[b][:, self.block[b], self.lane[b]].T
+
+    def scatter(self, a: np.ndarray, b: int, values: np.ndarray) -> None:
+        """Writes (n, C) ``values`` of rollout b's corridor particles into ``a`` (B, C,
+        NB, LANES) in place."""
+        a[b][:, self.block[b], self.lane[b]] = np.asarray(values).T
+
+    def blocks_of(self, grid_values: np.ndarray) -> np.ndarray:
+        """A (C, wy, wx) window grid as (C, NB, LANES) blocks, padding blocks zero."""
+        c = grid_values.shape[0]
+        out = np.zeros((c, self.blocks, LANES), grid_values.dtype)
+        out[:, 1:-1] = grid_values.reshape(c, -1, LANES)
+        return out
+
+    def tables(self, terrain: TerrainModel) -> WindowTables:
+        """The window tables of every rollout on ``terrain``'s map."""
+        B, NB = self.rollouts, self.blocks
+        nx, ny = terrain.nx, terrain.ny
+        rest = np.zeros((B, 3, NB, LANES), np.float32)
+        rest_length = np.full((B, 8, NB, LANES), -1.0, np.float32)
+        corridor = np.zeros((B, NB, LANES), np.float32)
+        di, dj = neighbor_offsets()
+        for b, ids in enumerate(self.gid):
+            gi, gj = self.grid(b)
+            on_map = (gi >= 0) & (gi < nx) & (gj >= 0) & (gj < ny)
+            cells = np.where(on_map, gj * nx + gi, 0)
+            grid_rest = np.where(on_map[..., None], terrain.rest_q[cells], 0.0)
+            rest[b] = self.blocks_of(np.moveaxis(grid_rest, -1, 0).astype(np.float32))
+            if not len(ids):
+                continue
+            corridor[b, self.block[b], self.lane[b]] = 1.0
+            # Rest lengths as the float64 model gives them (terrain.model.rest_lengths).
+            i, j = ids % nx, ids // nx
+            ni, nj = i[:, None] + di[None, :], j[:, None] + dj[None, :]
+            inside = (ni >= 0) & (ni < nx) & (nj >= 0) & (nj < ny)
+            other = np.clip(nj, 0, ny - 1) * nx + np.clip(ni, 0, nx - 1)
+            length = np.linalg.norm(terrain.rest_q[other] - terrain.rest_q[ids][:, None], axis=-1)
+            self.scatter(rest_length, b, np.where(inside, length, -1.0).astype(np.float32))
+        return WindowTables(
+            particle_rest=rest,
+            particle_rest_length=rest_length,
+            particle_corridor=corridor,
+            particle_count=np.array([len(g) for g in self.gid], np.int32),
+            window_origin=self.origin.astype(np.int32),
+        )
