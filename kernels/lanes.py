@@ -17,15 +17,18 @@ from .types import LANES
 wp.set_module_options({"enable_backward": False})
 
 SIMD_CPU_FLAGS = " ".join(
-    flag
-    for flag in (wp.config.cpu_compiler_flags or "-march=native").split()
-    if "slp-recursion-max-depth" not in flag
+    [
+        flag
+        for flag in (wp.config.cpu_compiler_flags or "-march=native").split()
+        if "slp-recursion-max-depth" not in flag
+    ]
+    + ["-mllvm=-slp-recursion-max-depth=32"]
 )
-"""CPU compiler flags of a module of ``vec8`` code: Warp's defaults without its cap on
-the depth of the SLP vectoriser's trees (4). With the cap, clang left the terrain step's
-connector arithmetic scalar (1,125 µs per step at batch 32 against 711 µs vectorised,
-bench scene, one thread); LLVM's default depth (12) vectorises it. The string is fixed
-for a given Warp configuration, so the module's cache key is stable."""
+"""CPU compiler flags of a module of ``vec8`` code: Warp's defaults with a deeper SLP
+vectoriser (trees of depth 32 instead of 4). The terrain step at batch 32 (bench scene,
+one thread, same state) takes 1,125 µs with Warp's cap of 4 (the connector arithmetic
+stays scalar), 702 µs at LLVM's default 12, 560 µs from 24 up. The string is fixed for a
+given Warp configuration, so the module's cache key is stable."""
 
 vec8 = wp.types.vector(length=LANES, dtype=wp.float32)
 """One float per lane of a block."""

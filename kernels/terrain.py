@@ -175,9 +175,6 @@ def _step_block(
     fx = particle_f[b, 0, k] - params.anchor_ke * (x - rx) - params.anchor_kd * vx
     fy = particle_f[b, 1, k] - params.anchor_ke * (y - ry) - params.anchor_kd * vy
     fz = particle_f[b, 2, k] - params.anchor_ke * (z - rz) - params.anchor_kd * vz
-    particle_f[b, 0, k] = vec8(0.0)
-    particle_f[b, 1, k] = vec8(0.0)
-    particle_f[b, 2, k] = vec8(0.0)
     for n in range(NEIGHBOR_COUNT):
         di = NEIGHBOR_DI[n]
         kn = k + NEIGHBOR_DJ[n] * params.window_blocks_x
@@ -201,6 +198,11 @@ def _step_block(
         fx += lanes_where(on, wp.cw_mul(ux, s), vec8(0.0))
         fy += lanes_where(on, wp.cw_mul(uy, s), vec8(0.0))
         fz += lanes_where(on, wp.cw_mul(uz, s), vec8(0.0))
+    # Cleared after the neighbours' loads: a store before them would keep the compiler
+    # from sharing loads between connectors (the arrays might alias). 8% of the step.
+    particle_f[b, 0, k] = vec8(0.0)
+    particle_f[b, 1, k] = vec8(0.0)
+    particle_f[b, 2, k] = vec8(0.0)
     h = params.dt / params.particle_mass
     nvx = vx + fx * h
     nvy = vy + fy * h
