@@ -81,7 +81,7 @@ class TerrainParams:
     dt: float  # time step [s]
     wake_radius: float  # sleeping radius around the wheels [m]; <= 0 integrates every particle
     window_blocks_x: int  # blocks per window row
-    blocks_per_thread: int  # listed blocks one thread steps (CPU: several, GPU: 1)
+    threads_per_rollout: int  # kernel threads sharing a rollout's list (CPU: a few, GPU: NB)
 
 
 @wp.struct
@@ -237,9 +237,10 @@ def terrain_step(
     particle_q_out: wp.array3d[vec8],
     particle_qd_out: wp.array3d[vec8],
 ):
-    """One step of listed blocks t·n .. t·n + n - 1 of rollout b (n =
-    ``blocks_per_thread``): a Warp CPU task has a fixed cost that one block does not
-    amortise.
+    """One step of the t-th of ``threads_per_rollout`` contiguous parts of rollout b's
+    list of blocks. On a CPU a few threads per rollout amortise a Warp task's fixed cost
+    over many blocks, and keep the threads of a rollout that another host thread owns
+    (they return at once) few; on a GPU each thread steps one block.
 
     ``particle_rest`` (B, 3, NB) rest positions [m] of the window cells;
     ``particle_rest_length`` (B, 8, NB) rest length [m] of each neighbour connector, -1
@@ -252,8 +253,10 @@ def terrain_step(
     b, t = wp.tid()
     if rollout_active[b] == 0:
         return
-    lo = t * params.blocks_per_thread
-    hi = wp.min(lo + params.blocks_per_thread, active_block_count[b])
+    count = active_block_count[b]
+    part = (count + params.threads_per_rollout - 1) / params.threads_per_rollout
+    lo = t * part
+    hi = wp.min(lo + part, count)
     for i in range(lo, hi):
         _step_block(
             b,

@@ -45,6 +45,7 @@ from .arrays import (
     WheelArrays,
 )
 from .types import record_every
+from .windows import window_blocks
 
 TIP_TIME = 0.5
 """A statically unstable rover (force-angle margin < 0) for this long has tipped [s]. A
@@ -60,9 +61,10 @@ ACTIVE_PERIOD = 64
 """Steps between rebuilds of the active set at most, so that particles left at rest
 behind the wheels drop out of it even when the rover stands still."""
 
-BLOCKS_PER_THREAD_CPU = 4
-"""Listed blocks (of 8 particles) one thread of ``terrain_step`` steps on a CPU: a Warp
-CPU task has a fixed cost; on a GPU each thread steps one block."""
+THREADS_PER_ROLLOUT_CPU = 4
+"""Kernel threads of ``terrain_step`` per rollout on a CPU, each stepping a contiguous
+part of the rollout's listed blocks (a Warp CPU task has a fixed cost; on a GPU each
+thread steps one block)."""
 
 __all__ = [
     "ACTIVE_MARGIN",
@@ -178,7 +180,8 @@ def terrain_params(
     params.dt = float(dt)
     params.wake_radius = float(wake_radius)
     params.window_blocks_x = int(window[1]) // LANES
-    params.blocks_per_thread = BLOCKS_PER_THREAD_CPU if wp.get_device(device).is_cpu else 1
+    blocks = window_blocks(window)
+    params.threads_per_rollout = THREADS_PER_ROLLOUT_CPU if wp.get_device(device).is_cpu else blocks
     return params
 
 
@@ -413,13 +416,12 @@ def launch_terrain(
 ) -> wp.Launch | None:
     """``terrain_step`` of each rollout's active set from particle buffer ``cur`` into
     ``1 - cur``, consuming (and clearing) the contact reactions; ``body_x`` (B,
-    BODY_COUNT) says where particles wake. One thread per ``blocks_per_thread`` listed
-    blocks of a rollout."""
-    rollouts, blocks = particles.active_block.shape
+    BODY_COUNT) says where particles wake. ``threads_per_rollout`` threads per rollout."""
+    rollouts = particles.active_block.shape[0]
     nxt = 1 - cur
     return wp.launch(
         kernels_terrain.terrain_step,
-        dim=(rollouts, -(-blocks // params.blocks_per_thread)),
+        dim=(rollouts, params.threads_per_rollout),
         inputs=[
             params,
             particles.particle_rest,

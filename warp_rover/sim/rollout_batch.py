@@ -5,12 +5,19 @@ A step is five launches over the whole batch (``sim.launches``). They are record
 loop only replays them (about 6 µs each on the CPU). Finished or failed rollouts are
 masked inside the kernels; the loop stops as soon as every rollout is done.
 
+With ``threads`` > 1 every host thread has its own recorded launches over the same
+arrays, each masked by its own copy of ``rollout_active`` that holds only the rollouts it
+owns; ``sim.threads`` steps them in chunks and moves rollouts between threads at every
+chunk's end, so that no thread waits for another's longest rollout.
+
 :meth:`RolloutBatch.relax` runs the same steps with ``kinetic_damping`` after each: a
 quasi-static relaxation of the loaded states to their static equilibrium.
 """
 
 from __future__ import annotations
 
+import time
+from concurrent.futures import Executor
 from typing import NamedTuple
 
 import warp as wp
@@ -23,7 +30,7 @@ from ..kernels.types import SLICE_CONTACTS
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
-from .arrays import BatchArrays, BatchShape, StaticArrays
+from .arrays import BatchArrays, BatchShape, StaticArrays, StatusArrays, zeros
 from .launches import (
     ACTIVE_MARGIN,
     ACTIVE_PERIOD,
@@ -40,6 +47,7 @@ from .launches import (
     terrain_params,
 )
 from .packing import pack_specs, unpack_results, write_batch
+from .threads import replay, run_threads
 from .types import RolloutResult, RolloutSpec
 from .types import wake_radius as default_wake_radius
 from .windows import CorridorWindows
@@ -84,11 +92,18 @@ class RolloutBatch:
             time between rebuilds [steps] (``sim.launches``; a margin larger than the
             map puts every corridor block in the set, for the tests).
         gains: the TRACK controller's gains.
+        threads: host threads that may step the batch together (:meth:`run` with a
+            pool).
 
     Attributes:
         arrays: the batch's device arrays (``sim.arrays.BatchArrays``).
         params: the kernels' settings structs (``StepParams``).
-        cmds: the step's launches for particle buffer 0 and 1 (``StepLaunches``).
+        cmds: the step's launches for particle buffer 0 and 1 (``StepLaunches``) of
+            host thread 0, which owns every loaded rollout outside a threaded run.
+        owners: each host thread's ``rollout_active`` (B,) int32 device arrays: 1 for a
+            running rollout it owns; thread 0's is ``arrays.status.rollout_active``.
+        thread_cmds: each host thread's pair of ``StepLaunches``.
+        loop_seconds: wall time of the last :meth:`run`'s step loop [s].
         relax_cmd: ``kinetic_damping``, after a step.
         windows: where the last :meth:`load`'s corridor particles sit in the particle
             windows (``sim.windows.CorridorWindows``).
@@ -111,6 +126,7 @@ class RolloutBatch:
         gains: TrackingGains | None = None,
         active_margin: float = ACTIVE_MARGIN,
         active_period: int = ACTIVE_PERIOD,
+        threads: int = 1,
     ):
         self.terrain = terrain
         self.shape = shape
@@ -141,8 +157,16 @@ class RolloutBatch:
             ),
             vehicle=body_params(vehicle, sim, roll_locked=roll_locked),
         )
-        self.cmds = (self._record_step(0), self._record_step(1))
         a = self.arrays
+        rollouts = shape.capacity
+        self.owners = [a.status.rollout_active] + [
+            zeros(rollouts, wp.int32, device) for _ in range(1, max(1, threads))
+        ]
+        self.thread_cmds = [
+            (self._record_step(0, owner), self._record_step(1, owner)) for owner in self.owners
+        ]
+        self.cmds = self.thread_cmds[0]
+        self.loop_seconds = 0.0
         self.relax_cmd = launch_kinetic_damping(
             self.static, a.status, a.particles, a.bodies, a.controller, record_cmd=True
         )
@@ -150,28 +174,28 @@ class RolloutBatch:
         self.rollout_count = 0
         self.steps = 0
 
-    def _record_step(self, cur: int) -> StepLaunches:
-        """The step's five launches reading particle buffer ``cur``, recorded."""
+    def _record_step(self, cur: int, owner: wp.array) -> StepLaunches:
+        """The step's five launches reading particle buffer ``cur``, recorded, for the
+        rollouts set in ``owner`` (a host thread's ``rollout_active``)."""
         a, st, params = self.arrays, self.static, self.params
+        status = StatusArrays(rollout_active=owner, rollout_status=a.status.rollout_status)
         return StepLaunches(
             control=launch_control(
-                params.control, st.body_mass, a.program, a.bodies, a.wheels, a.controller, a.status,
+                params.control, st.body_mass, a.program, a.bodies, a.wheels, a.controller, status,
                 a.metrics, a.frames, record_cmd=True,
             ),
             active_set=launch_active_set(
-                params.active_set, a.particles, a.status.rollout_active, a.bodies.body_x,
-                cur=cur, record_cmd=True,
+                params.active_set, a.particles, owner, a.bodies.body_x, cur=cur, record_cmd=True,
             ),
             contact=launch_contact(
-                params.contact, st, a.status, a.bodies, a.particles, a.contacts,
+                params.contact, st, status, a.bodies, a.particles, a.contacts,
                 a.wheels, cur=cur, record_cmd=True,
             ),
             terrain=launch_terrain(
-                params.terrain, a.particles, a.status.rollout_active, a.bodies.body_x,
-                cur=cur, record_cmd=True,
+                params.terrain, a.particles, owner, a.bodies.body_x, cur=cur, record_cmd=True,
             ),
             vehicle=launch_vehicle(
-                params.vehicle, st, a.status, a.wheels, a.bodies, a.metrics, record_cmd=True
+                params.vehicle, st, status, a.wheels, a.bodies, a.metrics, record_cmd=True
             ),
         )  # fmt: skip
 
@@ -187,21 +211,31 @@ class RolloutBatch:
         self.windows = packed.windows
         self.rollout_count = len(specs)
 
-    def run(self, max_steps: int, check_every: int = 50) -> int:
-        """Step until every rollout is done or ``max_steps``; returns the steps taken."""
+    def run(self, max_steps: int, check_every: int = 50, pool: Executor | None = None) -> int:
+        """Step until every rollout is done or ``max_steps``; returns the steps taken.
+        With a ``pool`` (of at least ``len(owners)`` workers) the host threads step the
+        batch together (``sim.threads.run_threads``)."""
+        start = time.perf_counter()
+        if pool is not None and len(self.owners) > 1:
+            steps = run_threads(self, pool, max_steps, check_every)
+        else:
+            steps = self._run_one(max_steps, check_every)
+        self.loop_seconds = time.perf_counter() - start
+        self.steps = steps
+        return steps
+
+    def _run_one(self, max_steps: int, check_every: int) -> int:
+        """The step loop on the calling thread (host thread 0 owns every rollout)."""
         cmds = self.cmds
         active = self.arrays.status.rollout_active
         steps = 0
         while steps < max_steps:
             chunk = min(check_every, max_steps - steps)
-            for k in range(chunk):
-                for cmd in cmds[(steps + k) & 1]:
-                    cmd.launch()
+            replay(cmds, steps, chunk)
             steps += chunk
             wp.synchronize_device(self.device)
             if not active.numpy()[: self.rollout_count].any():
                 break
-        self.steps = steps
         return steps
 
     def relax(self, steps: int) -> int:
@@ -212,8 +246,7 @@ class RolloutBatch:
         steps = steps + (steps & 1)
         self.arrays.controller.ke_prev.zero_()
         for k in range(steps):
-            for cmd in self.cmds[k & 1]:
-                cmd.launch()
+            replay(self.cmds, k, 1)
             self.relax_cmd.launch()
         wp.synchronize_device(self.device)
         self.steps = steps

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -20,35 +19,22 @@ from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from .arrays import BatchShape, StaticArrays
 from .rollout_batch import RolloutBatch
+from .threads import split_longest_first
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 from .windows import window_need
 
 __all__ = ["Simulator", "StepLoopObserver", "split_longest_first"]
 
 StepLoopObserver = Callable[[RolloutBatch, float], None]
-"""Called after each batch's step loop with the batch and the loop's wall time [s]; from
-the thread that ran it, so it must be thread-safe."""
+"""Called after each batch's step loop, once per host thread that stepped it, with the
+batch and the loop's wall time [s]."""
 
 _CACHED_SHAPES = 4
-"""Batches kept per thread; the oldest is dropped past this."""
+"""Batches kept; the oldest is dropped past this."""
 
 
 def _round_up(n: int, q: int) -> int:
     return max(q, int(math.ceil(n / q)) * q)
-
-
-def split_longest_first(cost: list[float], parts: int) -> list[list[int]]:
-    """Indices of ``cost`` in ``parts`` groups of about equal total: each item, costliest
-    first, goes to the group with the least total so far. Each group is sorted."""
-    load = [0.0] * parts
-    groups: list[list[int]] = [[] for _ in range(parts)]
-    for i in sorted(range(len(cost)), key=lambda i: -cost[i]):
-        k = min(range(parts), key=lambda k: load[k])
-        groups[k].append(i)
-        load[k] += cost[i]
-    for group in groups:
-        group.sort()
-    return groups
 
 
 class Simulator:
@@ -88,7 +74,7 @@ class Simulator:
         self.roll_locked = roll_locked
         self.static = StaticArrays.from_models(terrain, vehicle, device)
         self.on_step_loop: StepLoopObserver | None = None
-        self._cache: dict[int, list[RolloutBatch]] = {}
+        self._cache: list[RolloutBatch] = []
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._lock = threading.Lock()
 
@@ -106,12 +92,12 @@ class Simulator:
         frames = int(math.ceil(duration * record_rate_hz(self.sim))) + 4
         return BatchShape(len(specs), particles, (wy, wx), max(segments, 1), frames)
 
-    def _batch(self, slot: int, specs: list[RolloutSpec]) -> RolloutBatch:
-        """A cached batch of thread ``slot`` that fits ``specs``, or a new one, with
-        capacities rounded up so that similar lists reuse it."""
+    def _batch(self, specs: list[RolloutSpec]) -> RolloutBatch:
+        """A cached batch that fits ``specs``, or a new one, with capacities rounded up so
+        that similar lists reuse it."""
         need = self._need(specs)
         with self._lock:
-            for rb in self._cache.get(slot, []):
+            for rb in self._cache:
                 if rb.fits(need):
                     return rb
             shape = BatchShape(
@@ -131,22 +117,25 @@ class Simulator:
                 static=self.static,
                 roll_locked=self.roll_locked,
                 gains=self.gains,
+                threads=self.threads,
             )
-            cached = self._cache.setdefault(slot, [])
-            cached.append(rb)
-            if len(cached) > _CACHED_SHAPES:
-                cached.pop(0)
+            self._cache.append(rb)
+            if len(self._cache) > _CACHED_SHAPES:
+                self._cache.pop(0)
             return rb
 
-    def _run_slice(self, slot: int, specs: list[RolloutSpec]) -> list[RolloutResult]:
-        rb = self._batch(slot, specs)
+    def _run_batch(self, specs: list[RolloutSpec]) -> list[RolloutResult]:
+        rb = self._batch(specs)
         rb.load(specs)
         duration = max(s.settle + s.duration for s in specs)
+        threads = min(self.threads, len(specs))
+        rb.run(
+            int(math.ceil(duration / self.sim.dt)) + 10, pool=self._pool if threads > 1 else None
+        )
         observer = self.on_step_loop
-        start = time.perf_counter()
-        rb.run(int(math.ceil(duration / self.sim.dt)) + 10)
         if observer is not None:
-            observer(rb, time.perf_counter() - start)
+            for _ in range(threads):
+                observer(rb, rb.loop_seconds)
         return rb.results()
 
     def relax(self, specs: list[RolloutSpec], steps: int) -> list[RolloutResult]:
@@ -157,7 +146,7 @@ class Simulator:
         specs = list(specs)
         if not specs:
             return []
-        rb = self._batch(0, specs)
+        rb = self._batch(specs)
         rb.load(specs)
         rb.relax(steps)
         return rb.results()
@@ -167,32 +156,15 @@ class Simulator:
     ) -> list[RolloutResult]:
         """Simulate every rollout; results in the order of ``specs``.
 
-        ``batch_size`` caps how many rollouts one thread steps together (default: all of
-        its share).
+        ``batch_size`` caps how many rollouts each host thread steps together: a longer
+        list runs as consecutive batches of ``batch_size`` x ``threads`` rollouts (default:
+        one batch).
         """
         specs = list(specs)
         if not specs:
             return []
-        n_threads = min(self.threads, len(specs))
-        # Longest first, so no thread waits on the other: work ~ time limit x corridor.
-        cost = [(s.settle + s.duration) * max(len(s.corridor), 1) for s in specs]
-        chunks = []
-        for idx in split_longest_first(cost, n_threads):
-            cap = batch_size or max(len(idx), 1)
-            chunks.append([idx[i : i + cap] for i in range(0, len(idx), cap)])
-
-        def work(k: int) -> list[tuple[int, RolloutResult]]:
-            done = []
-            for chunk in chunks[k]:
-                done.extend(zip(chunk, self._run_slice(k, [specs[i] for i in chunk])))
-            return done
-
-        if n_threads == 1 or self._pool is None:
-            parts = [work(k) for k in range(n_threads)]
-        else:
-            parts = list(self._pool.map(work, range(n_threads)))
-        out: list[RolloutResult | None] = [None] * len(specs)
-        for part in parts:
-            for i, result in part:
-                out[i] = result
+        cap = len(specs) if batch_size is None else max(1, batch_size) * self.threads
+        out: list[RolloutResult] = []
+        for i in range(0, len(specs), cap):
+            out.extend(self._run_batch(specs[i : i + cap]))
         return out

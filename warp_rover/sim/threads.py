@@ -1,0 +1,99 @@
+"""Host threads stepping one batch together, rollouts moved between them as they run.
+
+A Warp CPU launch runs on the calling thread and releases the GIL, so two host threads
+replaying launches use two cores. Each host thread k of a
+:class:`~warp_rover.sim.rollout_batch.RolloutBatch` has its own recorded launches over the
+batch's arrays, masked by its own ``rollout_active`` array (``rb.owners[k]``): 1 for the
+running rollouts it owns. :func:`run_threads` steps the batch in chunks of
+``check_every`` steps, every thread its own rollouts; at each chunk's end (every thread
+has taken the same steps, so every rollout reads the same particle buffer) it splits the
+rollouts still running again by their cost now: the blocks in their terrain active set
+plus a fixed share for the rest of a step. Rollouts are independent, so the results do not
+depend on which thread stepped what, bit for bit.
+
+The cost of each rollout is known exactly at each re-split (it changes slowly over a
+chunk), so no thread waits for another's longest rollout: a rollout's cost ends when it
+finishes, and the next chunk is split without it. The only wait is within a chunk.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Executor
+from typing import TYPE_CHECKING
+
+import numpy as np
+import warp as wp
+
+if TYPE_CHECKING:
+    from .rollout_batch import RolloutBatch
+
+__all__ = ["ROLLOUT_FIXED_BLOCKS", "replay", "run_threads", "split_longest_first"]
+
+ROLLOUT_FIXED_BLOCKS = 60
+"""The cost of one rollout's step outside the terrain, in terrain blocks: control,
+contact and vehicle take about 10 µs per rollout per step, a terrain block about 0.17 µs
+(bench scene, batch 32, one thread)."""
+
+
+def split_longest_first(cost: list[float], parts: int) -> list[list[int]]:
+    """Indices of ``cost`` in ``parts`` groups of about equal total: each item, costliest
+    first, goes to the group with the least total so far. Each group is sorted."""
+    load = [0.0] * parts
+    groups: list[list[int]] = [[] for _ in range(parts)]
+    for i in sorted(range(len(cost)), key=lambda i: -cost[i]):
+        k = min(range(parts), key=lambda k: load[k])
+        groups[k].append(i)
+        load[k] += cost[i]
+    for group in groups:
+        group.sort()
+    return groups
+
+
+def replay(cmds, start: int, steps: int) -> None:
+    """Replays ``steps`` steps of recorded launches ``cmds`` (one ``StepLaunches`` per
+    parity of the particle buffers) from step ``start``."""
+    for k in range(start, start + steps):
+        for cmd in cmds[k & 1]:
+            cmd.launch()
+
+
+def _assign(rb: RolloutBatch, running: np.ndarray, cost: np.ndarray) -> None:
+    """Gives each running rollout to one host thread, by ``cost``."""
+    owners = rb.owners
+    masks = np.zeros((len(owners), running.shape[0]), np.int32)
+    ids = np.nonzero(running)[0]
+    for k, group in enumerate(split_longest_first(list(cost[ids]), len(owners))):
+        masks[k, ids[group]] = 1
+    for owner, mask in zip(owners, masks):
+        owner.assign(mask)
+
+
+def run_threads(rb: RolloutBatch, pool: Executor, max_steps: int, check_every: int) -> int:
+    """Steps ``rb`` until every rollout is done or ``max_steps``, on ``len(rb.owners)``
+    host threads of ``pool``; returns the steps taken. At the end every running rollout
+    is owned by thread 0 again (``rb.arrays.status.rollout_active`` is the whole
+    batch's)."""
+    count = rb.rollout_count
+    owners = rb.owners
+    running = owners[0].numpy().copy()
+    running[count:] = 0
+    # No active set yet: an equal share of rollouts each.
+    _assign(rb, running, np.ones(running.shape[0]))
+    steps = 0
+    while steps < max_steps:
+        chunk = min(check_every, max_steps - steps)
+        for future in [pool.submit(replay, cmds, steps, chunk) for cmds in rb.thread_cmds]:
+            future.result()
+        steps += chunk
+        wp.synchronize_device(rb.device)
+        running = np.zeros_like(running)
+        for owner in owners:
+            running |= owner.numpy()
+        if not running[:count].any():
+            break
+        blocks = rb.arrays.particles.active_block_count.numpy()
+        _assign(rb, running, blocks + ROLLOUT_FIXED_BLOCKS)
+    owners[0].assign(running)
+    for owner in owners[1:]:
+        owner.zero_()
+    return steps
