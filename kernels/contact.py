@@ -13,7 +13,9 @@ where CR is the Catmull-Rom bicubic of the height model (``kernels.heightfield``
 the surface *is* the scene's heightfield) and B the uniform cubic B-spline of the nodes'
 height changes; g_k = (−∂h/∂x, −∂h/∂y, 1) at node k turns a displacement into the height
 change of the displaced surface to first order (a particle pushed along the slope leaves a
-plane unchanged). Nodes outside the corridor are static at rest, so the ground exists
+plane unchanged). The terrain step writes g_k · u_k of every window cell it steps
+(``particle_dh``), so a tap reads one number. Nodes outside the corridor are static at
+rest, so the ground exists
 everywhere: a rollout that leaves its corridor rolls on rigid ground. Nodes outside the
 map repeat the edge heights (clamped indices).
 
@@ -149,6 +151,13 @@ def _cell_vec3(a: wp.array3d[vec8], b: int, cell: int) -> wp.vec3:
 
 
 @wp.func
+def _cell_float(a: wp.array2d[vec8], b: int, cell: int) -> float:
+    """The value of window cell ``cell`` of rollout b in a (B, NB) block array."""
+    k = 1 + cell / LANES
+    return a[b, k][cell - (k - 1) * LANES]
+
+
+@wp.func
 def _cell_add(a_out: wp.array3d[vec8], b: int, cell: int, v: wp.vec3):
     """Adds ``v`` to window cell ``cell`` of rollout b (atomically: the wheels of a
     rollout run on different threads)."""
@@ -173,9 +182,7 @@ def _weights4(t: float):
 @wp.func
 def _surface(
     heights: wp.array2d[float],
-    node_g: wp.array[wp.vec3],
-    rest_q: wp.array[wp.vec3],
-    particle_q: wp.array3d[vec8],
+    particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     org: wp.vec2i,
     window: wp.vec2i,
@@ -213,8 +220,7 @@ def _surface(
             if full != 0:
                 cell = _window_cell(org, window, ii, jj, nx, ny)
                 if cell >= 0:
-                    gid = jj * nx + ii
-                    dh = wp.dot(node_g[gid], _cell_vec3(particle_q, b, cell) - rest_q[gid])
+                    dh = _cell_float(particle_dh, b, cell)
                     h += wyb[r] * wxb[q] * dh
                     hx += wyb[r] * dwxb[q] * dh
                     hy += dwyb[r] * wxb[q] * dh
@@ -334,8 +340,6 @@ def wheel_contact(
     # Model:
     params: ContactParams,
     heights: wp.array2d[float],
-    node_g: wp.array[wp.vec3],
-    rest_q: wp.array[wp.vec3],
     particle_mu: wp.array[float],
     # Batch:
     rollout_active: wp.array[wp.int32],
@@ -345,7 +349,7 @@ def wheel_contact(
     body_quat: wp.array2d[wp.quat],
     body_v: wp.array2d[wp.vec3],
     body_w: wp.array2d[wp.vec3],
-    particle_q: wp.array3d[vec8],
+    particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     # State in/out (the friction anchor of every contact slot of every wheel):
     contact_state: wp.array3d[wp.int32],
@@ -360,8 +364,9 @@ def wheel_contact(
     """Contact forces on wheel w of rollout b [N, N·m about the wheel centre], its normal
     load [N] and its dominant contact state; the reactions go to the corridor nodes.
 
-    ``heights`` (ny, nx) rest heights [m]; ``node_g`` (ny·nx,) the nodes' (−∂h/∂x,
-    −∂h/∂y, 1); ``rest_q`` (ny·nx,) rest positions [m]; ``particle_mu`` (ny·nx,) friction
+    ``heights`` (ny, nx) rest heights [m]; ``particle_dh`` (B, NB) the height change of
+    the displaced surface at each window cell [m] (``kernels.terrain``) and
+    ``particle_qd`` (B, 3, NB) the cells' velocities [m/s]; ``particle_mu`` (ny·nx,) friction
     coefficients. ``contact_state`` and ``contact_delta`` are (B, WHEEL_COUNT,
     SLICE_CONTACTS·slices): slot k is the bottom contact of slice k, slices + k its
     front and 2·slices + k its rear second contact (``kernels.types.SLICE_CONTACTS``).
@@ -394,7 +399,7 @@ def wheel_contact(
         xw + ((2.0 * (float(mid_k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width) * axis
     )
     hn_mid, _vz = _surface(
-        heights, node_g, rest_q, particle_q, particle_qd, org, window, b, spacing,
+        heights, particle_dh, particle_qd, org, window, b, spacing,
         c_mid[0] - radius * up[0], c_mid[1] - radius * up[1], 0,
     )  # fmt: skip
     nc = wp.vec3(hn_mid[0], hn_mid[1], hn_mid[2])
@@ -423,14 +428,14 @@ def wheel_contact(
         hn = hn_mid
         if k != mid_k:
             hn, _vz = _surface(
-                heights, node_g, rest_q, particle_q, particle_qd, org, window, b,
+                heights, particle_dh, particle_qd, org, window, b,
                 spacing, p0[0], p0[1], 0,
             )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
         pen0 = (hn[3] - p0[2]) * n[2]
         p = c - radius * wp.normalize(n - wp.dot(n, axis) * axis)
         hn, vs = _surface(
-            heights, node_g, rest_q, particle_q, particle_qd, org, window, b, spacing,
+            heights, particle_dh, particle_qd, org, window, b, spacing,
             p[0], p[1], 2,
         )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
@@ -440,7 +445,7 @@ def wheel_contact(
             # far off and the fixed point jumps; the lowest point is then the deeper one.
             p = p0
             hn, vs = _surface(
-                heights, node_g, rest_q, particle_q, particle_qd, org, window, b,
+                heights, particle_dh, particle_qd, org, window, b,
                 spacing, p[0], p[1], 2,
             )  # fmt: skip
             n = wp.vec3(hn[0], hn[1], hn[2])
@@ -479,7 +484,7 @@ def wheel_contact(
                     phi = sg * (0.52 + 0.24 * float(a))
                     r = _rim(c, up_n, fwd, radius, phi)
                     hr, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
+                        heights, particle_dh, particle_qd, org, window,
                         b, spacing, r[0], r[1], 1,
                     )  # fmt: skip
                     g = r[2] - hr[3]
@@ -491,11 +496,11 @@ def wheel_contact(
                     r0 = _rim(c, up_n, fwd, radius, best_phi - step)
                     r2 = _rim(c, up_n, fwd, radius, best_phi + step)
                     h0, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
+                        heights, particle_dh, particle_qd, org, window,
                         b, spacing, r0[0], r0[1], 1,
                     )  # fmt: skip
                     h2, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
+                        heights, particle_dh, particle_qd, org, window,
                         b, spacing, r2[0], r2[1], 1,
                     )  # fmt: skip
                     g0 = r0[2] - h0[3]
@@ -512,12 +517,12 @@ def wheel_contact(
                     sep = wp.dot(wp.normalize(q2 - c), wp.normalize(p - c))
                     mid = _rim(c, up_n, fwd, radius, 0.5 * phi2)
                     hm, _vz = _surface(
-                        heights, node_g, rest_q, particle_q, particle_qd, org, window,
+                        heights, particle_dh, particle_qd, org, window,
                         b, spacing, mid[0], mid[1], 1,
                     )  # fmt: skip
                     if pen <= 0.0 or (sep < 0.9 and mid[2] > hm[3]):
                         hn2, vs2 = _surface(
-                            heights, node_g, rest_q, particle_q, particle_qd, org,
+                            heights, particle_dh, particle_qd, org,
                             window, b, spacing, q2[0], q2[1], 2,
                         )  # fmt: skip
                         n2 = wp.vec3(hn2[0], hn2[1], hn2[2])
@@ -555,10 +560,8 @@ def wheel_contact(
 def sample_surface(
     params: ContactParams,
     heights: wp.array2d[float],
-    node_g: wp.array[wp.vec3],
-    rest_q: wp.array[wp.vec3],
     window_origin: wp.array[wp.vec2i],
-    particle_q: wp.array3d[vec8],
+    particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     rollout: int,
     xy: wp.array[wp.vec2],
@@ -569,7 +572,7 @@ def sample_surface(
     the fidelity tool). One thread per point."""
     t = wp.tid()
     hn, _vs = _surface(
-        heights, node_g, rest_q, particle_q, particle_qd, window_origin[rollout], params.window,
+        heights, particle_dh, particle_qd, window_origin[rollout], params.window,
         rollout, params.spacing, xy[t][0], xy[t][1], 1,
     )  # fmt: skip
     surface_out[t] = hn

@@ -142,6 +142,7 @@ def _step_block(
     params: TerrainParams,
     # Batch:
     particle_rest: wp.array3d[vec8],
+    particle_g: wp.array3d[vec8],
     particle_rest_length: wp.array3d[vec8],
     particle_corridor: wp.array2d[vec8],
     # In (where the wheels are, for sleeping):
@@ -154,6 +155,7 @@ def _step_block(
     # State out:
     particle_q_out: wp.array3d[vec8],
     particle_qd_out: wp.array3d[vec8],
+    particle_dh_out: wp.array2d[vec8],
 ):
     """One step of the 8 cells of block k of rollout b (see the module docstring)."""
     x = particle_q_in[b, 0, k]
@@ -210,9 +212,19 @@ def _step_block(
     particle_qd_out[b, 0, k] = lanes_where(awake, nvx, vx)
     particle_qd_out[b, 1, k] = lanes_where(awake, nvy, vy)
     particle_qd_out[b, 2, k] = lanes_where(awake, nvz, vz)
-    particle_q_out[b, 0, k] = lanes_where(awake, x + nvx * params.dt, x)
-    particle_q_out[b, 1, k] = lanes_where(awake, y + nvy * params.dt, y)
-    particle_q_out[b, 2, k] = lanes_where(awake, z + nvz * params.dt, z)
+    qx = lanes_where(awake, x + nvx * params.dt, x)
+    qy = lanes_where(awake, y + nvy * params.dt, y)
+    qz = lanes_where(awake, z + nvz * params.dt, z)
+    particle_q_out[b, 0, k] = qx
+    particle_q_out[b, 1, k] = qy
+    particle_q_out[b, 2, k] = qz
+    # The height change of the displaced surface, for the next step's contact: g · u in
+    # the order wp.dot takes it, so the value is the one the contact computed from q.
+    particle_dh_out[b, k] = (
+        wp.cw_mul(particle_g[b, 0, k], qx - rx)
+        + wp.cw_mul(particle_g[b, 1, k], qy - ry)
+        + wp.cw_mul(particle_g[b, 2, k], qz - rz)
+    )
 
 
 @wp.kernel
@@ -221,6 +233,7 @@ def terrain_step(
     params: TerrainParams,
     # Batch (the window of each rollout and its active set):
     particle_rest: wp.array3d[vec8],
+    particle_g: wp.array3d[vec8],
     particle_rest_length: wp.array3d[vec8],
     particle_corridor: wp.array2d[vec8],
     rollout_active: wp.array[wp.int32],
@@ -236,19 +249,23 @@ def terrain_step(
     # State out:
     particle_q_out: wp.array3d[vec8],
     particle_qd_out: wp.array3d[vec8],
+    particle_dh_out: wp.array2d[vec8],
 ):
     """One step of the t-th of ``threads_per_rollout`` contiguous parts of rollout b's
     list of blocks. On a CPU a few threads per rollout amortise a Warp task's fixed cost
     over many blocks, and keep the threads of a rollout that another host thread owns
     (they return at once) few; on a GPU each thread steps one block.
 
-    ``particle_rest`` (B, 3, NB) rest positions [m] of the window cells;
-    ``particle_rest_length`` (B, 8, NB) rest length [m] of each neighbour connector, -1
-    where the neighbour is off the map; ``particle_corridor`` (B, NB) 1.0 for the cells
-    of the corridor; ``active_block`` (B, NB) the listed blocks, ``active_block_count``
-    (B,) how many; ``body_x`` (B, BODY_COUNT) body positions [m]. State: positions [m]
-    and velocities [m/s], (B, 3, NB) each; ``particle_f`` (B, 3, NB) contact reactions
-    [N]. A finished rollout is left as it is (the host reads its last written buffer).
+    ``particle_rest`` (B, 3, NB) rest positions [m] of the window cells; ``particle_g``
+    (B, 3, NB) their (−∂h/∂x, −∂h/∂y, 1); ``particle_rest_length`` (B, 8, NB) rest
+    length [m] of each neighbour connector, -1 where the neighbour is off the map;
+    ``particle_corridor`` (B, NB) 1.0 for the cells of the corridor; ``active_block``
+    (B, NB) the listed blocks, ``active_block_count`` (B,) how many; ``body_x`` (B,
+    BODY_COUNT) body positions [m]. State: positions [m] and velocities [m/s], (B, 3, NB)
+    each; ``particle_f`` (B, 3, NB) contact reactions
+    [N]. Writes the new state and ``particle_dh_out`` (B, NB), g · (q − rest) of each
+    stepped cell [m], which ``wheel_contact`` reads. A finished rollout is left as it is
+    (the host reads its last written buffer).
     """
     b, t = wp.tid()
     if rollout_active[b] == 0:
@@ -263,6 +280,7 @@ def terrain_step(
             active_block[b, i],
             params,
             particle_rest,
+            particle_g,
             particle_rest_length,
             particle_corridor,
             body_x,
@@ -271,6 +289,7 @@ def terrain_step(
             particle_f,
             particle_q_out,
             particle_qd_out,
+            particle_dh_out,
         )
 
 

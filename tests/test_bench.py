@@ -60,8 +60,10 @@ def test_terrain_figures_positive_and_warp_agrees_with_numpy(quick_bench):
 def test_rollout_figures_positive_and_batching_changes_nothing(quick_bench):
     """Each (threads, batch) row has positive vehicle-seconds and rollouts per wall
     second and a step-loop share in (0, 1]; corridors hold about a thousand particles;
-    the per-kernel shares sum to one; batched, serial and 2-thread rollouts of the same
-    edges end identically (each rollout is independent of its batch)."""
+    the per-kernel shares sum to one; the terrain's active set steps a part of each
+    corridor, and its time per simulated vehicle-second is positive; batched, serial and
+    2-thread rollouts of the same edges end identically (each rollout is independent of
+    its batch)."""
     _, report, _ = quick_bench
     ro = report["rollouts"]
     assert {(r["threads"], r["batch"]) for r in ro["runs"]} == {(1, 1), (1, 8), (2, 1), (2, 8)}
@@ -73,6 +75,8 @@ def test_rollout_figures_positive_and_batching_changes_nothing(quick_bench):
     kp = ro["kernel_profile"]
     assert set(kp["kernel_share"]) == {"control", "active_set", "contact", "terrain", "vehicle"}
     assert math.isclose(sum(kp["kernel_share"].values()), 1.0, rel_tol=1e-9)
+    assert 0.0 < kp["active_set"]["stepped_share"] < 1.0
+    assert kp["terrain_us_per_vehicle_s"] > 0.0
     for check in ro["cross_check"].values():
         assert check["agree"] is True and check["same_outcomes"] is True
 
@@ -100,7 +104,7 @@ def test_targets_reported_and_table_printed(quick_bench):
     """Every target is PASS, MISS or n/a (never a failure), and the printed table has a
     section per figure and says the cross-checks agree."""
     _, report, table = quick_bench
-    assert len(report["targets"]) == 8
+    assert len(report["targets"]) == 9
     assert {t["status"] for t in report["targets"]} <= {"PASS", "MISS", "n/a"}
     assert report["cross_checks_agree"] is True
     for heading in ("Terrain step", "Rollouts", "MuJoCo peer", "Planner", "Targets"):

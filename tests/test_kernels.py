@@ -35,7 +35,7 @@ from warp_rover.kernels.types import (
 from warp_rover.params import SimulationParams
 from warp_rover.sim.arrays import BatchArrays, BatchShape, StaticArrays, zeros
 from warp_rover.sim.launches import launch_contact, launch_sample_surface, launch_vehicle
-from warp_rover.sim.windows import CorridorWindows
+from warp_rover.sim.windows import CorridorWindows, displaced_height
 from warp_rover.vehicle.quat import quat_rotate
 
 DEVICE = "cpu"
@@ -71,6 +71,11 @@ def _contact_params() -> ContactParams:
     params.dt = SIM.dt
     params.window = wp.vec2i(*PARTICLE_WINDOW)
     return params
+
+
+def _flat_normals() -> np.ndarray:
+    """Unit normals of the flat grid's nodes, (NX·NY, 3)."""
+    return np.tile([0.0, 0.0, 1.0], (NX * NY, 1))
 
 
 def _flat_static() -> StaticArrays:
@@ -109,8 +114,16 @@ class OneWheelOnFlatPatch:
         lj, li = np.divmod(np.arange(n), CORRIDOR)
         gid = (WINDOW[1] + lj) * NX + WINDOW[0] + li
         self.windows = CorridorWindows([gid], NX, PARTICLE_WINDOW)
-        grid = SimpleNamespace(rest_q=self.static.rest_q.numpy().astype(np.float64), nx=NX, ny=NY)
+        grid = SimpleNamespace(
+            rest_q=self.static.rest_q.numpy().astype(np.float64),
+            nx=NX,
+            ny=NY,
+            heightfield=SimpleNamespace(
+                node_normals=lambda: np.tile([0.0, 0.0, 1.0], (NX * NY, 1))
+            ),
+        )
         tables = self.windows.tables(grid)
+        self.tables = tables
         a.contacts.window_origin.assign(tables.window_origin)
         a.particles.particle_count.fill_(n)
         a.particles.particle_q[0].assign(tables.particle_rest)
@@ -299,6 +312,9 @@ def test_surface_at_rest_is_the_heightfield_and_follows_the_particles():
     slot = (20 - WINDOW[1]) * CORRIDOR + (20 - WINDOW[0])  # node (20, 20) at (2.0, 2.0)
     q[0, 2, c.windows.block[0][slot], c.windows.lane[0][slot]] -= 0.01
     a.particles.particle_q[0].assign(q)
+    # What the terrain step would write for that state: the contact reads g · u.
+    rest, g = c.tables.particle_rest, c.tables.particle_g
+    a.particles.particle_dh.assign(displaced_height(q, rest, g))
     moved = sample()
     w0, w_half = 2.0 / 3.0, 23.0 / 48.0
     assert moved[0, 3] == pytest.approx(-0.01 * w0 * w0, abs=1e-6)

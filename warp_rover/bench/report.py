@@ -77,6 +77,14 @@ def _rollout_lines(report) -> list[str]:
         for k in kp["kernel_share"]
     )
     lines.append(f"  kernels (1 thread, batch {kp['rollouts']}, {kp['steps']} steps): {parts}")
+    if kp.get("terrain_us_per_vehicle_s") is not None:
+        act = kp["active_set"]
+        lines.append(
+            f"  terrain: {kp['terrain_us_per_vehicle_s']:.0f} us per simulated vehicle-s; active"
+            f" set {act['particles_stepped_per_rollout']:.0f} of"
+            f" {act['corridor_particles_per_rollout']:.0f} corridor particles per running"
+            f" rollout and step ({100 * act['stepped_share']:.0f}%)"
+        )
     lines.append(
         "  step loop: share of the wall in the recorded launches, the rest is Python "
         "(corridors, load, results); occupancy: vehicle-s over the slot-s stepped (a batch "

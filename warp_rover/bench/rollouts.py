@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from ..kernels.types import LANES
 from ..params import cruise_speed
 from ..planning.rollout import edge_corridor, edge_spec, rollout_edges
 from ..planning.segments import Edge, Segment
@@ -37,7 +38,7 @@ __all__ = [
 ]
 
 KERNEL_NAMES = StepLaunches._fields
-"""The four launches of one simulator step, in order (``RolloutBatch.cmds``)."""
+"""The five launches of one simulator step, in order (``RolloutBatch.cmds``)."""
 
 BATCHES = (1, 8, 32, 128)
 BATCHES_QUICK = (1, 8)
@@ -174,9 +175,10 @@ def _measure_row(world: World, edges: list[Edge], batch: int, threads: int, repe
 
 
 def _kernel_profile(rb: RolloutBatch, specs, steps: int) -> dict:
-    """Seconds in each of the four launches of a step, over ``steps`` steps of ``specs``
+    """Seconds in each of the five launches of a step, over ``steps`` steps of ``specs``
     reloaded into ``rb``; then the same launches with every rollout inactive (the fixed
-    cost of a launch: Python replay plus a kernel that only reads its mask).
+    cost of a launch: Python replay plus a kernel that only reads its mask); then, untimed,
+    the terrain's active set sampled every 10 steps of the same run.
 
     A CPU launch runs the kernel before it returns, so timing the call times the kernel;
     on a GPU each launch is followed by a sync so the figure stays a kernel time.
@@ -199,10 +201,13 @@ def _kernel_profile(rb: RolloutBatch, specs, steps: int) -> dict:
     t0 = time.perf_counter()
     busy = timed(steps)
     wall = time.perf_counter() - t0
+    rb.steps = steps
+    vehicle_s = float(sum(r.duration for r in rb.results()))
     rb.arrays.status.rollout_active.zero_()
     idle_steps = min(steps, 500)
     idle = timed(idle_steps)
     total = float(busy.sum())
+    terrain_s = float(busy[KERNEL_NAMES.index("terrain")])
     return {
         "rollouts": len(specs),
         "steps": int(steps),
@@ -212,8 +217,36 @@ def _kernel_profile(rb: RolloutBatch, specs, steps: int) -> dict:
         "us_per_step": {k: float(1e6 * s / steps) for k, s in zip(KERNEL_NAMES, busy)},
         "idle_us_per_step": {k: float(1e6 * s / idle_steps) for k, s in zip(KERNEL_NAMES, idle)},
         "dominant": KERNEL_NAMES[int(np.argmax(busy))],
+        "vehicle_seconds": vehicle_s,
+        "terrain_us_per_vehicle_s": 1e6 * terrain_s / vehicle_s if vehicle_s > 0 else None,
+        "active_set": _active_set_sample(rb, specs, steps),
         "note": "each launch timed on its own (launch overhead included); idle: the same "
         "launches with every rollout inactive",
+    }
+
+
+def _active_set_sample(rb: RolloutBatch, specs, steps: int, every: int = 10) -> dict:
+    """The terrain's active set over a run of ``specs`` in ``rb``: particles stepped (the
+    listed blocks' 8 lanes) per running rollout and step, against the corridor's size."""
+    rb.load(specs)
+    blocks = running = 0
+    for s in range(steps):
+        for cmd in rb.cmds[s & 1]:
+            cmd.launch()
+        if s % every == 0:
+            active = rb.arrays.status.rollout_active.numpy()[: len(specs)] != 0
+            count = rb.arrays.particles.active_block_count.numpy()[: len(specs)]
+            blocks += int(count[active].sum())
+            running += int(active.sum())
+    corridor = float(np.mean([len(s.corridor) for s in specs]))
+    stepped = LANES * blocks / max(running, 1)
+    return {
+        "particles_stepped_per_rollout": stepped,
+        "corridor_particles_per_rollout": corridor,
+        "stepped_share": stepped / corridor,
+        "sampled_every_steps": every,
+        "note": "particles stepped: the 8 cells of every block in the active set (awake or "
+        "not, in the corridor or not), per running rollout and step",
     }
 
 

@@ -89,7 +89,8 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         {"machine", "layout", "cases": [...], "bytes_per_particle": {...}}; each case's
         ``particle_steps_per_s`` has keys ``warp_1_thread``, ``warp_2_thread``,
         ``numpy_float64`` (every particle integrated: no sleeping) and
-        ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away);
+        ``warp_1_thread_all_asleep`` (sleeping on, every wheel far away: the active sets
+        are empty, so only the launches' fixed cost remains);
         ``speedup_vs_numpy`` is relative to the numpy reference; ``cpu_s_per_wall_s``
         near 1 and 2 for the Warp runs means no other process took the cores.
     """
@@ -115,9 +116,14 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
                         "state": tb.state_bytes() / cap,
                         "batch_tables": tb.static_bytes() / cap,
                         "map_rest_q_per_map_particle": tb.rest_q.capacity / model.particle_count,
-                        "note": "state: q, qd (double-buffered) and f, float32 vec3; batch "
-                        "tables: gid, 8 neighbour ids (int32) and 8 rest lengths (float32) "
-                        "per padded corridor slot; rest_q is shared by every rollout",
+                        "per_corridor_particle": {
+                            "state": tb.state_bytes() / n,
+                            "batch_tables": tb.static_bytes() / n,
+                        },
+                        "note": "per window cell (a corridor's bounding box and halo, in "
+                        "blocks of 8): state q, qd (double-buffered) and f, float32; "
+                        "tables: rest position, 8 rest lengths, corridor mask, and the "
+                        "active set per block; rest_q is shared by every rollout",
                     }
         # Sleeping on, every wheel far away: the cost of a corridor with nothing to do.
         with TerrainBatch(model, corridors, wake_radius=0.6, device=device) as tb:

@@ -26,7 +26,7 @@ from ..kernels.lanes import vec8
 from ..kernels.types import BODY_COUNT, NEIGHBOR_COUNT, WHEEL_COUNT
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
-from .windows import window_blocks
+from .windows import node_gradients, window_blocks
 
 __all__ = [
     "BatchArrays",
@@ -112,10 +112,9 @@ class StaticArrays:
     def from_models(cls, terrain: TerrainModel, vehicle: VehicleModel, device: str) -> StaticArrays:
         """The arrays of ``terrain`` and ``vehicle`` on ``device``."""
         hf = terrain.heightfield
-        normals = hf.node_normals().reshape(-1, 3)
         return cls(
             heights=_to_device(hf.heights, float, device),
-            node_g=_to_device(normals / normals[:, 2:3], wp.vec3, device),
+            node_g=_to_device(node_gradients(terrain), wp.vec3, device),
             rest_q=_to_device(terrain.rest_q, wp.vec3, device),
             particle_mu=_to_device(terrain.mu, float, device),
             body_mass=_to_device(vehicle.body_mass, float, device),
@@ -238,6 +237,8 @@ class ParticleArrays(_Group):
 
     Attributes:
         particle_rest: rest positions of the window cells [m], (B, 3, NB) vec8.
+        particle_g: the cells' (−∂h/∂x, −∂h/∂y, 1) (``StaticArrays.node_g``), (B, 3, NB)
+            vec8.
         particle_rest_length: rest length of each neighbour connector [m], (B, 8, NB)
             vec8; -1 where there is none (neighbour off the map, cell off the corridor).
         particle_corridor: 1.0 for the corridor's cells, (B, NB) vec8.
@@ -247,6 +248,9 @@ class ParticleArrays(_Group):
         particle_qd: velocities [m/s], two buffers like ``particle_q``.
         particle_f: contact reactions of this step [N], (B, 3, NB) vec8 (cleared by
             ``terrain_step`` after use).
+        particle_dh: the height change of the displaced surface at each cell [m], g ·
+            (q − rest) of the latest state (both buffers agree outside the active set),
+            (B, NB) vec8: written by ``terrain_step``, read by ``wheel_contact``.
         active_block: the blocks of the active set, (B, NB) int32, the first
             ``active_block_count`` of each row.
         active_block_count: (B,) int32.
@@ -256,12 +260,14 @@ class ParticleArrays(_Group):
     """
 
     particle_rest: wp.array
+    particle_g: wp.array
     particle_rest_length: wp.array
     particle_corridor: wp.array
     particle_count: wp.array
     particle_q: tuple[wp.array, wp.array]
     particle_qd: tuple[wp.array, wp.array]
     particle_f: wp.array
+    particle_dh: wp.array
     active_block: wp.array
     active_block_count: wp.array
     active_flag: wp.array
@@ -278,12 +284,14 @@ class ParticleArrays(_Group):
 
         return cls(
             particle_rest=state(),
+            particle_g=state(),
             particle_rest_length=zeros((rollouts, NEIGHBOR_COUNT, nb), vec8, device),
             particle_corridor=zeros((rollouts, nb), vec8, device),
             particle_count=zeros(rollouts, wp.int32, device),
             particle_q=(state(), state()),
             particle_qd=(state(), state()),
             particle_f=state(),
+            particle_dh=zeros((rollouts, nb), vec8, device),
             active_block=zeros((rollouts, nb), wp.int32, device),
             active_block_count=zeros(rollouts, wp.int32, device),
             active_flag=zeros((rollouts, nb), wp.int32, device),

@@ -338,8 +338,6 @@ def launch_contact(
         inputs=[
             params,
             static.heights,
-            static.node_g,
-            static.rest_q,
             static.particle_mu,
             status.rollout_active,
             contacts.window_origin,
@@ -347,7 +345,7 @@ def launch_contact(
             bodies.body_quat,
             bodies.body_v,
             bodies.body_w,
-            particles.particle_q[cur],
+            particles.particle_dh,
             particles.particle_qd[cur],
         ],
         outputs=[
@@ -425,6 +423,7 @@ def launch_terrain(
         inputs=[
             params,
             particles.particle_rest,
+            particles.particle_g,
             particles.particle_rest_length,
             particles.particle_corridor,
             rollout_active,
@@ -438,6 +437,7 @@ def launch_terrain(
             particles.particle_f,
             particles.particle_q[nxt],
             particles.particle_qd[nxt],
+            particles.particle_dh,
         ],
         device=rollout_active.device,
         record_cmd=record_cmd,
@@ -533,8 +533,8 @@ def launch_sample_surface(
     cur: int = 0,
 ) -> wp.array:
     """The contact surface of ``rollout`` at the points ``xy`` ((N,) vec2 [m]) with its
-    particles of buffer ``cur``: (unit normal, height [m]) as ``wheel_contact`` sees it,
-    (N,) vec4."""
+    particles' latest displaced heights (``particle_dh``; ``cur`` the buffer of their
+    velocities): (unit normal, height [m]) as ``wheel_contact`` sees it, (N,) vec4."""
     surface = wp.empty(xy.shape[0], dtype=wp.vec4, device=xy.device)
     wp.launch(
         kernels_contact.sample_surface,
@@ -542,10 +542,8 @@ def launch_sample_surface(
         inputs=[
             params,
             static.heights,
-            static.node_g,
-            static.rest_q,
             contacts.window_origin,
-            particles.particle_q[cur],
+            particles.particle_dh,
             particles.particle_qd[cur],
             rollout,
             xy,

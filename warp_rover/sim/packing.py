@@ -20,7 +20,7 @@ from ..vehicle.quat import quat_x_axis
 from ..vehicle.state import VehicleState
 from .arrays import BatchArrays, BatchShape, ControllerArrays, FrameArrays
 from .types import END_STATE_SOIL_RADIUS, RolloutResult, RolloutSpec, Trajectory
-from .windows import CorridorWindows
+from .windows import CorridorWindows, displaced_height
 
 __all__ = ["PackedBatch", "pack_specs", "unpack_results", "write_batch"]
 
@@ -38,11 +38,13 @@ class PackedBatch:
     windows: CorridorWindows
     # particles
     particle_rest: np.ndarray
+    particle_g: np.ndarray
     particle_rest_length: np.ndarray
     particle_corridor: np.ndarray
     particle_count: np.ndarray
     particle_q: np.ndarray
     particle_qd: np.ndarray
+    particle_dh: np.ndarray
     # contacts
     contact_state: np.ndarray
     contact_delta: np.ndarray
@@ -94,11 +96,13 @@ def pack_specs(
     packed = PackedBatch(
         windows=windows,
         particle_rest=tables.particle_rest,
+        particle_g=tables.particle_g,
         particle_rest_length=tables.particle_rest_length,
         particle_corridor=tables.particle_corridor,
         particle_count=tables.particle_count,
         particle_q=soil.q,
         particle_qd=soil.qd,
+        particle_dh=displaced_height(soil.q, tables.particle_rest, tables.particle_g),
         contact_state=contact_state,
         contact_delta=contact_delta,
         window_origin=tables.window_origin,
@@ -192,6 +196,7 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     memory, status, metrics, frame counter, contact results and the contact reactions."""
     particles, contacts = arrays.particles, arrays.contacts
     particles.particle_rest.assign(packed.particle_rest)
+    particles.particle_g.assign(packed.particle_g)
     particles.particle_rest_length.assign(packed.particle_rest_length)
     particles.particle_corridor.assign(packed.particle_corridor)
     particles.particle_count.assign(packed.particle_count)
@@ -199,6 +204,7 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     for k in (0, 1):
         particles.particle_q[k].assign(packed.particle_q)
         particles.particle_qd[k].assign(packed.particle_qd)
+    particles.particle_dh.assign(packed.particle_dh)
     particles.particle_f.zero_()
     particles.active_flag.zero_()
     particles.active_block_count.zero_()

@@ -51,6 +51,7 @@ class _Slice:
         self.particles = ParticleArrays.allocate(rollouts, window, device)
         p = self.particles
         p.particle_rest.assign(tables.particle_rest)
+        p.particle_g.assign(tables.particle_g)
         p.particle_rest_length.assign(tables.particle_rest_length)
         p.particle_corridor.assign(tables.particle_corridor)
         p.particle_count.assign(tables.particle_count)
@@ -84,6 +85,7 @@ class _Slice:
             wp.copy(p.particle_q[k], p.particle_rest)
             p.particle_qd[k].zero_()
         p.particle_f.zero_()
+        p.particle_dh.zero_()  # at rest
         p.active_flag.zero_()
         p.active_age.fill_(-1)
         self.cur = 0

@@ -17,11 +17,40 @@ import numpy as np
 from ..kernels.types import LANES
 from ..terrain.model import TerrainModel, neighbor_offsets
 
-__all__ = ["CorridorWindows", "WindowTables", "window_blocks", "window_for", "window_need"]
+__all__ = [
+    "CorridorWindows",
+    "WindowTables",
+    "displaced_height",
+    "node_gradients",
+    "window_blocks",
+    "window_for",
+    "window_need",
+]
 
 HALO = 1
 """Cells of rest ground around a corridor's bounding box in its window: every corridor
 particle's 8 neighbours are then in the window."""
+
+
+def node_gradients(terrain: TerrainModel) -> np.ndarray:
+    """(−∂h/∂x, −∂h/∂y, 1) at every node of the map, (ny·nx, 3) float32: turns a
+    particle's displacement into the height change of the displaced surface
+    (``kernels.contact``)."""
+    normals = terrain.heightfield.node_normals().reshape(-1, 3)
+    return (normals / normals[:, 2:3]).astype(np.float32)
+
+
+def displaced_height(q: np.ndarray, rest: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """g · (q − rest) per cell, float32, with the kernels' operation order (so the host's
+    value of a loaded state is the one ``terrain_step`` would write): block arrays
+    (…, 3, NB, LANES) in, (…, NB, LANES) out."""
+    q, rest, g = (np.asarray(a, np.float32) for a in (q, rest, g))
+    u = q - rest
+    return (
+        g[..., 0, :, :] * u[..., 0, :, :]
+        + g[..., 1, :, :] * u[..., 1, :, :]
+        + (g[..., 2, :, :] * u[..., 2, :, :])
+    )
 
 
 def window_blocks(window: tuple[int, int]) -> int:
@@ -57,6 +86,8 @@ class WindowTables:
 
     Attributes:
         particle_rest: rest positions [m], (B, 3, NB, LANES) float32; 0 off the map.
+        particle_g: the nodes' (−∂h/∂x, −∂h/∂y, 1), (B, 3, NB, LANES) float32; 0 off
+            the map.
         particle_rest_length: rest length [m] of each neighbour connector, (B, 8, NB,
             LANES) float32; -1 where the neighbour is off the map, and for every cell
             outside the corridor (never integrated).
@@ -66,6 +97,7 @@ class WindowTables:
     """
 
     particle_rest: np.ndarray
+    particle_g: np.ndarray
     particle_rest_length: np.ndarray
     particle_corridor: np.ndarray
     particle_count: np.ndarray
@@ -144,7 +176,9 @@ class CorridorWindows:
         """The window tables of every rollout on ``terrain``'s map."""
         B, NB = self.rollouts, self.blocks
         nx, ny = terrain.nx, terrain.ny
+        node_g = node_gradients(terrain)
         rest = np.zeros((B, 3, NB, LANES), np.float32)
+        grad = np.zeros((B, 3, NB, LANES), np.float32)
         rest_length = np.full((B, 8, NB, LANES), -1.0, np.float32)
         corridor = np.zeros((B, NB, LANES), np.float32)
         di, dj = neighbor_offsets()
@@ -154,6 +188,8 @@ class CorridorWindows:
             cells = np.where(on_map, gj * nx + gi, 0)
             grid_rest = np.where(on_map[..., None], terrain.rest_q[cells], 0.0)
             rest[b] = self.blocks_of(np.moveaxis(grid_rest, -1, 0).astype(np.float32))
+            grid_g = np.where(on_map[..., None], node_g[cells], 0.0)
+            grad[b] = self.blocks_of(np.moveaxis(grid_g, -1, 0).astype(np.float32))
             if not len(ids):
                 continue
             corridor[b, self.block[b], self.lane[b]] = 1.0
@@ -166,6 +202,7 @@ class CorridorWindows:
             self.scatter(rest_length, b, np.where(inside, length, -1.0).astype(np.float32))
         return WindowTables(
             particle_rest=rest,
+            particle_g=grad,
             particle_rest_length=rest_length,
             particle_corridor=corridor,
             particle_count=np.array([len(g) for g in self.gid], np.int32),
