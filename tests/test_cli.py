@@ -300,6 +300,34 @@ def test_unknown_scene_name_exit_code_2(tmp_path, capsys, monkeypatch):
     _assert_nothing_written(tmp_path / "out")
 
 
+@pytest.mark.parametrize(
+    ("command", "start", "goal", "key"),
+    [
+        ("plan", (2.0, 5.0), (13.0, 5.0), "goal.pose"),
+        ("plan", (-1.0, 5.0), (8.0, 5.0), "start.pose"),
+        ("simulate", (2.0, 11.5), (8.0, 5.0), "start.pose"),
+    ],
+)
+def test_pose_off_the_map_is_bad_input(tmp_path, capsys, command, start, goal, key):
+    """A start (plan, simulate) or goal (plan) off a 10 m x 10 m map is bad input: exit 2,
+    one stderr line naming the file, the key and the map's extent, nothing written."""
+    scene = tmp_path / "offmap.toml"
+    scene.write_text(
+        'name = "offmap"\n[terrain]\nsource = "plane"\nsize = [10.0, 10.0]\n'
+        f"[start]\npose = [{start[0]}, {start[1]}, 0.0]\n"
+        f"[goal]\npose = [{goal[0]}, {goal[1]}, 0.0]\n"
+    )
+    out = tmp_path / "out"
+    argv = [command, str(scene), "--out", str(out), "--quiet"]
+    if command == "simulate":
+        argv += ["--program", "hold"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert f"{scene}: {key}: expected a pose inside the map (0 <= x <= 10, 0 <= y <= 10)" in err[0]
+    assert not out.exists()
+
+
 def test_usage_error_exit_code_2(capsys):
     """A missing SCENE argument or a mistyped option is a usage error with exit code 2."""
     for argv in (["terrain"], ["terrain", "x.toml", "--outt", "o"]):

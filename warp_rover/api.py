@@ -120,12 +120,7 @@ def with_query(
     kw: dict[str, Any] = {}
     if start is not None:
         x, y, h = _pose(start, "start")
-        if not world.terrain.heightfield.contains(x, y):
-            w, hh = world.terrain.heightfield.size
-            raise InputError(
-                f"{scene.file}: start: expected a pose inside the map "
-                f"(0 <= x <= {w:g}, 0 <= y <= {hh:g}), got [{x}, {y}]"
-            )
+        world.require_on_map("start", (x, y))
         kw["start"] = (x, y, math.radians(h))
     if goal is not None:
         x, y, h = _pose(goal, "goal")

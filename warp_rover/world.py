@@ -8,6 +8,7 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp
+from .errors import InputError
 from .kernels.types import Mode
 from .scene import Scene, load_scene
 from .sim.simulator import Simulator
@@ -120,6 +121,17 @@ class World:
                 y = pose[1] + v * t * np.sin(th)
             poses.append(np.stack([x, y, th], axis=-1))
         return self.footprint_corridor(np.concatenate(poses), margin)
+
+    def require_on_map(self, key: str, pose) -> None:
+        """Raise :class:`InputError` naming the scene file and ``key`` unless the (x, y)
+        [m] of ``pose`` lies on the map (a start or goal off the map is bad input)."""
+        hf = self.terrain.heightfield
+        if not hf.contains(pose[0], pose[1]):
+            w, h = hf.size
+            raise InputError(
+                f"{self.scene.file}: {key}: expected a pose inside the map "
+                f"(0 <= x <= {w:g}, 0 <= y <= {h:g}), got [{pose[0]:g}, {pose[1]:g}]"
+            )
 
     def settled_state(self, pose, *, seconds: float | None = None) -> VehicleState:
         """The rover at rest at ``pose``, relaxed for ``seconds`` (default

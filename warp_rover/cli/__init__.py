@@ -19,7 +19,9 @@ def _cmd_terrain(args) -> int:
     return run_terrain(scene, Path(args.out), quiet=args.quiet)
 
 
-def _world(args):
+def _world(args, *, goal: bool = True):
+    """The scene's world, its start (and, with ``goal``, its goal) checked to lie on the
+    map: off the map is bad input (exit 2), not a search without a plan."""
     from ..scene import load_scene
     from ..world import World
 
@@ -32,7 +34,11 @@ def _world(args):
         scene = dataclasses.replace(
             scene, terrain=dataclasses.replace(scene.terrain, seed=args.seed)
         )
-    return World(scene, device=args.device)
+    world = World(scene, device=args.device)
+    world.require_on_map("start.pose", scene.start)
+    if goal:
+        world.require_on_map("goal.pose", scene.goal)
+    return world
 
 
 def _check_device(args):
@@ -48,7 +54,7 @@ def _cmd_simulate(args) -> int:
     if args.duration is not None and not (0 < args.duration <= 3600):
         raise InputError(f"--duration: expected 0 < S <= 3600, got {args.duration}")
     _check_device(args)
-    world = _world(args)
+    world = _world(args, goal=False)  # a program drives from the start only
     return run_simulate(
         world,
         program,

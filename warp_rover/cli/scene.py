@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InputError
 from ..vehicle.model import BODY_NAMES
 from .visuals import stage_layer_data
 
@@ -29,13 +28,8 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
 
     s = world.scene
     t = world.terrain
-    w, h = t.heightfield.size
-    for key, pose in (("start.pose", s.start), ("goal.pose", s.goal)):
-        if not t.heightfield.contains(pose[0], pose[1]):
-            raise InputError(
-                f"{s.file}: {key}: expected a pose inside the map (0 <= x <= {w:g}, "
-                f"0 <= y <= {h:g}), got [{pose[0]:g}, {pose[1]:g}]"
-            )
+    world.require_on_map("start.pose", s.start)
+    world.require_on_map("goal.pose", s.goal)
     settled = world.settled_state(s.start)
     pose = np.concatenate([settled.body_x, settled.body_quat], axis=1)
 
