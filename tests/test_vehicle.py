@@ -7,11 +7,10 @@ from shared/reference/rover-mechanics.md.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
+from warp_rover.bench.fidelity import body_energy, elastic_energy
 from warp_rover.sim.arrays import BatchShape
 from warp_rover.sim.rollout_batch import RolloutBatch
 from warp_rover.sim.types import RolloutSpec
@@ -254,78 +253,13 @@ def _stepper(world, spec):
 
 
 def mechanical_energy(world, rb, z_ref: np.ndarray) -> float:
-    """Total mechanical energy [J] of rollout 0 of ``rb`` that can be read from its state.
-
-    Bodies: translational and rotational kinetic energy and m·g·(z - z_ref). Joints: the
-    wheel connectors' springs, the axle pivots' suspension law of kernels/bodies.py
-    (stiff differential and lateral springs, the soft common-mode spring with its
-    preload, the travel stop) and the roll springs. Terrain: particle kinetic energy and
-    the anchor and neighbour springs (gravity and the anchor's preload cancel).
-    Left out, all non-negative and zero at the start of a drop: the contact springs.
-    """
-    v, t, p = world.vehicle, world.terrain, world.vehicle.params
-    bodies, particles = rb.arrays.bodies, rb.arrays.particles
-    x = bodies.body_x.numpy()[0].astype(np.float64)
-    q = bodies.body_quat.numpy()[0].astype(np.float64)
-    vel = bodies.body_v.numpy()[0].astype(np.float64)
-    omega = bodies.body_w.numpy()[0].astype(np.float64)
-    energy = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())
-    for i in range(10):
-        rot = np.stack([quat_rotate(q[i], e) for e in np.eye(3)], axis=1)
-        energy += 0.5 * omega[i] @ (rot @ np.diag(v.body_inertia[i]) @ rot.T) @ omega[i]
-    energy += G * float((v.body_mass * (x[:, 2] - z_ref)).sum())
-    a, b = v.connector_a, v.connector_b
-    pa = x[a] + quat_rotate(q[a], v.connector_pa)
-    d = x[b] + quat_rotate(q[b], v.connector_pb) - pa  # (C, 3), b's point minus a's
-    k = p.joint_stiffness
-    energy += 0.5 * k * float((d[6:] ** 2).sum())  # axle-wheel connectors
-    zc = quat_rotate(q[0], np.array([0.0, 0.0, 1.0]))
-    yc = quat_rotate(q[0], np.array([0.0, 1.0, 0.0]))
-    preload = v.suspension_preload(G)
-    means = []
-    for axle in range(3):
-        pair = d[2 * axle : 2 * axle + 2]
-        dz = pair @ zc
-        mean = dz.mean()
-        means.append(mean)
-        lateral = pair - dz[:, None] * zc
-        energy += 0.5 * k * float((lateral**2).sum() + ((dz - mean) ** 2).sum())
-        if axle == 0 or not p.bogie:
-            energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
-            energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
-    if p.bogie:
-        # Middle and rear pivots on the balance beam: a spring on their mean deflection
-        # (four points), their half-difference free up to bogie_travel.
-        d_b, d_diff = 0.5 * (means[1] + means[2]), 0.5 * (means[1] - means[2])
-        energy += 2.0 * p.suspension_stiffness * d_b**2 + 4.0 * preload * d_b
-        energy += 2.0 * k * max(abs(d_b) - p.suspension_travel, 0.0) ** 2
-        energy += 2.0 * k * max(abs(d_diff) - p.bogie_travel, 0.0) ** 2
-    for axle in range(3):
-        ya = quat_rotate(q[1 + axle], np.array([0.0, 1.0, 0.0]))
-        roll = math.atan2(ya @ zc, ya @ yc)
-        energy += 0.5 * p.roll_stiffness * roll**2
-        over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)
-        energy += 0.5 * p.roll_limit_stiffness * over**2
-    n = int(particles.particle_count.numpy()[0])
-    gid = particles.particle_gid.numpy()[0, :n]
-    nbr = particles.particle_neighbor.numpy()[0, :n]
-    rest_len = particles.particle_rest_length.numpy()[0, :n].astype(np.float64)
-    pq = particles.particle_q[0].numpy()[0, :n].astype(np.float64)
-    pqd = particles.particle_qd[0].numpy()[0, :n].astype(np.float64)
-    energy += 0.5 * t.particle_mass * float((pqd**2).sum())
-    energy += 0.5 * t.anchor_ke * float(((pq - t.rest_q[gid]) ** 2).sum())
-    di = np.array([1, 1, 0, -1, -1, -1, 0, 1])
-    dj = np.array([0, 1, 1, 1, 0, -1, -1, -1])
-    gi, gj = gid % t.nx, gid // t.nx
-    for kk in range(8):
-        other = nbr[:, kk]
-        inside, held = other >= 0, other == -1  # -1: outside the corridor, at rest
-        xo = np.zeros_like(pq)
-        xo[inside] = pq[other[inside]]
-        xo[held] = t.rest_q[((gj + dj[kk]) * t.nx + gi + di[kk])[held]]
-        e = 0.5 * t.neighbor_ke * (np.linalg.norm(xo - pq, axis=1) - rest_len[:, kk]) ** 2
-        energy += 0.5 * float(e[inside].sum()) + float(e[held].sum())  # shared pairs once
-    return energy
+    """Total mechanical energy [J] of rollout 0 of ``rb`` that can be read from its state:
+    the bodies' kinetic and m·g·(z - z_ref) energy plus the joints' and the soil's
+    (``bench.fidelity.elastic_energy``: wheel connectors, the axle pivots' suspension law
+    with its preload and travel stop, roll springs, particle kinetic energy, anchor and
+    neighbour springs). Left out, all non-negative and zero at the start of a drop: the
+    contact springs."""
+    return body_energy(world, rb, z_ref) + elastic_energy(world, rb)
 
 
 def test_free_drop_never_gains_energy(make_world):

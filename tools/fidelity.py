@@ -49,8 +49,10 @@ import numpy as np
 
 from warp_rover.bench.fidelity import (
     StripWorld,
+    body_energy,
     chatter,
     downhill,
+    elastic_energy,
     plane_distance,
     slide_corridor,
 )
@@ -59,7 +61,6 @@ from warp_rover.sim.arrays import BatchShape
 from warp_rover.sim.rollout_batch import RolloutBatch
 from warp_rover.sim.types import RolloutSpec
 from warp_rover.vehicle.model import GRAVITY
-from warp_rover.vehicle.quat import quat_rotate
 from warp_rover.world import World
 
 G = GRAVITY
@@ -429,81 +430,6 @@ def static_loads(threads, log) -> dict:
         "per_wheel_N": [float(x) for x in tr.wheel_load[m].mean(axis=0)],
         "drift_mm_3s": 1e3 * float(drift),
     }
-
-
-def body_energy(world, rb, z_ref) -> float:
-    """Kinetic plus gravitational energy [J] of rollout 0's bodies (z from ``z_ref``)."""
-    v = world.vehicle
-    bodies = rb.arrays.bodies
-    x = bodies.body_x.numpy()[0].astype(np.float64)
-    q = bodies.body_quat.numpy()[0].astype(np.float64)
-    vel = bodies.body_v.numpy()[0].astype(np.float64)
-    om = bodies.body_w.numpy()[0].astype(np.float64)
-    en = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())
-    for b in range(10):
-        rot = np.stack([quat_rotate(q[b], ax) for ax in np.eye(3)], axis=1)
-        en += 0.5 * om[b] @ (rot @ np.diag(v.body_inertia[b]) @ rot.T) @ om[b]
-    return en + G * float((v.body_mass * (x[:, 2] - z_ref)).sum())
-
-
-def elastic_energy(world, rb) -> float:
-    """Energy [J] stored in the joints (connectors, suspension with its preload, roll
-    springs) and the soil (particle kinetic energy, anchor and neighbour springs) of
-    rollout 0; the contact springs are left out (non-negative, zero before contact)."""
-    v, t, p = world.vehicle, world.terrain, world.vehicle.params
-    bodies, particles = rb.arrays.bodies, rb.arrays.particles
-    x = bodies.body_x.numpy()[0].astype(np.float64)
-    q = bodies.body_quat.numpy()[0].astype(np.float64)
-    a, b = v.connector_a, v.connector_b
-    pa = x[a] + quat_rotate(q[a], v.connector_pa)
-    d = x[b] + quat_rotate(q[b], v.connector_pb) - pa
-    k = p.joint_stiffness
-    energy = 0.5 * k * float((d[6:] ** 2).sum())
-    zc = quat_rotate(q[0], np.array([0.0, 0.0, 1.0]))
-    yc = quat_rotate(q[0], np.array([0.0, 1.0, 0.0]))
-    preload = v.suspension_preload(G)
-    means = []
-    for axle in range(3):
-        pair = d[2 * axle : 2 * axle + 2]
-        dz = pair @ zc
-        mean = dz.mean()
-        means.append(mean)
-        lateral = pair - dz[:, None] * zc
-        energy += 0.5 * k * float((lateral**2).sum() + ((dz - mean) ** 2).sum())
-        if axle == 0 or not p.bogie:
-            energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
-            energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
-    if p.bogie:
-        d_b, d_diff = 0.5 * (means[1] + means[2]), 0.5 * (means[1] - means[2])
-        energy += 2.0 * p.suspension_stiffness * d_b**2 + 4.0 * preload * d_b
-        energy += 2.0 * k * max(abs(d_b) - p.suspension_travel, 0.0) ** 2
-        energy += 2.0 * k * max(abs(d_diff) - p.bogie_travel, 0.0) ** 2
-    for axle in range(3):
-        ya = quat_rotate(q[1 + axle], np.array([0.0, 1.0, 0.0]))
-        roll = math.atan2(ya @ zc, ya @ yc)
-        energy += 0.5 * p.roll_stiffness * roll**2
-        over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)
-        energy += 0.5 * p.roll_limit_stiffness * over**2
-    n = int(particles.particle_count.numpy()[0])
-    gid = particles.particle_gid.numpy()[0, :n]
-    nbr = particles.particle_neighbor.numpy()[0, :n]
-    rest_len = particles.particle_rest_length.numpy()[0, :n].astype(np.float64)
-    pq = particles.particle_q[0].numpy()[0, :n].astype(np.float64)
-    pqd = particles.particle_qd[0].numpy()[0, :n].astype(np.float64)
-    energy += 0.5 * t.particle_mass * float((pqd**2).sum())
-    energy += 0.5 * t.anchor_ke * float(((pq - t.rest_q[gid]) ** 2).sum())
-    di = np.array([1, 1, 0, -1, -1, -1, 0, 1])
-    dj = np.array([0, 1, 1, 1, 0, -1, -1, -1])
-    gi, gj = gid % t.nx, gid // t.nx
-    for kk in range(8):
-        other = nbr[:, kk]
-        inside, held_ = other >= 0, other == -1
-        xo = np.zeros_like(pq)
-        xo[inside] = pq[other[inside]]
-        xo[held_] = t.rest_q[((gj + dj[kk]) * t.nx + gi + di[kk])[held_]]
-        e = 0.5 * t.neighbor_ke * (np.linalg.norm(xo - pq, axis=1) - rest_len[:, kk]) ** 2
-        energy += 0.5 * float(e[inside].sum()) + float(e[held_].sum())
-    return energy
 
 
 def drop_energy(threads, log) -> dict:

@@ -14,16 +14,23 @@ from pathlib import Path
 
 import numpy as np
 
+from ..kernels.types import AXLE_COUNT, BODY_COUNT, FIRST_AXLE, NEIGHBOR_AT_REST, NEIGHBOR_COUNT
 from ..scene import parse_scene
+from ..sim.rollout_batch import RolloutBatch
 from ..terrain.heightfield import HeightField
+from ..terrain.model import neighbor_offsets
 from ..terrain.surface import grid_shape
+from ..vehicle.model import GRAVITY
+from ..vehicle.quat import quat_rotate
 from ..world import World
 
 __all__ = [
     "StripWorld",
     "alternating_run",
+    "body_energy",
     "chatter",
     "downhill",
+    "elastic_energy",
     "plane_distance",
     "slide_corridor",
     "state_flip_run",
@@ -179,3 +186,80 @@ def chatter(traj, dt: float, t0: float = 0.3) -> dict:
         "state_flip_run_steps": int(max(state_runs)),
         "chatter": bool((max(runs) if runs else 0) >= 8 or max(state_runs) >= 6),
     }
+
+
+def body_energy(world: World, rb: RolloutBatch, z_ref: np.ndarray) -> float:
+    """Kinetic (translation and rotation) plus gravitational energy [J] of rollout 0's
+    bodies in ``rb``, heights measured from ``z_ref`` [m], (10,)."""
+    v = world.vehicle
+    bodies = rb.arrays.bodies
+    x = bodies.body_x.numpy()[0].astype(np.float64)
+    q = bodies.body_quat.numpy()[0].astype(np.float64)
+    vel = bodies.body_v.numpy()[0].astype(np.float64)
+    om = bodies.body_w.numpy()[0].astype(np.float64)
+    en = 0.5 * float((v.body_mass * (vel**2).sum(axis=1)).sum())
+    for b in range(BODY_COUNT):
+        rot = np.stack([quat_rotate(q[b], ax) for ax in np.eye(3)], axis=1)
+        en += 0.5 * om[b] @ (rot @ np.diag(v.body_inertia[b]) @ rot.T) @ om[b]
+    return en + GRAVITY * float((v.body_mass * (x[:, 2] - z_ref)).sum())
+
+
+def elastic_energy(world: World, rb: RolloutBatch) -> float:
+    """Energy [J] stored in the joints (connectors, suspension with its preload, roll
+    springs) and the soil (particle kinetic energy, anchor and neighbour springs) of
+    rollout 0; the contact springs are left out (non-negative, zero before contact)."""
+    v, t, p = world.vehicle, world.terrain, world.vehicle.params
+    bodies, particles = rb.arrays.bodies, rb.arrays.particles
+    x = bodies.body_x.numpy()[0].astype(np.float64)
+    q = bodies.body_quat.numpy()[0].astype(np.float64)
+    a, b = v.connector_a, v.connector_b
+    pa = x[a] + quat_rotate(q[a], v.connector_pa)
+    d = x[b] + quat_rotate(q[b], v.connector_pb) - pa
+    k = p.joint_stiffness
+    energy = 0.5 * k * float((d[2 * AXLE_COUNT :] ** 2).sum())  # axle-wheel connectors
+    zc = quat_rotate(q[0], np.array([0.0, 0.0, 1.0]))
+    yc = quat_rotate(q[0], np.array([0.0, 1.0, 0.0]))
+    preload = v.suspension_preload(GRAVITY)
+    means = []
+    for axle in range(AXLE_COUNT):
+        pair = d[2 * axle : 2 * axle + 2]
+        dz = pair @ zc
+        mean = dz.mean()
+        means.append(mean)
+        lateral = pair - dz[:, None] * zc
+        energy += 0.5 * k * float((lateral**2).sum() + ((dz - mean) ** 2).sum())
+        if axle == 0 or not p.bogie:
+            energy += p.suspension_stiffness * mean**2 + 2.0 * preload * mean
+            energy += k * max(abs(mean) - p.suspension_travel, 0.0) ** 2
+    if p.bogie:
+        # Middle and rear pivots on the balance beam: a spring on their mean deflection
+        # (four points), their half-difference free up to bogie_travel.
+        d_b, d_diff = 0.5 * (means[1] + means[2]), 0.5 * (means[1] - means[2])
+        energy += 2.0 * p.suspension_stiffness * d_b**2 + 4.0 * preload * d_b
+        energy += 2.0 * k * max(abs(d_b) - p.suspension_travel, 0.0) ** 2
+        energy += 2.0 * k * max(abs(d_diff) - p.bogie_travel, 0.0) ** 2
+    for axle in range(AXLE_COUNT):
+        ya = quat_rotate(q[FIRST_AXLE + axle], np.array([0.0, 1.0, 0.0]))
+        roll = math.atan2(ya @ zc, ya @ yc)
+        energy += 0.5 * p.roll_stiffness * roll**2
+        over = max(abs(roll) - math.radians(p.roll_limit_deg), 0.0)
+        energy += 0.5 * p.roll_limit_stiffness * over**2
+    n = int(particles.particle_count.numpy()[0])
+    gid = particles.particle_gid.numpy()[0, :n]
+    nbr = particles.particle_neighbor.numpy()[0, :n]
+    rest_len = particles.particle_rest_length.numpy()[0, :n].astype(np.float64)
+    pq = particles.particle_q[0].numpy()[0, :n].astype(np.float64)
+    pqd = particles.particle_qd[0].numpy()[0, :n].astype(np.float64)
+    energy += 0.5 * t.particle_mass * float((pqd**2).sum())
+    energy += 0.5 * t.anchor_ke * float(((pq - t.rest_q[gid]) ** 2).sum())
+    di, dj = neighbor_offsets()
+    gi, gj = gid % t.nx, gid // t.nx
+    for kk in range(NEIGHBOR_COUNT):
+        other = nbr[:, kk]
+        inside, held_ = other >= 0, other == NEIGHBOR_AT_REST
+        xo = np.zeros_like(pq)
+        xo[inside] = pq[other[inside]]
+        xo[held_] = t.rest_q[((gj + dj[kk]) * t.nx + gi + di[kk])[held_]]
+        e = 0.5 * t.neighbor_ke * (np.linalg.norm(xo - pq, axis=1) - rest_len[:, kk]) ** 2
+        energy += 0.5 * float(e[inside].sum()) + float(e[held_].sum())  # shared pairs once
+    return energy
