@@ -25,8 +25,8 @@ from enum import Enum
 
 import numpy as np
 
-from warp_rover.errors import InputError
-from warp_rover.params import VehicleParams
+from ..errors import InputError
+from ..params import VehicleParams
 
 __all__ = [
     "GRAVITY",

@@ -18,14 +18,14 @@ Formats (chosen by the file's extension):
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from warp_rover.errors import SceneError
-from warp_rover.terrain.interp import bicubic
+from ...errors import SceneError
+from ..interp import bicubic
+from .georef import read_sidecar
 
 __all__ = ["dem_extent", "read_dem", "resample_dem", "sample_count"]
 
@@ -77,15 +77,8 @@ def dem_extent(grid: np.ndarray, cell: float) -> tuple[float, float]:
 def _sidecar_cell_size(path: Path, scene_file: str, key: str) -> float | None:
     """``cell_size_m`` from ``path``'s JSON sidecar, or None without a sidecar."""
     sidecar = path.with_suffix(".json")
-    if not sidecar.is_file():
-        return None
-    try:
-        meta = json.loads(sidecar.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SceneError(
-            scene_file, f"{key}.path", f"a readable JSON sidecar {sidecar}", got=str(exc)
-        ) from None
-    if not isinstance(meta, dict) or "cell_size_m" not in meta:
+    meta = read_sidecar(path, scene_file, key)
+    if meta is None or "cell_size_m" not in meta:
         return None
     return _positive(
         meta["cell_size_m"],

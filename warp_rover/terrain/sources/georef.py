@@ -16,9 +16,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from warp_rover.errors import SceneError
+from ...errors import SceneError
 
-__all__ = ["Georeference", "crop_origin", "read_georeference"]
+__all__ = ["Georeference", "crop_origin", "read_georeference", "read_sidecar"]
 
 _TIEPOINT, _PIXEL_SCALE, _GEOKEYS = 33922, 33550, 34735
 _RASTER_TYPE, _GEOGRAPHIC_TYPE, _PROJECTED_TYPE = 1025, 2048, 3072
@@ -98,7 +98,13 @@ def _tiff_georef(path: Path, rows: int, scene_file: str, key: str) -> Georeferen
     return Georeference(sw, size, crs)
 
 
-def _sidecar_georef(path: Path, rows: int, scene_file: str, key: str) -> Georeference | None:
+def read_sidecar(path: Path, scene_file: str, key: str) -> dict | None:
+    """The JSON sidecar beside a ``.npy`` DEM (``path`` with a ``.json`` suffix) as a
+    dict; None without one (or one that is not a JSON object).
+
+    Raises:
+        SceneError: an unreadable or malformed sidecar, naming ``key``.path.
+    """
     sidecar = path.with_suffix(".json")
     if not sidecar.is_file():
         return None
@@ -108,7 +114,15 @@ def _sidecar_georef(path: Path, rows: int, scene_file: str, key: str) -> Georefe
         raise SceneError(
             scene_file, f"{key}.path", f"a readable JSON sidecar {sidecar}", str(exc)
         ) from None
-    origin = meta.get("origin") if isinstance(meta, dict) else None
+    return meta if isinstance(meta, dict) else None
+
+
+def _sidecar_georef(path: Path, rows: int, scene_file: str, key: str) -> Georeference | None:
+    sidecar = path.with_suffix(".json")
+    meta = read_sidecar(path, scene_file, key)
+    if meta is None:
+        return None
+    origin = meta.get("origin")
     if not isinstance(origin, dict):
         return None
     crs = origin.get("crs", origin.get("crs_wkt"))

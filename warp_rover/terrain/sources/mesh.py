@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from warp_rover.device import init_warp
-from warp_rover.errors import SceneError
-from warp_rover.kernels import raycast
-from warp_rover.terrain.sources.dem import sample_count
+from ...device import init_warp
+from ...errors import SceneError
+from ...kernels import raycast
+from .dem import sample_count
 
 __all__ = ["MAX_MISS_FRACTION", "fill_misses", "mesh_heightfield", "sample_mesh"]
 

@@ -21,8 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_rover.errors import SceneError
-
+from ...errors import SceneError
 from .mesh import fill_misses, sample_mesh
 from .raster import sample_corner_values
 
