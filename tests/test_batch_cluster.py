@@ -81,6 +81,13 @@ def stop_group(proc: subprocess.Popen) -> None:
     proc.wait(15)
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default action. A shell starts a
+    background job (``pytest ... &``) with SIGINT ignored, the child inherits that, and
+    Python then installs no KeyboardInterrupt handler, so the interrupt would be lost."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def wait_for(predicate, timeout: float, what: str):
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
@@ -232,6 +239,7 @@ def test_resume_after_interrupted_batch(tmp_path):
         [*BATCH, "batch", str(scene), "--queries", str(queries), "--out", str(out),
          "--workers", "1", "--no-plot", "--no-usd"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_default_sigint,
     )  # fmt: skip
     try:
         wait_for(lambda: (out / "scene" / "q0" / "plan.json").is_file(), 180, "q0's plan.json")
