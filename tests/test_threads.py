@@ -59,3 +59,28 @@ def test_two_threads_equal_one_bit_for_bit_while_rollouts_move(worlds, monkeypat
     for running, masks in splits:
         assert np.array_equal(masks.sum(axis=0), running)
     assert len({m.tobytes() for _, m in splits}) > 2
+
+
+@pytest.mark.parametrize(
+    "cost, parts",
+    [([1.0] * 4, 2), ([5.0, 1, 1, 1, 1, 1], 2), ([1.0, 2, 3], 3), ([3.0], 2), ([], 2),
+     (list(np.random.default_rng(0).uniform(60, 200, 31)), 2)],
+)  # fmt: skip
+def test_contiguous_split_is_the_best_one_of_consecutive_runs(cost, parts):
+    """Every index lands in exactly one run, the runs are consecutive and in order, and
+    their largest total is the least of every split into ``parts`` consecutive runs
+    (found by brute force for two parts; for three, of the item ranges), to 1e-9."""
+    groups = sim_threads.split_contiguous(cost, parts)
+    assert len(groups) == parts
+    assert [i for g in groups for i in g] == list(range(len(cost)))
+    worst = max((sum(cost[i] for i in g) for g in groups), default=0.0)
+    if parts == 2:
+        best = min((max(sum(cost[:k]), sum(cost[k:])) for k in range(len(cost) + 1)), default=0)
+    else:
+        n = len(cost)
+        best = min(
+            max(sum(cost[:a]), sum(cost[a:b]), sum(cost[b:]))
+            for a in range(n + 1)
+            for b in range(a, n + 1)
+        )
+    assert worst <= best + 1e-9

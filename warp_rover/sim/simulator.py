@@ -19,11 +19,11 @@ from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from .arrays import BatchShape, StaticArrays
 from .rollout_batch import RolloutBatch
-from .threads import split_longest_first
+from .threads import split_contiguous
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 from .windows import window_need
 
-__all__ = ["Simulator", "StepLoopObserver", "split_longest_first"]
+__all__ = ["Simulator", "StepLoopObserver", "split_contiguous"]
 
 StepLoopObserver = Callable[[RolloutBatch, float], None]
 """Called after each batch's step loop, once per host thread that stepped it, with the

@@ -27,7 +27,7 @@ import warp as wp
 if TYPE_CHECKING:
     from .rollout_batch import RolloutBatch
 
-__all__ = ["ROLLOUT_FIXED_BLOCKS", "replay", "run_threads", "split_longest_first"]
+__all__ = ["ROLLOUT_FIXED_BLOCKS", "replay", "run_threads", "split_contiguous"]
 
 ROLLOUT_FIXED_BLOCKS = 60
 """The cost of one rollout's step outside the terrain, in terrain blocks: control,
@@ -35,18 +35,32 @@ contact and vehicle take about 10 µs per rollout per step, a terrain block abou
 (bench scene, batch 32, one thread)."""
 
 
-def split_longest_first(cost: list[float], parts: int) -> list[list[int]]:
-    """Indices of ``cost`` in ``parts`` groups of about equal total: each item, costliest
-    first, goes to the group with the least total so far. Each group is sorted."""
-    load = [0.0] * parts
-    groups: list[list[int]] = [[] for _ in range(parts)]
-    for i in sorted(range(len(cost)), key=lambda i: -cost[i]):
-        k = min(range(parts), key=lambda k: load[k])
-        groups[k].append(i)
-        load[k] += cost[i]
-    for group in groups:
-        group.sort()
-    return groups
+def split_contiguous(cost: list[float], parts: int) -> list[list[int]]:
+    """Indices of ``cost`` in ``parts`` runs of consecutive items whose largest total is
+    as small as it can be (bisection on that total, each run filled greedily); runs past
+    the last item are empty. Consecutive rollouts keep each thread's writes in its own
+    stretch of every (B, …) array, so the threads do not share cache lines (a
+    longest-first split interleaves them)."""
+    n = len(cost)
+
+    def runs(limit: float) -> list[int]:
+        bounds, acc = [0], 0.0
+        for i, c in enumerate(cost):
+            if acc + c > limit and i > bounds[-1]:
+                bounds.append(i)
+                acc = 0.0
+            acc += c
+        return [*bounds, n]
+
+    if n == 0:
+        return [[] for _ in range(parts)]
+    lo, hi = max(cost), float(sum(cost))
+    for _ in range(50):  # the limit to 2^-50 of the whole: far below a block's cost
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if len(runs(mid)) - 1 <= parts else (mid, hi)
+    bounds = runs(hi)
+    groups = [list(range(bounds[k], bounds[k + 1])) for k in range(len(bounds) - 1)]
+    return groups + [[] for _ in range(parts - len(groups))]
 
 
 def replay(cmds, start: int, steps: int) -> None:
@@ -62,7 +76,7 @@ def _assign(rb: RolloutBatch, running: np.ndarray, cost: np.ndarray) -> None:
     owners = rb.owners
     masks = np.zeros((len(owners), running.shape[0]), np.int32)
     ids = np.nonzero(running)[0]
-    for k, group in enumerate(split_longest_first(list(cost[ids]), len(owners))):
+    for k, group in enumerate(split_contiguous(list(cost[ids]), len(owners))):
         masks[k, ids[group]] = 1
     for owner, mask in zip(owners, masks):
         owner.assign(mask)

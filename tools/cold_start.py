@@ -1,0 +1,77 @@
+"""Cold and warm start of ``warp-rover plan``: Warp's kernel cache across runs and scenes.
+
+Each run is a fresh process (``warp-rover plan SCENE --out DIR``) with
+``WARP_CACHE_PATH`` pointing at one temporary kernel cache: the first run compiles every
+Warp module (cold), the second finds them all in the cache (warm), and a run on another
+scene shows whether the compiled modules depend on the scene (they must not: the cache is
+keyed by the kernels' source, and scene values reach the kernels as arguments). A
+``batch`` worker is a process like these and inherits ``WARP_CACHE_PATH`` (or the default
+cache, ``~/.cache/warp``) from the client, so it reuses the same modules.
+
+Prints JSON: per run the wall time [s], the exit code and the modules in the cache after
+it. Time it on an idle machine and quote the command with the figures.
+
+Usage: ``python tools/cold_start.py [--scenes flat rock-field] [--out FILE]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def cached_modules(cache: Path) -> list[str]:
+    """The compiled module folders in a Warp kernel cache (``wp_<module>_<hash>``)."""
+    return sorted(p.name for p in cache.iterdir() if p.is_dir() and p.name.startswith("wp_"))
+
+
+def timed_plan(scene: str, cache: Path, out: Path) -> dict:
+    """One ``warp-rover plan`` in a fresh process with the kernel cache at ``cache``."""
+    env = dict(os.environ, WARP_CACHE_PATH=str(cache))
+    cmd = [sys.executable, "-m", "warp_rover.cli", "plan", scene, "--out", str(out)]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    return {
+        "scene": scene,
+        "wall_s": round(wall, 2),
+        "exit_code": proc.returncode,
+        "modules_in_cache": len(cached_modules(cache)),
+        "stderr_tail": proc.stderr.strip().splitlines()[-1:] if proc.returncode else [],
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenes", nargs="+", default=["flat", "rock-field"])
+    ap.add_argument("--out", help="also write the JSON here")
+    a = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="warp-rover-cold-") as tmp:
+        cache = Path(tmp) / "kernels"
+        cache.mkdir()
+        first = a.scenes[0]
+        runs = [dict(timed_plan(first, cache, Path(tmp) / "cold"), run="cold")]
+        runs.append(dict(timed_plan(first, cache, Path(tmp) / "warm"), run="warm"))
+        for scene in a.scenes[1:]:
+            runs.append(dict(timed_plan(scene, cache, Path(tmp) / scene), run="warm, other scene"))
+        report = {
+            "command": "warp-rover plan SCENE --out DIR, one process per run",
+            "runs": runs,
+            "compile_s": round(runs[0]["wall_s"] - runs[1]["wall_s"], 2),
+            "cache_reused": all(r["modules_in_cache"] == runs[0]["modules_in_cache"] for r in runs),
+        }
+    text = json.dumps(report, indent=1)
+    print(text)
+    if a.out:
+        Path(a.out).write_text(text + "\n")
+    return 0 if all(r["exit_code"] == 0 for r in runs) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
