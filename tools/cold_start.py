@@ -27,8 +27,8 @@ from pathlib import Path
 
 
 def cached_modules(cache: Path) -> list[str]:
-    """The compiled module folders in a Warp kernel cache (``wp_<module>_<hash>``)."""
-    return sorted(p.name for p in cache.iterdir() if p.is_dir() and p.name.startswith("wp_"))
+    """The compiled module folders of a Warp kernel cache (``<version>/wp_<module>_<hash>``)."""
+    return sorted(p.name for p in cache.glob("*/wp_*") if p.is_dir())
 
 
 def timed_plan(scene: str, cache: Path, out: Path) -> dict:

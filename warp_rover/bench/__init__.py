@@ -28,11 +28,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import warp as wp
-
 # Every module the sections use is imported with this package (run_plan and the search
 # through .planner): a long run then uses one version of the code even if the files
 # change while it runs.
+from ..device import init_warp
 from ..io.atomic import write_json
 from .machine import machine_info
 from .planner import measure_planner, planner_scenes
@@ -89,7 +88,7 @@ def run_bench(
     """
     log = log or (lambda _line: None)
     planner_scenes(scenes, quick)  # fail on a bad name now, not after the long sections
-    wp.init()
+    init_warp(device)
     t_all = time.perf_counter()
     report = {
         "benchmark": "warp-rover bench",

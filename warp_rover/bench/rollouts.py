@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from ..device import init_warp
 from ..kernels.types import LANES
 from ..params import cruise_speed
 from ..planning.rollout import edge_corridor, edge_spec, rollout_edges
@@ -301,7 +302,7 @@ def measure_rollouts(
         ``thread_scaling`` (2 threads against 1 at B = R), ``kernel_profile`` (1 thread,
         B = R) and ``cross_check`` (batched = serial, 2 threads = 1).
     """
-    wp.init()
+    init_warp("cpu" if worlds is None else next(iter(worlds.values())).device)
     if worlds is None:
         worlds = bench_worlds()
     world = worlds[min(worlds)]

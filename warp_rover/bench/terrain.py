@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import warp as wp
 
+from ..device import init_warp
 from ..scene import parse_scene
 from ..sim.terrain_batch import TerrainBatch
 from ..terrain.model import TerrainModel, build_terrain
@@ -94,7 +94,7 @@ def measure_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) 
         ``speedup_vs_numpy`` is relative to the numpy reference; ``cpu_s_per_wall_s``
         near 1 and 2 for the Warp runs means no other process took the cores.
     """
-    wp.init()
+    init_warp(device)
     machine = machine_info(device)  # load average before the run
     model = _bench_terrain_model()
     cases = _TERRAIN_CASES_QUICK if quick else _TERRAIN_CASES
@@ -185,7 +185,7 @@ def check_terrain(quick: bool = False, *, device: str = "cpu", seed: int = 0) ->
         counts, and the forces moved the terrain by more than 1e-4 m), ``max_abs_diff_m``
         per thread count, ``max_displacement_m`` and the sizes.
     """
-    wp.init()
+    init_warp(device)
     dt = 1.0e-3
     model = _bench_terrain_model()
     radius = model.spacing * math.sqrt((500 if quick else 1000) / math.pi)
