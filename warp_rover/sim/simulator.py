@@ -1,9 +1,10 @@
 """The batched simulator: lists of rollouts run in batches over host threads.
 
-:class:`Simulator` splits a list of rollouts over ``threads`` host threads, longest first,
-and runs each thread's share in :class:`~warp_rover.sim.rollout_batch.RolloutBatch`es
-cached by shape. A Warp CPU launch runs on one thread and releases the GIL, so each
-thread stepping its own slice of the batch uses its own core.
+:class:`Simulator` loads a list of rollouts into one
+:class:`~warp_rover.sim.rollout_batch.RolloutBatch` (cached by shape) and steps it on
+``threads`` host threads together (``sim.threads``: the running rollouts are split again
+every 50 steps by their cost). A Warp CPU launch runs on one thread and releases the GIL,
+so each thread stepping its own rollouts uses its own core.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def _round_up(n: int, q: int) -> int:
 
 
 class Simulator:
-    """Runs lists of rollouts in batches, split over ``threads`` host threads.
+    """Runs lists of rollouts in batches, each stepped by ``threads`` host threads.
 
     Batches are cached by shape, so repeated calls with similar sizes reuse their
     allocations and recorded launches.
