@@ -17,7 +17,7 @@ import tempfile
 
 from .errors import InputError
 
-__all__ = ["CUDA_DRIVER_NOTE", "check_device", "init_warp"]
+__all__ = ["CUDA_DRIVER_NOTE", "SIM_KERNEL_MODULES", "check_device", "init_warp", "load_kernels"]
 
 #: Start of the line Warp prints at start-up when no CUDA driver can be loaded.
 CUDA_DRIVER_NOTE = "Warp CUDA warning: Could not find or load the NVIDIA CUDA driver"
@@ -63,6 +63,39 @@ def init_warp(device: str = "cpu") -> None:
     if kept:
         sys.stderr.write("".join(kept))
         sys.stderr.flush()
+
+
+SIM_KERNEL_MODULES = ("contact", "terrain", "placement", "bodies", "control")
+"""The ``warp_rover.kernels`` modules every plan uses, the slowest to compile first
+(on the 2-core CPU machine, cold: 6.4, 4.6, 4.3, 1.6 and 1.3 s)."""
+
+
+def load_kernels(device: str = "cpu", modules=SIM_KERNEL_MODULES, threads: int | None = None):
+    """Compiles (or, warm, loads from Warp's kernel cache) ``modules`` of
+    ``warp_rover.kernels`` for ``device``, on up to ``threads`` host threads (default: the
+    CPU count, at most 4). Warp runs a module's native compile outside its code-generation
+    lock, so modules compile in parallel: a cold start pays about the longest share, not
+    the sum. Loaded modules return at once, so calling this again costs nothing.
+
+    Warp's cache (``WARP_CACHE_PATH``, default ``~/.cache/warp``) is keyed by each module's
+    source: later processes, ``batch`` workers among them, load the compiled modules from
+    it, whatever the scene (``tools/cold_start.py`` measures both).
+    """
+    import importlib
+    from concurrent.futures import ThreadPoolExecutor
+
+    import warp as wp
+
+    init_warp(device)
+    mods = [importlib.import_module(f"warp_rover.kernels.{name}") for name in modules]
+    workers = max(1, min(len(mods), threads or min(os.cpu_count() or 1, 4)))
+    if workers == 1:
+        for m in mods:
+            wp.load_module(m, device=device)
+        return
+    with ThreadPoolExecutor(workers, thread_name_prefix="warp-rover-compile") as pool:
+        for future in [pool.submit(wp.load_module, m, device=device) for m in mods]:
+            future.result()
 
 
 def check_device(device: str, key: str = "--device") -> None:

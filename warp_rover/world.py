@@ -7,7 +7,7 @@ from typing import overload
 import numpy as np
 import warp as wp
 
-from .device import init_warp
+from .device import init_warp, load_kernels
 from .errors import InputError
 from .kernels.types import Mode
 from .scene import Scene, load_scene
@@ -51,6 +51,7 @@ class World:
         heightfield: HeightField | None = None,
     ):
         init_warp(device)  # before any array: quiet on a CPU machine
+        load_kernels(device)  # every module at once, on all cores, before the first launch
         self.scene = scene
         self.device = device
         self.terrain: TerrainModel = build_terrain(scene, heightfield, device=device)
