@@ -144,6 +144,12 @@ def run_jobs(
     if todo:
         external = scheduler is not None or scheduler_file is not None
         n = None if external else min(workers or os.cpu_count() or 1, len(todo))
+        if not external and n > 1:
+            # Compile the kernels once here, on every core, into the kernel cache that the
+            # local workers share, rather than n times at once in the workers.
+            from ..device import load_kernels
+
+            load_kernels(device)
         conn = connect(workers=n, scheduler=scheduler, scheduler_file=scheduler_file)
     where = "no worker"
     if conn is not None:
