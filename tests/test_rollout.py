@@ -90,6 +90,7 @@ def test_batched_equals_serial_and_threads_agree(flat, flat_start):
     serial = [rollout_edges(flat, [e])[0] for e in edges]
     again = rollout_edges(flat, edges)
     two = plane_world(size=(20.0, 12.0), start=(4.0, 6.0, 0.0), threads=2)
+    two.simulator.min_rollouts_per_thread = 1  # five rollouts: split them anyway
     one = plane_world(size=(20.0, 12.0), start=(4.0, 6.0, 0.0), threads=1)
     r2 = rollout_edges(two, [Edge(flat_start, e.segments) for e in edges])
     r1 = rollout_edges(one, [Edge(flat_start, e.segments) for e in edges])

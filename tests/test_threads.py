@@ -15,7 +15,9 @@ from warp_rover.sim import threads as sim_threads
 @pytest.fixture(scope="module")
 def worlds():
     kw = {"size": (20.0, 12.0), "start": (4.0, 6.0, 0.0)}
-    return {t: plane_world(threads=t, **kw) for t in (1, 2)}
+    worlds = {t: plane_world(threads=t, **kw) for t in (1, 2)}
+    worlds[2].simulator.min_rollouts_per_thread = 1  # seven rollouts: split them anyway
+    return worlds
 
 
 def _specs(world):

@@ -320,6 +320,7 @@ def test_batching_and_threads_leave_physics_unchanged(make_world):
     procedural ground. Measured: identical (0.0 difference)."""
     kw = {"source": "procedural", "size": (8.0, 6.0), "seed": 5, "mu": 0.7, "procedural": ROUGH}
     one, two = make_world(threads=1, **kw), make_world(threads=2, **kw)
+    two.simulator.min_rollouts_per_thread = 1
     alone = one.simulator.run(_batch_specs(one, 16)[11:12])[0]
     batch1 = one.simulator.run(_batch_specs(one, 16))
     batch2 = two.simulator.run(_batch_specs(two, 16))

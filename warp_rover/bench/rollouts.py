@@ -77,9 +77,14 @@ def bench_scene() -> Scene:
 
 
 def bench_worlds(threads=THREADS, *, device: str = "cpu") -> dict[int, World]:
-    """One :class:`World` of :func:`bench_scene` per host thread count."""
+    """One :class:`World` of :func:`bench_scene` per host thread count. Each splits every
+    batch over its threads, however small (``min_rollouts_per_thread`` 1), so the rows
+    show what the threads themselves cost and gain."""
     scene = bench_scene()
-    return {int(t): World(scene, threads=int(t), device=device) for t in threads}
+    worlds = {int(t): World(scene, threads=int(t), device=device) for t in threads}
+    for w in worlds.values():
+        w.simulator.min_rollouts_per_thread = 1
+    return worlds
 
 
 def bench_edges(world: World, count: int, *, seed: int = 0) -> list[Edge]:

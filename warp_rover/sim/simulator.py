@@ -24,11 +24,17 @@ from .threads import split_contiguous
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 from .windows import window_need
 
-__all__ = ["Simulator", "StepLoopObserver", "split_contiguous"]
+__all__ = ["MIN_ROLLOUTS_PER_THREAD", "Simulator", "StepLoopObserver", "split_contiguous"]
 
 StepLoopObserver = Callable[[RolloutBatch, float], None]
 """Called after each batch's step loop, once per host thread that stepped it, with the
 batch and the loop's wall time [s]."""
+
+MIN_ROLLOUTS_PER_THREAD = 8
+"""A batch steps on more than one host thread only with at least this many rollouts per
+thread: below it the threads' fixed costs (every thread replays every launch, and each
+launch returns to the GIL) outweigh the split (``python tools/bench32.py`` and the
+batch-size sweep in the README's Benchmarks)."""
 
 _CACHED_SHAPES = 4
 """Batches kept; the oldest is dropped past this."""
@@ -49,6 +55,8 @@ class Simulator:
         threads: host threads (1 on a GPU device).
         static: the scene's static device arrays, shared by every batch.
         on_step_loop: optional :data:`StepLoopObserver` (the rollout benchmark's timer).
+        min_rollouts_per_thread: a batch uses a second thread only with at least this
+            many rollouts per thread (:data:`MIN_ROLLOUTS_PER_THREAD`).
     """
 
     def __init__(
@@ -75,6 +83,7 @@ class Simulator:
         self.roll_locked = roll_locked
         self.static = StaticArrays.from_models(terrain, vehicle, device)
         self.on_step_loop: StepLoopObserver | None = None
+        self.min_rollouts_per_thread = MIN_ROLLOUTS_PER_THREAD
         self._cache: list[RolloutBatch] = []
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._lock = threading.Lock()
@@ -129,7 +138,7 @@ class Simulator:
         rb = self._batch(specs)
         rb.load(specs)
         duration = max(s.settle + s.duration for s in specs)
-        threads = min(self.threads, len(specs))
+        threads = min(self.threads, len(specs) // self.min_rollouts_per_thread) or 1
         rb.run(
             int(math.ceil(duration / self.sim.dt)) + 10, pool=self._pool if threads > 1 else None
         )
