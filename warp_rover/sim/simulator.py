@@ -30,11 +30,14 @@ StepLoopObserver = Callable[[RolloutBatch, float], None]
 """Called after each batch's step loop, once per host thread that stepped it, with the
 batch and the loop's wall time [s]."""
 
-MIN_ROLLOUTS_PER_THREAD = 8
+MIN_ROLLOUTS_PER_THREAD = 12
 """A batch steps on more than one host thread only with at least this many rollouts per
-thread: below it the threads' fixed costs (every thread replays every launch, and each
-launch returns to the GIL) outweigh the split (``python tools/bench32.py`` and the
-batch-size sweep in the README's Benchmarks)."""
+thread. Every thread replays every launch of a step, and each launch's fixed cost (about
+40 µs a step for the five) is paid per thread, with the Python part of each launch under
+the GIL: at batch 2 each of two threads spent 190 µs a step, 62% of it running, where one
+thread stepped both rollouts in 118 µs. Measured on the 2-core machine, the same 32 bench
+edges in batches of B, vehicle-s per wall-s, 1 / 2 threads: B 2 23.7 / 9.5, 4 36.1 /
+16.3, 8 42.4 / 30.7, 16 47.3 / 41.8, 24 48.2 / 55.8, 32 50.8 / 71.1."""
 
 _CACHED_SHAPES = 4
 """Batches kept; the oldest is dropped past this."""
