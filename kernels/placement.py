@@ -18,6 +18,9 @@ wp.set_module_options({"enable_backward": False})
 
 # A wheel farther than this above the ground does not count as touching it [m].
 WHEEL_CONTACT_GAP = wp.constant(0.05)
+# Footprint samples for the map and keep-out tests: along the rover and across it.
+FOOTPRINT_U = wp.constant(9)
+FOOTPRINT_V = wp.constant(6)
 
 
 @wp.func
@@ -203,7 +206,9 @@ def place_configurations(
             pw = x + wp.quat_rotate(rot, local)
             clear = wp.min(clear, pw[2] - height_normal(heights, spacing, pw[0], pw[1])[3])
     clearance_out[n] = clear
-    # Map bounds and keep-out zones over the footprint (chassis corners, centre, wheels).
+    # Map bounds and keep-out zones over the footprint (chassis and wheels), sampled on a
+    # FOOTPRINT_U x FOOTPRINT_V grid no coarser than 0.25 m for the default rover (2.1 m x
+    # 1.3 m), so that a keep-out wall thinner than the rover cannot pass between samples.
     ny = heights.shape[0]
     nx = heights.shape[1]
     w_map = float(nx - 1) * spacing
@@ -212,9 +217,9 @@ def place_configurations(
     hit = int(0)
     half_l = 0.5 * chassis_size[0]
     half_w = 0.5 * track + wheel_half_width
-    for k in range(15):
-        u = float(k % 5) / 4.0 - 0.5
-        v = float(k / 5) / 2.0 - 0.5
+    for k in range(FOOTPRINT_U * FOOTPRINT_V):
+        u = float(k % FOOTPRINT_U) / float(FOOTPRINT_U - 1) - 0.5
+        v = float(k / FOOTPRINT_U) / float(FOOTPRINT_V - 1) - 0.5
         p = centre + (2.0 * u * (half_l + wheel_radius)) * fwd + (2.0 * v * half_w) * left
         if p[0] < map_margin or p[1] < map_margin or p[0] > w_map - map_margin:
             inside = 0

@@ -42,33 +42,43 @@ def test_open_ground_cost_near_straight_line(flat_world):
 OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}
 
 
-def _obstacle_scene(k: int):
+# An uninformed search (straight-line heuristic, primitives only), where batching many
+# nodes pays; the defaults reach this goal in a handful of batches whatever K is.
+UNINFORMED = {
+    "heuristic": "euclidean",
+    "guided_length": 0.0,
+    "heuristic_weight": 2.0,
+    "primitive_length": 2.0,
+    "cruise_speed": 1.0,
+}
+
+
+def _obstacle_scene(evaluation: str = "lazy", k: int = 4, **planner):
     return plane_scene(
         size=(13.0, 8.0),
         start=(2.0, 4.0, 0.0),
         goal=(11.5, 4.0, 0.0),
         keep_out=[OBSTACLE],
-        planner={
-            "batch_nodes": k,
-            "heuristic_weight": 2.0,
-            "primitive_length": 2.0,
-            "cruise_speed": 1.0,
-        },
+        planner={"evaluation": evaluation, "batch_nodes": k, **planner},
     )
 
 
 @pytest.fixture(scope="module")
 def obstacle_plans():
-    """The same keep-out scene planned with K = 1 and K = 8 nodes per batch."""
-    return {k: _plan(World(_obstacle_scene(k))) for k in (1, 8)}
+    """The same keep-out scene planned with the defaults, lazily and eagerly, and by an
+    uninformed eager search with K = 1 and K = 8 nodes per batch."""
+    plans = {k: _plan(World(_obstacle_scene("eager", k, **UNINFORMED))) for k in (1, 8)}
+    plans["lazy"] = _plan(World(_obstacle_scene()))
+    plans["eager"] = _plan(World(_obstacle_scene("eager")))
+    return plans
 
 
 def test_keep_out_zone_is_avoided(obstacle_plans):
     """A keep-out zone between start and goal is avoided: no sample of the re-simulated
     trajectory, chassis centre or corner wheel, lies inside it."""
-    zone = _obstacle_scene(8).keep_out
+    zone = _obstacle_scene().keep_out
     assert len(zone) == 1
-    assert sorted(obstacle_plans) == [1, 8]
+    assert len(obstacle_plans) == 4
     for r in obstacle_plans.values():
         assert r.status == "found" and r.validated
         pose = r.validation.trajectory.body_pose
@@ -127,13 +137,27 @@ def test_same_scene_same_plan(tmp_path):
 
 
 def test_batched_expansion_k1_and_k8(obstacle_plans):
-    """K = 1 and K = 8 both find plans around the obstacle, and K = 8 needs fewer physics
-    batches than K = 1."""
-    assert sorted(obstacle_plans) == [1, 8]
-    for r in obstacle_plans.values():
-        assert r.status == "found"
+    """Uninformed eager expansion with K = 1 and K = 8 both find plans around the
+    obstacle, and K = 8 needs fewer physics batches than K = 1."""
+    for k in (1, 8):
+        assert obstacle_plans[k].status == "found"
+        assert obstacle_plans[k].stats.evaluation == "eager"
     b1, b8 = obstacle_plans[1].stats.batches, obstacle_plans[8].stats.batches
     assert b8 < b1, (b1, b8)
+
+
+def test_lazy_and_eager_plans_cost_about_the_same(obstacle_plans):
+    """With the default heuristic, lazy evaluation (simulate an edge only when it reaches
+    the front) and eager expansion (simulate every successor of K = 4 nodes) find plans
+    around the obstacle whose costs differ by at most 15%, and the lazy search simulates
+    fewer edges."""
+    lazy, eager = obstacle_plans["lazy"], obstacle_plans["eager"]
+    assert lazy.stats.evaluation == "lazy" and lazy.status == "found"
+    assert abs(lazy.cost - eager.cost) <= 0.15 * min(lazy.cost, eager.cost), (
+        lazy.cost,
+        eager.cost,
+    )
+    assert lazy.stats.rollouts < eager.stats.rollouts, (lazy.stats.rollouts, eager.stats.rollouts)
 
 
 def _slippery_scene():
@@ -155,7 +179,6 @@ def _slippery_scene():
         "friction": [{"shape": "circle", "center": [13.0, 8.0], "radius": 3.0, "mu": 0.05}],
         "start": {"pose": [3.0, 8.0, 0.0]},
         "goal": {"pose": [23.0, 8.0, 0.0], "tolerance": [0.6, 25.0]},
-        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
     }
     return parse_scene(d, "<slippery-small>", Path("."))
 
@@ -194,7 +217,6 @@ def test_hill_too_steep_is_skirted():
         },
         "start": {"pose": [2.5, 8.0, 0.0]},
         "goal": {"pose": [21.5, 8.0, 0.0], "tolerance": [0.6, 25.0]},
-        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
     }
     w = World(parse_scene(d, "<hill>", Path(".")))
     r = _plan(w)

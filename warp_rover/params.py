@@ -1,7 +1,8 @@
 """Parameter sets with documented SI defaults, each overridable from a scene table.
 
 Each dataclass field's metadata gives the valid range (``range``: inclusive bounds, None
-for open) or the valid choices; ``warp_rover.scene`` validates scene tables against them.
+for open) or, for strings, the valid ``choices``; ``warp_rover.scene`` validates scene
+tables against them.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ __all__ = [
 
 def _f(default, lo=None, hi=None, doc=""):
     return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+
+
+def _choice(default: str, choices: tuple[str, ...], doc=""):
+    return field(default=default, metadata={"choices": choices, "doc": doc})
 
 
 @dataclass(frozen=True)
@@ -147,8 +152,29 @@ class PlannerParams:
     failure_penalty: float = _f(
         1.0, 0.0, 1e3, "priority penalty [s] per failed rollout ending within ~1 m"
     )
-    analytic_shot_every: int = _f(2, 0, 1000, "try a Dubins shot every N batches (0: never)")
+    analytic_shot_every: int = _f(
+        2, 0, 1000, "try an analytic shot every N batches (lazy: N expansions; 0: never)"
+    )
     analytic_shot_range: float = _f(12.0, 0.0, 1e4, "only shoot from within this range [m]")
+    heuristic: str = _choice(
+        "terrain",
+        ("terrain", "euclidean"),
+        "terrain: max(2-D cost-to-go, Dubins/Reeds-Shepp); euclidean: distance / top speed",
+    )
+    heuristic_cell: float = _f(0.5, 0.1, 10.0, "2-D cost-to-go cell [m] (coarser on big maps)")
+    heuristic_headings: int = _f(4, 1, 32, "headings in [0, pi) placed per 2-D cell")
+    friction_prior: float = _f(
+        10.0, 1.0, 1e3, "2-D cost factor where friction cannot hold the rover (1: off)"
+    )
+    evaluation: str = _choice(
+        "lazy",
+        ("lazy", "eager"),
+        "lazy: simulate an edge when it reaches the front; eager: every successor of K nodes",
+    )
+    lazy_batch: int = _f(8, 1, 256, "lazy: rollouts per batch, the best unsimulated edges")
+    guided_length: float = _f(
+        8.0, 0.0, 1e4, "guided successor along the 2-D cost-to-go's route [m] (0: none)"
+    )
     w_slip: float = _f(2.0, 0.0, 1e3, "cost per unit of mean slip ratio per second")
     w_tilt: float = _f(0.05, 0.0, 1e3, "cost per degree of max tilt per edge")
     w_roughness: float = _f(2.0, 0.0, 1e3, "cost per metre of height std along the edge")

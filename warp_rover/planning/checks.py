@@ -15,45 +15,79 @@ import numpy as np
 from ..params import PlannerParams
 from ..terrain.heightfield import HeightField
 from ..terrain.model import TerrainModel
-from ..vehicle.placement import Placer
+from ..vehicle.placement import Placement, Placer
 from .segments import Segment, sample_segments
 
-__all__ = ["geometric_check", "goal_connected", "roughness"]
+__all__ = [
+    "FAILURE_REASONS",
+    "geometric_check",
+    "goal_connected",
+    "placement_failures",
+    "roughness",
+]
 
 # Fewer wheels than this on the ground is a lifted wheel: a rigid chassis on three axles
 # rests on at least two of them, so this only happens past a roll limit.
 _MIN_WHEELS_ON = 4
 
 
+# The reasons a placed configuration fails, in the order they take precedence: an edge
+# fails with the first of them that any of its samples shows.
+FAILURE_REASONS = (
+    "",
+    "outside the map",
+    "keep-out zone",
+    "static tilt",
+    "tip-over margin",
+    "ground clearance",
+    "fewer than four wheels on the ground",
+    "blocked region",
+)
+"""``placement_failures`` codes: index into this tuple ("" is 0, a pass)."""
+
+
+def placement_failures(pl: Placement, params: PlannerParams, discs=None) -> np.ndarray:
+    """Failure code of each placed configuration (N,) int: 0 passes, else the index in
+    ``FAILURE_REASONS`` of the first check it fails. ``discs``: extra blocked regions,
+    (M, 3) of (x [m], y [m], radius [m]), against the chassis centre (the two-stage
+    baseline's blocks)."""
+    p = params
+    tilt_max = math.radians(p.static_tilt_max_deg)
+    tests = [
+        ~pl.inside,
+        pl.keep_out,
+        (np.abs(pl.roll) > tilt_max) | (np.abs(pl.pitch) > tilt_max),
+        pl.stability_deg < p.min_stability_deg,
+        pl.clearance < p.min_clearance,
+        pl.wheels_on < _MIN_WHEELS_ON,
+    ]
+    if discs is not None and len(discs):
+        d = np.asarray(discs, dtype=np.float64).reshape(-1, 3)
+        xy = pl.chassis_x[:, None, :2]
+        tests.append((np.linalg.norm(xy - d[None, :, :2], axis=-1) < d[None, :, 2]).any(axis=1))
+    code = np.zeros(len(pl.inside), dtype=np.int64)
+    for k in range(len(tests), 0, -1):  # the lowest failing code wins
+        code[tests[k - 1]] = k
+    return code
+
+
 def geometric_check(
-    placer: Placer, params: PlannerParams, candidates: list[list[Segment]]
+    placer: Placer, params: PlannerParams, candidates: list[list[Segment]], discs=None
 ) -> list[str]:
     """For each candidate (a list of segments): '' when the rover placed every 0.25 m
-    along it passes, else the reason it fails. All candidates are placed in one batch."""
-    p = params
+    along it passes, else the reason it fails (the first of ``FAILURE_REASONS`` that any
+    sample fails). All candidates are placed in one batch; ``discs`` as in
+    ``placement_failures``."""
     samples = [sample_segments(c, 0.25)[1:] for c in candidates]
     counts = [len(s) for s in samples]
-    pl = placer.place(np.concatenate(samples))
+    codes = placement_failures(placer.place(np.concatenate(samples)), params, discs)
     out = []
     k = 0
-    tilt_max = math.radians(p.static_tilt_max_deg)
     for n in counts:
-        sl = slice(k, k + n)
+        worst = codes[k : k + n]
         k += n
-        reason = ""
-        if not pl.inside[sl].all():
-            reason = "outside the map"
-        elif pl.keep_out[sl].any():
-            reason = "keep-out zone"
-        elif (np.abs(pl.roll[sl]) > tilt_max).any() or (np.abs(pl.pitch[sl]) > tilt_max).any():
-            reason = "static tilt"
-        elif (pl.stability_deg[sl] < p.min_stability_deg).any():
-            reason = "tip-over margin"
-        elif (pl.clearance[sl] < p.min_clearance).any():
-            reason = "ground clearance"
-        elif (pl.wheels_on[sl] < _MIN_WHEELS_ON).any():
-            reason = "fewer than four wheels on the ground"
-        out.append(reason)
+        failed = worst[worst > 0]
+        out.append(FAILURE_REASONS[int(failed.min())] if len(failed) else "")
     return out
 
 

@@ -1,15 +1,13 @@
-"""Costs and the goal test: the edge cost, the heuristic, the search priority with its
-failure penalty, and the goal region.
+"""Costs and the goal test: the edge cost, the straight-line heuristic, the search
+priority with its failure penalty, and the goal region.
 
-Search order: f = g + w·h with w = ``heuristic_weight`` (1.5 by default: weighted A*,
-whose plan costs at most w times the optimum; w = 1 is plain A*).
-
-Heuristic: straight-line distance to the goal, less the goal's position tolerance,
-divided by the rover's top speed. Every edge costs at least its simulated travel time,
-and travel time is at least distance over top speed, so it never overestimates
-(admissible), even though the simulated poses drift off the lattice. A Dubins or
-Reeds–Shepp length would be tighter, but it is not a lower bound once the goal is a
-tolerance region and the simulated rover may slide sideways.
+Search order: f = g + w·h with w = ``heuristic_weight`` (weighted A*, whose plan costs at
+most w times the optimum when h is admissible; w = 1 is plain A*). h is the terrain-aware
+heuristic of ``heuristics`` by default; ``heuristic`` here is the straight-line one
+(``heuristic = "euclidean"``): distance to the goal, less the goal's position tolerance,
+over the rover's top speed. Every edge costs at least its simulated travel time, and
+travel time is at least distance over top speed, so it never overestimates, even though
+the simulated poses drift off the lattice.
 """
 
 from __future__ import annotations
@@ -20,9 +18,17 @@ from dataclasses import dataclass, field
 from ..params import PlannerParams
 from ..sim.types import RolloutResult
 from .segments import Segment
-from .types import Node
 
-__all__ = ["FailureGrid", "Goal", "at_goal", "edge_cost", "goal_error", "heuristic", "priority"]
+__all__ = [
+    "FailureGrid",
+    "Goal",
+    "at_goal",
+    "edge_cost",
+    "goal_error",
+    "heuristic",
+    "priority",
+    "reverse_fraction",
+]
 
 
 def _wrap(a: float) -> float:
@@ -87,23 +93,28 @@ class FailureGrid:
         return count
 
 
-def priority(
-    node: Node, failures: FailureGrid, goal: Goal, params: PlannerParams, top_speed: float
-) -> float:
-    """f = g + w·h + the failure penalty [s]: ``failure_penalty`` seconds for each failed
-    rollout that ended within one metre-cell of the node. The penalty makes the search
-    leave an area where the physics keeps failing (an ice patch, a slope it cannot climb)
-    instead of trying every heading in it; 0 turns it off."""
-    f = node.g + params.heuristic_weight * heuristic(node.pose, goal, top_speed)
+def priority(g: float, h: float, pose, failures: FailureGrid, params: PlannerParams) -> float:
+    """f = g + w·h + the failure penalty [s] for cost ``g`` [s] and heuristic ``h`` [s] at
+    vehicle pose ``pose``: ``failure_penalty`` seconds for each failed rollout that ended
+    within one metre-cell of it. The penalty makes the search leave an area where the
+    physics keeps failing (an ice patch, a slope it cannot climb) instead of trying every
+    heading in it; 0 turns it off."""
+    f = g + params.heuristic_weight * h
     if params.failure_penalty > 0 and failures:
-        f += params.failure_penalty * failures.near(node.pose)
+        f += params.failure_penalty * failures.near(pose)
     return f
+
+
+def reverse_fraction(segments: list[Segment]) -> float:
+    """The share of the segments' length driven in reverse [-]."""
+    total = sum(s.length for s in segments)
+    rev = sum(s.length for s in segments if s.direction < 0)
+    return rev / total if total > 0 else 0.0
 
 
 def edge_cost(
     segments: list[Segment],
     res: RolloutResult | None,
-    reverse: bool,
     params: PlannerParams,
     *,
     cruise: float,
@@ -111,8 +122,9 @@ def edge_cost(
 ) -> float:
     """Cost of an edge [s]: its travel time t, plus ``w_slip`` × mean slip × t, ``w_tilt``
     × the largest tilt [deg] and ``w_roughness`` × ``roughness_m`` (``checks.roughness``
-    [m]), plus ``reverse_penalty`` × t in reverse. Without a rollout (``res`` None:
-    physics off), t is the length over the ``cruise`` speed [m/s], with no slip or tilt."""
+    [m]), plus ``reverse_penalty`` × t × the share of the length driven in reverse.
+    Without a rollout (``res`` None: physics off), t is the length over the ``cruise``
+    speed [m/s], with no slip or tilt."""
     p = params
     if res is None:
         t = sum(s.length for s in segments) / cruise
@@ -123,6 +135,4 @@ def edge_cost(
         tilt = math.degrees(max(res.max_roll, res.max_pitch))
         slip = res.mean_slip
     cost = t + p.w_slip * slip * t + p.w_tilt * tilt + p.w_roughness * roughness_m
-    if reverse:
-        cost += p.reverse_penalty * t
-    return cost
+    return cost + p.reverse_penalty * t * reverse_fraction(segments)

@@ -5,24 +5,37 @@ started from the rover's *actual* simulated pose at the node. Each candidate is 
 and the rover placed on the terrain along it (``checks.geometric_check``); a candidate
 that fails fails with outcome ``geometry`` before any physics.
 
-Physical level: the K best open nodes are popped together, all their surviving
-successors are rolled out in one batch (``rollout_edges``), and only the edges the
-simulation could execute become nodes; a failed edge is dropped with its reason and the
-search carries on with the next best candidates (the paper's backtracking).
+Physical level: only the edges the simulation could execute become nodes; a failed edge
+is dropped with its reason and the search carries on with the next best candidates (the
+paper's backtracking). Two evaluation orders (``PlannerParams.evaluation``):
+
+- ``lazy`` (default; the paper simulates the motion to the *best* successor): a popped
+  node is expanded geometrically only, and its surviving candidates go on the open list
+  with an estimated cost (the parent's g plus the nominal edge cost of
+  ``heuristics.CostToGo.along``). An edge is simulated only when it reaches the front:
+  each batch rolls out the ``lazy_batch`` best unsimulated candidates (topped up to that
+  size, since a CPU batch of one wastes most of its throughput). A success becomes a node
+  with its true g and goes back on the open list.
+- ``eager``: the K best open nodes (``batch_nodes``) are popped together and all their
+  surviving successors are simulated in one batch.
 
 Reverse successors are generated on demand: for a node at least three of whose five
 forward motions failed (a manoeuvre is needed), as a later open entry with the reverse
 penalty. A rollout that fails also raises the priority of nodes near where it failed
 (``cost.FailureGrid``), so the search leaves an area the physics keeps rejecting.
 
-Search order and heuristic: weighted A* with an admissible heuristic (``cost``). A
-successful analytic shot ends the search, as in Hybrid A*.
+Search order and heuristic: weighted A* on h = max(2-D cost-to-go, Dubins or Reeds–Shepp
+distance) (``heuristics``; ``heuristic = "euclidean"``: the straight line over the top
+speed). An analytic shot to the goal (Dubins, or Reeds–Shepp with reverse allowed) is
+tried now and then from within ``analytic_shot_range``, when the 2-D cost-to-go says
+its route is no costlier than the best way; as in Hybrid A*, a physically checked shot,
+or any simulated edge, that reaches the goal region ends the search.
 
-One batch of the search: pop up to K open entries (``_pop_batch``), expand them into
-candidates (``_expand``), drop those that fail the geometric check (``_filter``),
-simulate the survivors (``_simulate``), insert the executable ones as nodes
-(``_insert``), and queue reverse expansions (``_queue_reverse``). ``_finish`` rebuilds
-the path, validates it and fills in the statistics.
+One eager batch: pop up to K open entries (``_pop_batch``), expand them into candidates
+(``_expand``), drop those that fail the geometric check (``_filter``), simulate the
+survivors (``_simulate``), insert the executable ones as nodes (``_insert``), and queue
+reverse expansions (``_queue_reverse``). A lazy batch replaces the first three steps by
+``_pop_lazy``. ``_finish`` rebuilds the path, validates it and fills in the statistics.
 """
 
 from __future__ import annotations
@@ -35,14 +48,24 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
 from ..kernels.types import Outcome
-from ..params import cruise_speed
+from ..params import PlannerParams, cruise_speed
 from ..sim.types import RolloutResult
 from ..vehicle.state import VehicleState
 from .checks import geometric_check, goal_connected, roughness
-from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, heuristic, priority
+from .cost import (
+    FailureGrid,
+    Goal,
+    at_goal,
+    edge_cost,
+    goal_error,
+    heuristic,
+    priority,
+    reverse_fraction,
+)
+from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic
 from .rollout import edge_spec, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
-from .successors import analytic_shot, lattice_key, primitives
+from .successors import analytic_shot, guided, lattice_key, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
 if TYPE_CHECKING:
@@ -56,15 +79,27 @@ __all__ = ["Planner", "plan"]
 _G_EPS = 1e-9
 # A node with this many failed forward successors (of five) gets a reverse expansion.
 _REVERSE_AFTER_FAILURES = 3
+# A shot is tried only if its nominal cost along the 2-D grid is at most this factor of
+# the node's 2-D cost-to-go plus _SHOT_SLACK_S: a shot across ice or past a wall that
+# the best way goes around would fail, and a long failed rollout costs a whole batch.
+_SHOT_PROMISE = 1.3
+_SHOT_SLACK_S = 2.0
+# At most one progress line per this many seconds [s].
+_PROGRESS_EVERY_S = 1.0
+
+_NODE, _CAND = 0, 1
 
 
 class _Entry(NamedTuple):
-    """An open entry; the heap orders by (f, tie), and tie is unique."""
+    """An open entry; the heap orders by (f, tie), and tie is unique. ``kind`` _NODE:
+    node ``ref`` to expand in ``direction`` (1 forward, -1 reverse); _CAND: candidate
+    ``ref`` of ``_Search.cands`` to simulate (lazy evaluation)."""
 
     f: float
     tie: int
-    node_id: int
-    direction: int  # successors to expand: 1 forward, -1 reverse
+    kind: int
+    ref: int
+    direction: int
 
 
 class _OpenList:
@@ -78,8 +113,8 @@ class _OpenList:
     def __len__(self) -> int:
         return len(self._heap)
 
-    def push(self, f: float, node_id: int, direction: int) -> None:
-        heapq.heappush(self._heap, _Entry(f, self._tie, node_id, direction))
+    def push(self, f: float, kind: int, ref: int, direction: int = 1) -> None:
+        heapq.heappush(self._heap, _Entry(f, self._tie, kind, ref, direction))
         self._tie += 1
 
     def repush(self, entry: _Entry, f: float) -> None:
@@ -89,7 +124,7 @@ class _OpenList:
         return heapq.heappop(self._heap)
 
     def best_f(self) -> float:
-        return min((e.f for e in self._heap), default=float("nan"))
+        return self._heap[0].f if self._heap else float("nan")
 
 
 @dataclass
@@ -104,10 +139,29 @@ class _Search:
     edges: list[EdgeRecord] = field(default_factory=list)
     stats: SearchStats = field(default_factory=SearchStats)
     physics_s: float = 0.0  # wall time in rollouts [s]
+    cands: list[Candidate] = field(default_factory=list)  # lazy: candidates on the open list
+    forward_failures: dict[int, int] = field(default_factory=dict)  # node id -> failed
+    reverse_queued: set[int] = field(default_factory=set)
+    shot_chances: int = 0  # expansions (lazy) from within the shot range so far
+    min_h: float = math.inf  # the smallest h of any node so far [s]
+    last_log: float = 0.0
 
 
 class Planner:
-    """A* with batched expansion over one :class:`~warp_rover.world.World`."""
+    """Weighted A* with batched physical evaluation over one :class:`~warp_rover.world.World`.
+
+    Args:
+        world: the scene's models.
+        physics: simulate edges (False: the geometric ablation, edges costed by length).
+        quiet: no progress lines.
+        log: where progress lines go (default: stderr).
+        friction_prior: use the friction prior in the 2-D cost-to-go (default: with
+            physics only; the geometric ablation knows geometry only, as Hybrid A* does).
+        discs: extra blocked regions (M, 3) of (x [m], y [m], radius [m]) for the chassis
+            centre (the two-stage baseline's blocks).
+        params: planner parameters to use instead of the scene's (budgets of a later
+            round of the two-stage baseline).
+    """
 
     def __init__(
         self,
@@ -116,10 +170,13 @@ class Planner:
         physics: bool = True,
         quiet: bool = False,
         log: Callable[[str], None] | None = None,
+        friction_prior: bool | None = None,
+        discs=None,
+        params: PlannerParams | None = None,
     ):
         self.world = world
         self.scene = world.scene
-        self.p = world.scene.planner
+        self.p = params if params is not None else world.scene.planner
         self.physics = physics
         self.quiet = quiet
         self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -127,16 +184,21 @@ class Planner:
         self.top_speed = v.max_speed
         self.cruise = cruise_speed(self.p, v)
         self.goal = Goal(world.scene.goal, *world.scene.goal_tolerance)
+        self.friction_prior = physics if friction_prior is None else friction_prior
+        self.discs = discs
+        self.cost_to_go: CostToGo | None = None
 
     def run(self, start_state: VehicleState) -> PlanResult:
         """Search from ``start_state`` to the scene's goal; see the module docstring."""
         p = self.p
         t_start = time.perf_counter()
+        self._t_start = t_start
         if not self._goal_connected(start_state.pose):
             if not self.quiet:
                 self.log("the goal is not connected to the start in the free space: no path")
             return self._unreachable(start_state, t_start)
         s = self._start(start_state)
+        lazy = p.evaluation == "lazy"
         goal_node = None
         status = "no_path"
         while s.open:
@@ -146,20 +208,23 @@ class Planner:
             if time.perf_counter() - t_start > p.max_wall_s:
                 status = "budget_exhausted"
                 break
-            batch, goal_node = self._pop_batch(s)
+            if lazy:
+                survivors, goal_node = self._pop_lazy(s)
+            else:
+                batch, goal_node = self._pop_batch(s)
+                survivors = []
+                if batch:
+                    s.stats.expansions += len(batch)
+                    survivors = self._filter(s, self._expand(s, batch))
             if goal_node is not None:
                 status = "found"
                 break
-            if not batch:
+            if not survivors:
                 continue
-            s.stats.expansions += len(batch)
-            forward_failures: dict[int, int] = {}
-            survivors = self._filter(s, self._expand(s, batch), forward_failures)
             results = self._simulate(s, survivors)
-            shot_goal = self._insert(s, survivors, results, forward_failures)
-            self._queue_reverse(s, batch, forward_failures)
-            if shot_goal is not None:
-                goal_node = shot_goal
+            goal_node = self._insert(s, survivors, results)
+            self._queue_reverse(s)
+            if goal_node is not None:
                 status = "found"
                 break
             if not self.quiet:
@@ -175,6 +240,68 @@ class Planner:
         spec = edge_spec(self.world, Edge(start_state, segments), slack_s=2.0)
         return self.world.simulator.run([spec])[0]
 
+    # ------------------------------------------------------------------ heuristic
+    def _build_heuristic(self, s: _Search) -> None:
+        """The 2-D cost-to-go of the scene, once per search (``heuristic = "terrain"``)."""
+        p = self.p
+        info = {"kind": p.heuristic}
+        if p.heuristic == "terrain":
+            w = self.world
+            self.cost_to_go = build_cost_to_go(
+                w.terrain,
+                w.vehicle,
+                w.placer,
+                p,
+                self.goal.pose[:2],
+                self.goal.position_tol,
+                self.cruise,
+                friction_prior=self.friction_prior,
+                discs=self.discs,
+                threads=w.scene.simulation.threads,
+            )
+            c = self.cost_to_go
+            info.update(
+                cell_m=c.cell,
+                cells=int(c.cost.size),
+                placements=c.placements,
+                friction_prior=self.friction_prior,
+            )
+            s.stats.wall_s.heuristic = c.build_s
+        s.stats.heuristic = info
+
+    def h(self, pose) -> float:
+        """The heuristic [s] at vehicle pose ``pose`` (x [m], y [m], θ [rad])."""
+        if self.cost_to_go is None:
+            return heuristic(pose, self.goal, self.top_speed)
+        h2d = self.cost_to_go.at(pose[0], pose[1])
+        if not math.isfinite(h2d):
+            # A pose the grid calls blocked: keep it, far behind every reachable one.
+            h2d = heuristic(pose, self.goal, self.cruise) + UNREACHABLE_S
+        p = self.p
+        h_nh = nonholonomic(
+            pose,
+            self.goal.pose,
+            (self.goal.position_tol, self.goal.heading_tol),
+            p.min_turn_radius,
+            self.cruise,
+            reverse=p.reverse,
+        )
+        return max(h2d, h_nh)
+
+    def _nominal_cost(self, c: Candidate) -> float:
+        """Estimated cost of candidate edge ``c`` before it is simulated [s]: the 2-D
+        grid's cost along its path (travel time, tilt term, friction prior) or its length
+        over the cruise speed, plus the roughness and reverse terms of the edge cost."""
+        length = sum(seg.length for seg in c.segments)
+        if self.cost_to_go is not None:
+            along = self.cost_to_go.along(sample_segments(c.segments, 0.25))
+        else:
+            along = length / self.cruise
+        p = self.p
+        rough = roughness(self.world.terrain.heightfield, c.segments)
+        rev = p.reverse_penalty * length / self.cruise * reverse_fraction(c.segments)
+        return along + p.w_roughness * rough + rev
+
     # ------------------------------------------------------------------ the steps
     def _start(self, start_state: VehicleState) -> _Search:
         """A search with the start node open, forwards."""
@@ -183,80 +310,176 @@ class Planner:
             nodes=[start],
             open=_OpenList(),
             best_g={lattice_key(start.pose, self.p): 0.0},
-            stats=SearchStats(physics=self.physics),
+            stats=SearchStats(physics=self.physics, evaluation=self.p.evaluation),
         )
-        s.open.push(heuristic(start.pose, self.goal, self.top_speed), start.id, 1)
+        self._build_heuristic(s)
+        h0 = self.h(start.pose)
+        s.stats.heuristic["start_h_s"] = h0
+        s.min_h = h0
+        s.open.push(self.p.heuristic_weight * h0, _NODE, start.id, 1)
         return s
 
-    def _pop_batch(self, s: _Search) -> tuple[list[tuple[Node, int]], Node | None]:
-        """Up to ``batch_nodes`` (node, direction) entries to expand, closed as they are
-        popped; or, first, a node at the goal."""
+    def _pop_node(self, s: _Search, entry: _Entry) -> tuple[Node | None, bool]:
+        """Checks of a popped node entry: (node, at_goal) when it is to be expanded (or
+        ends the search), (None, False) when it is closed, dominated, or re-queued with
+        the failure penalty found since it was pushed."""
         p = self.p
+        nid, dirn = entry.ref, entry.direction
+        if (nid, dirn) in s.closed:
+            return None, False
+        n = s.nodes[nid]
+        if s.best_g.get(lattice_key(n.pose, p), math.inf) < n.g - _G_EPS:
+            return None, False  # a cheaper node reached this cell since
+        if at_goal(n.pose, self.goal):
+            return n, True
+        f_now = self._priority(s, n) + (p.reverse_penalty if dirn < 0 else 0.0)
+        if f_now > entry.f + _G_EPS:
+            s.open.repush(entry, f_now)
+            return None, False
+        s.closed.add((nid, dirn))
+        return n, False
+
+    def _pop_batch(self, s: _Search) -> tuple[list[tuple[Node, int]], Node | None]:
+        """Eager: up to ``batch_nodes`` (node, direction) entries to expand, closed as
+        they are popped; or, first, a node at the goal."""
         batch: list[tuple[Node, int]] = []
-        while s.open and len(batch) < p.batch_nodes:
+        while s.open and len(batch) < self.p.batch_nodes:
             entry = s.open.pop()
-            nid, dirn = entry.node_id, entry.direction
-            if (nid, dirn) in s.closed:
-                continue
-            n = s.nodes[nid]
-            if s.best_g.get(lattice_key(n.pose, p), math.inf) < n.g - _G_EPS:
-                continue  # a cheaper node reached this cell since
-            if at_goal(n.pose, self.goal):
+            n, goal = self._pop_node(s, entry)
+            if goal:
                 return batch, n
-            # Lazy re-evaluation: failures found since the push may raise f.
-            f_now = self._priority(n, s.failures) + (p.reverse_penalty if dirn < 0 else 0.0)
+            if n is not None:
+                batch.append((n, entry.direction))
+        return batch, None
+
+    def _pop_lazy(self, s: _Search) -> tuple[list[Candidate], Node | None]:
+        """Lazy: pop entries until ``lazy_batch`` candidates are due for simulation. A
+        node entry is expanded on the spot (geometric check only) and its survivors
+        pushed with their estimated f; a candidate entry is dropped when its source or
+        its end cell has since been reached more cheaply, re-queued when the failure
+        penalty raised it, else taken into the batch. Returns (the batch, a node at the
+        goal or None)."""
+        p = self.p
+        batch: list[Candidate] = []
+        while s.open and len(batch) < p.lazy_batch:
+            entry = s.open.pop()
+            if entry.kind == _NODE:
+                n, goal = self._pop_node(s, entry)
+                if goal:
+                    return batch, n
+                if n is None:
+                    continue
+                s.stats.expansions += 1
+                for c in self._filter(s, self._expand(s, [(n, entry.direction)])):
+                    c.g_est = n.g + self._nominal_cost(c)
+                    end = segment_end(c.segments[-1])
+                    s.cands.append(c)
+                    f = priority(c.g_est, self._h_end(c, end), end, s.failures, p)
+                    s.open.push(f, _CAND, len(s.cands) - 1)
+                self._queue_reverse(s)
+                continue
+            c = s.cands[entry.ref]
+            src = c.src
+            if s.best_g.get(lattice_key(src.pose, p), math.inf) < src.g - _G_EPS:
+                continue  # a cheaper node in the source's cell expands its own successors
+            if not c.is_shot and self._dominated(s, c):
+                s.stats.pruned += 1
+                continue
+            end = segment_end(c.segments[-1])
+            f_now = priority(c.g_est, self._h_end(c, end), end, s.failures, p)
             if f_now > entry.f + _G_EPS:
                 s.open.repush(entry, f_now)
                 continue
-            s.closed.add((nid, dirn))
-            batch.append((n, dirn))
+            batch.append(c)
         return batch, None
 
+    def _h_end(self, c: Candidate, end) -> float:
+        """h at a candidate's nominal end; 0 for a shot (it ends at the goal)."""
+        return 0.0 if c.is_shot else self.h(end)
+
+    def _dominated(self, s: _Search, c: Candidate) -> bool:
+        """Duplicate pruning (as in Hybrid A*): the nominal end cell of ``c`` is already
+        reached more cheaply than ``c`` could reach it (length over the top speed)."""
+        lower = c.src.g + sum(seg.length for seg in c.segments) / self.top_speed
+        end_key = lattice_key(segment_end(c.segments[-1]), self.p)
+        return s.best_g.get(end_key, math.inf) <= lower
+
     def _expand(self, s: _Search, batch: list[tuple[Node, int]]) -> list[Candidate]:
-        """The primitives of every popped node, less the pruned ones, plus an analytic shot
-        from the node nearest the goal every ``analytic_shot_every`` batches."""
+        """The primitives of every popped node and, forwards, its guided successor
+        (``successors.guided``), less the pruned ones, plus an analytic shot
+        (``_shot``)."""
         p = self.p
         cands: list[Candidate] = []
         for n, dirn in batch:
-            for c in primitives(n, dirn, p):
-                # Duplicate pruning (as in Hybrid A*): skip a successor whose nominal
-                # end cell is already reached more cheaply than it could be reached.
-                lower = n.g + sum(seg.length for seg in c.segments) / self.top_speed
-                end_key = lattice_key(segment_end(c.segments[-1]), p)
-                if s.best_g.get(end_key, math.inf) <= lower:
+            succ = primitives(n, dirn, p)
+            if dirn > 0 and p.guided_length > 0 and self.cost_to_go is not None:
+                g = guided(n, self.cost_to_go, self.goal.pose, p.guided_length, p.min_turn_radius)
+                if g is not None:
+                    succ.append(g)
+            for c in succ:
+                if self._dominated(s, c):
                     s.stats.pruned += 1
                     continue
                 cands.append(c)
-        if p.analytic_shot_every and s.stats.batches % p.analytic_shot_every == 0:
-            n = min(
-                (b for b, _ in batch), key=lambda b: heuristic(b.pose, self.goal, self.top_speed)
-            )
-            gx, gy, _ = self.goal.pose
-            if math.hypot(gx - n.pose[0], gy - n.pose[1]) <= p.analytic_shot_range:
-                shot = analytic_shot(n, self.goal.pose, p.min_turn_radius)
-                if shot is not None:
-                    cands.append(shot)
+        shot = self._shot(s, batch)
+        if shot is not None:
+            cands.append(shot)
         return cands
 
-    def _filter(
-        self, s: _Search, cands: list[Candidate], forward_failures: dict[int, int]
-    ) -> list[Candidate]:
+    def _shot(self, s: _Search, batch: list[tuple[Node, int]]) -> Candidate | None:
+        """An analytic shot from the popped node nearest the goal (by h): eager, every
+        ``analytic_shot_every`` batches; lazy, every ``analytic_shot_every`` expansions
+        from within range. Only from within ``analytic_shot_range`` and, with the 2-D
+        cost-to-go, only when the shot's nominal cost is within _SHOT_PROMISE of it."""
+        p = self.p
+        if not p.analytic_shot_every or not batch:
+            return None
+        n = min((b for b, _ in batch), key=lambda b: self.h(b.pose))
+        gx, gy, _ = self.goal.pose
+        if math.hypot(gx - n.pose[0], gy - n.pose[1]) > p.analytic_shot_range:
+            return None
+        if p.evaluation == "lazy":
+            s.shot_chances += 1
+            if (s.shot_chances - 1) % p.analytic_shot_every:
+                return None
+        elif s.stats.batches % p.analytic_shot_every:
+            return None
+        shot = analytic_shot(
+            n,
+            self.goal.pose,
+            p.min_turn_radius,
+            reverse=p.reverse,
+            reverse_penalty=p.reverse_penalty,
+        )
+        if shot is None or self.cost_to_go is None:
+            return shot
+        nominal = self.cost_to_go.along(sample_segments(shot.segments, 0.25))
+        best = self.cost_to_go.at(n.pose[0], n.pose[1])
+        return shot if nominal <= _SHOT_PROMISE * best + _SHOT_SLACK_S else None
+
+    def _filter(self, s: _Search, cands: list[Candidate]) -> list[Candidate]:
         """The candidates that pass the geometric check; the others are recorded as
         failed edges."""
         if not cands:
             return []
-        reasons = geometric_check(self.world.placer, self.p, [c.segments for c in cands])
+        reasons = geometric_check(
+            self.world.placer, self.p, [c.segments for c in cands], self.discs
+        )
         geometry = Outcome.GEOMETRY.label
         survivors = []
         for c, reason in zip(cands, reasons):
             if reason:
                 s.edges.append(_record(c, None, geometry, None, reason))
                 s.stats.count_failure(geometry)
-                if not c.reverse:
-                    forward_failures[c.src.id] = forward_failures.get(c.src.id, 0) + 1
+                self._count_forward_failure(s, c)
             else:
                 survivors.append(c)
         return survivors
+
+    def _count_forward_failure(self, s: _Search, c: Candidate) -> None:
+        """Count a failed forward primitive of ``c.src`` towards reverse on demand."""
+        if not c.reverse and not c.is_shot and not c.is_guided:
+            s.forward_failures[c.src.id] = s.forward_failures.get(c.src.id, 0) + 1
 
     def _simulate(self, s: _Search, survivors: list[Candidate]) -> list[RolloutResult | None]:
         """One rollout per survivor, in one batch; None for each without physics."""
@@ -269,27 +492,23 @@ class Planner:
         results = self.simulate([Edge(c.src.state, c.segments) for c in survivors])
         s.physics_s += time.perf_counter() - t0
         s.stats.rollouts += len(results)
+        s.stats.shots += sum(c.is_shot for c in survivors)
         return results
 
     def _insert(
-        self,
-        s: _Search,
-        survivors: list[Candidate],
-        results: list[RolloutResult | None],
-        forward_failures: dict[int, int],
+        self, s: _Search, survivors: list[Candidate], results: list[RolloutResult | None]
     ) -> Node | None:
         """Record every rollout; each executable edge whose end cell it reaches more
-        cheaply than before becomes a node and an open entry. Returns the node of an
-        analytic shot that reached the goal, else None."""
+        cheaply than before becomes a node and an open entry. Returns a new node in the
+        goal region (the cheapest, when several arrive in one batch), else None."""
         ok = Outcome.OK.label
-        shot_goal = None
+        at_goal_nodes: list[Node] = []
         for c, res in zip(survivors, results):
             src = c.src
             if res is not None and res.outcome != ok:
                 s.edges.append(_record(c, None, res.outcome, res))
                 s.stats.count_failure(res.outcome)
-                if not c.reverse:
-                    forward_failures[src.id] = forward_failures.get(src.id, 0) + 1
+                self._count_forward_failure(s, c)
                 # Remember where the physics failed, to steer the search away.
                 s.failures.add(res.end_state.pose)
                 continue
@@ -300,9 +519,7 @@ class Planner:
                 state = res.end_state
                 end_pose = state.pose
             rough = roughness(self.world.terrain.heightfield, c.segments)
-            g = src.g + edge_cost(
-                c.segments, res, c.reverse, self.p, cruise=self.cruise, roughness_m=rough
-            )
+            g = src.g + edge_cost(c.segments, res, self.p, cruise=self.cruise, roughness_m=rough)
             k = lattice_key(end_pose, self.p)
             if g >= s.best_g.get(k, math.inf) - _G_EPS:
                 # Executable, but its cell is already reached more cheaply: no node.
@@ -313,22 +530,26 @@ class Planner:
             s.best_g[k] = g
             node = Node(nid, end_pose, state, g, src.id, c.segments, res, c.reverse)
             s.nodes.append(node)
-            s.open.push(self._priority(node, s.failures), nid, 1)
-            if c.is_shot and at_goal(end_pose, self.goal):
-                # As in Hybrid A*, a physically checked analytic shot ends the search.
-                shot_goal = node
-        return shot_goal
+            if at_goal(end_pose, self.goal):
+                # As in Hybrid A*, a physically checked motion into the goal region ends
+                # the search.
+                at_goal_nodes.append(node)
+                continue
+            h = self.h(node.pose)
+            s.min_h = min(s.min_h, h)
+            s.open.push(priority(g, h, node.pose, s.failures, self.p), _NODE, nid, 1)
+        return min(at_goal_nodes, key=lambda n: n.g) if at_goal_nodes else None
 
-    def _queue_reverse(
-        self, s: _Search, batch: list[tuple[Node, int]], forward_failures: dict[int, int]
-    ) -> None:
+    def _queue_reverse(self, s: _Search) -> None:
         """Reverse on demand: a node most of whose forward motions failed is worth a
         manoeuvre; its reverse successors are expanded as a later entry."""
         if not self.p.reverse:
             return
-        for n, dirn in batch:
-            if dirn > 0 and forward_failures.get(n.id, 0) >= _REVERSE_AFTER_FAILURES:
-                s.open.push(self._priority(n, s.failures) + self.p.reverse_penalty, n.id, -1)
+        for nid, count in s.forward_failures.items():
+            if count >= _REVERSE_AFTER_FAILURES and nid not in s.reverse_queued:
+                s.reverse_queued.add(nid)
+                n = s.nodes[nid]
+                s.open.push(self._priority(s, n) + self.p.reverse_penalty, _NODE, nid, -1)
 
     def _finish(
         self,
@@ -382,9 +603,9 @@ class Planner:
         )
 
     # ------------------------------------------------------------------ helpers
-    def _priority(self, node: Node, failures: FailureGrid) -> float:
+    def _priority(self, s: _Search, node: Node) -> float:
         """The open-list priority f of ``node`` [s] (``cost.priority``)."""
-        return priority(node, failures, self.goal, self.p, self.top_speed)
+        return priority(node.g, self.h(node.pose), node.pose, s.failures, self.p)
 
     def _goal_connected(self, start_pose) -> bool:
         """``checks.goal_connected`` with the rover's half width (track plus a wheel)."""
@@ -399,6 +620,7 @@ class Planner:
     def _unreachable(self, start_state: VehicleState, t_start: float) -> PlanResult:
         """The result for a goal not connected to the start: no search at all."""
         stats = SearchStats(physics=self.physics, reason="goal not connected to the start")
+        stats.evaluation = self.p.evaluation
         stats.wall_s.total = time.perf_counter() - t_start
         stats.wall_s.search = time.perf_counter() - t_start
         return PlanResult(
@@ -416,12 +638,21 @@ class Planner:
         )
 
     def _log_progress(self, s: _Search) -> None:
-        """One line per batch: expansions, open entries, best f, rollouts, failures."""
+        """At most one line a second: elapsed time against the budget, expansions,
+        rollouts, open entries, best f, the heuristic's estimate of what is left (the
+        smallest h of any node so far) and the failures."""
+        now = time.perf_counter()
+        if now - s.last_log < _PROGRESS_EVERY_S:
+            return
+        s.last_log = now
+        p = self.p
         failed = s.stats.rollouts_failed
         fails = ", ".join(f"{k} {v}" for k, v in sorted(failed.items())) or "none"
         self.log(
-            f"expansions {s.stats.expansions:4d}  open {len(s.open):5d}  "
-            f"best f {s.open.best_f():7.2f}  rollouts {s.stats.rollouts:5d}  failures: {fails}"
+            f"{now - self._t_start:6.1f}/{p.max_wall_s:g} s  expansions "
+            f"{s.stats.expansions}/{p.max_expansions}  rollouts {s.stats.rollouts}  "
+            f"open {len(s.open)}  best f {s.open.best_f():.1f} s  h left {s.min_h:.1f} s  "
+            f"failures: {fails}"
         )
 
 

@@ -1,5 +1,5 @@
-"""Successors of a node: the motion primitives, the analytic (Dubins) shot at the goal, and
-the lattice cell a pose falls in.
+"""Successors of a node: the motion primitives, the analytic shot at the goal (Dubins, or
+Reeds–Shepp when reverse is allowed), and the lattice cell a pose falls in.
 
 The primitives are circular arcs and straights of curvature {-κmax, -κmax/2, 0, κmax/2,
 κmax} (κmax = 1 / ``min_turn_radius``) over ``primitive_length``, forwards or in reverse,
@@ -10,16 +10,42 @@ started from the node's pose. The lattice only decides which nodes count as the 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..params import PlannerParams
-from .dubins import dubins_shortest
-from .segments import Segment, path_segments
+from .dubins import NominalPath, dubins_shortest
+from .reeds_shepp import reeds_shepp_candidates
+from .segments import Segment, path_segments, sample_segments
 from .types import Candidate, Node
 
-__all__ = ["SHOT", "analytic_shot", "dubins_segments", "lattice_key", "primitives"]
+if TYPE_CHECKING:
+    from .heuristics import CostToGo
+
+__all__ = [
+    "GUIDED",
+    "SHOT",
+    "SHOT_GUIDED",
+    "SHOT_RS",
+    "analytic_shot",
+    "dubins_segments",
+    "guided",
+    "lattice_key",
+    "primitives",
+]
 
 SHOT = "shot:dubins"
-"""The primitive name of an analytic shot in plan.json."""
+"""The primitive name of a Dubins (forward-only) analytic shot in plan.json."""
+SHOT_RS = "shot:reeds-shepp"
+"""The primitive name of a Reeds–Shepp analytic shot (with a reverse piece) in plan.json."""
+SHOT_GUIDED = "shot:guided"
+"""The primitive name of a guided successor that runs all the way to the goal."""
+GUIDED = "guided"
+"""The primitive name (prefix) of a guided successor that stops short of the goal."""
+
+# Waypoints of a guided successor are about this far apart along the grid route [m].
+_GUIDE_SPACING = 3.0
 
 # Curvatures of the primitives as fractions of κmax, in the order they are tried (the
 # order of the candidates in a batch, and so of the edges in plan.json).
@@ -63,8 +89,98 @@ def dubins_segments(
     return path_segments(start, path)
 
 
-def analytic_shot(node: Node, goal, min_turn_radius: float) -> Candidate | None:
-    """The Dubins shot from ``node`` to the ``goal`` pose, as in Hybrid A*; None when the
+def _weighted_length(path: NominalPath, reverse_penalty: float) -> float:
+    """Length [m] with each reverse metre counted 1 + ``reverse_penalty`` times, the
+    proportion of ``cost.edge_cost``."""
+    return sum(p.length * (1.0 + reverse_penalty * (p.direction < 0)) for p in path.segments)
+
+
+def analytic_shot(
+    node: Node,
+    goal,
+    min_turn_radius: float,
+    *,
+    reverse: bool = False,
+    reverse_penalty: float = 0.0,
+) -> Candidate | None:
+    """The analytic shot from ``node`` to the ``goal`` pose, as in Hybrid A*: the shortest
+    Dubins path, or, when ``reverse`` is allowed, whichever Dubins or Reeds–Shepp path
+    is cheapest with reverse metres weighted by 1 + ``reverse_penalty``. None when the
     node already is at the goal pose (the path has no length)."""
-    segs = dubins_segments(node.pose, goal, min_turn_radius)
-    return Candidate(node, segs, SHOT, False) if segs else None
+    best = dubins_shortest(tuple(node.pose), tuple(goal), min_turn_radius)
+    name = SHOT
+    if reverse:
+        cost = _weighted_length(best, reverse_penalty)
+        for path in reeds_shepp_candidates(tuple(node.pose), tuple(goal), min_turn_radius):
+            c = _weighted_length(path, reverse_penalty)
+            if c < cost - 1e-9 and any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
+                best, cost, name = path, c, SHOT_RS
+    segs = path_segments(node.pose, best)
+    return Candidate(node, segs, name, False) if segs else None
+
+
+def guided(
+    node: Node, cost_to_go: CostToGo, goal, max_length: float, min_turn_radius: float
+) -> Candidate | None:
+    """The guided successor: follow the 2-D cost-to-go's cheapest grid route from
+    ``node`` for up to ``max_length`` [m] (to the ``goal`` pose when it is nearer), as
+    forward Dubins arc-straight-arc pieces through waypoints along the route, each headed
+    along it. The waypoints are _GUIDE_SPACING apart, or half that when the pieces would
+    cut through a blocked cell (the route hugs obstacles). None when the node's cell has
+    no route.
+
+    The search's primitives advance ``primitive_length`` per rollout; this one advances
+    several times as far along the way the heuristic already knows, so an open route
+    costs few batches, and the primitives remain for where the physics disagrees."""
+    route = cost_to_go.route(node.pose[0], node.pose[1])
+    if route is None:
+        return None
+    gx, gy = float(goal[0]), float(goal[1])
+    # The route from the node's own position: drop the cell centre it starts in and end
+    # at the goal position itself.
+    pts = np.vstack([np.asarray(node.pose[:2])[None, :], route[1:], [[gx, gy]]])
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    pts = pts[np.concatenate([[True], step > 1e-9])]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    total = float(s[-1])
+    if total < 1e-6:
+        return None
+    to_goal = total <= max_length
+    end_s = total if to_goal else max_length
+    segs: list[Segment] = []
+    for spacing in (_GUIDE_SPACING, 0.5 * _GUIDE_SPACING):
+        segs = _through_waypoints(node.pose, pts, s, end_s, spacing, goal if to_goal else None,
+                                  min_turn_radius)  # fmt: skip
+        if segs and math.isfinite(cost_to_go.along(sample_segments(segs, 0.25))):
+            break
+    if not segs:
+        return None
+    name = SHOT_GUIDED if to_goal else f"{GUIDED} L={end_s:.1f}"
+    return Candidate(node, segs, name, False)
+
+
+def _through_waypoints(start, pts, s, end_s, spacing, goal, min_turn_radius) -> list[Segment]:
+    """Forward CSC Dubins pieces from pose ``start`` through waypoints every about
+    ``spacing`` [m] of the polyline ``pts`` (K, 2) (arc length ``s``) up to ``end_s``,
+    each headed along the polyline there (over ±``spacing``/2); the last waypoint is the
+    ``goal`` pose when given."""
+    total = float(s[-1])
+    n_wp = max(1, int(math.ceil(end_s / spacing)))
+
+    def at(v):
+        v = min(max(v, 0.0), total)
+        return np.interp(v, s, pts[:, 0]), np.interp(v, s, pts[:, 1])
+
+    segs: list[Segment] = []
+    cur = tuple(start)
+    for k in range(1, n_wp + 1):
+        sk = end_s * k / n_wp
+        if goal is not None and k == n_wp:
+            wp = (float(goal[0]), float(goal[1]), float(goal[2]))
+        else:
+            a, b = at(sk - 0.5 * spacing), at(sk + 0.5 * spacing)
+            x, y = at(sk)
+            wp = (float(x), float(y), math.atan2(b[1] - a[1], b[0] - a[0]))
+        segs.extend(dubins_segments(cur, wp, min_turn_radius, csc_only=True))
+        cur = wp
+    return segs

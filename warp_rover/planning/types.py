@@ -52,17 +52,25 @@ class Candidate:
             "shot:dubins".
         reverse: whether it is driven in reverse (a failed reverse edge does not count
             towards reverse-on-demand).
+        g_est: lazy evaluation: the estimated cost at its end before it is simulated,
+            ``src.g`` plus the nominal edge cost [s]; NaN until estimated.
     """
 
     src: Node
     segments: list[Segment]
     primitive: str
     reverse: bool
+    g_est: float = float("nan")
 
     @property
     def is_shot(self) -> bool:
         """Whether this is an analytic shot at the goal."""
         return self.primitive.startswith("shot")
+
+    @property
+    def is_guided(self) -> bool:
+        """Whether this is a guided successor (``successors.guided``), not a primitive."""
+        return self.primitive.startswith(("guided", "shot:guided"))
 
 
 @dataclass
@@ -95,12 +103,14 @@ class EdgeRecord:
 @dataclass
 class WallTimes:
     """Wall-clock time of one search [s]: ``total`` = ``search`` + ``physics``, where
-    ``physics`` includes the final ``validation``."""
+    ``physics`` includes the final ``validation`` and ``search`` the ``heuristic``'s
+    build."""
 
     total: float = 0.0
     physics: float = 0.0
     search: float = 0.0
     validation: float = 0.0
+    heuristic: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
         """The plan.json ``stats.wall_s`` object."""
@@ -109,6 +119,7 @@ class WallTimes:
             "physics": self.physics,
             "search": self.search,
             "validation": self.validation,
+            "heuristic": self.heuristic,
         }
 
 
@@ -119,6 +130,7 @@ class SearchStats:
     Attributes:
         expansions: (node, direction) entries expanded [-].
         rollouts: edges simulated [-].
+        shots: analytic shots simulated [-].
         batches: expansion batches with at least one candidate past the geometric check:
             rollout batches, or with physics off the batches that would have been [-].
         pruned: successors skipped before any check, their end cell already reached more
@@ -127,16 +139,23 @@ class SearchStats:
         reason: why the search ended early (an unreachable goal); None otherwise.
         wall_s: the wall-clock times.
         physics: whether edges were simulated (False: the geometric ablation).
+        evaluation: "lazy" or "eager" (``PlannerParams.evaluation``).
+        heuristic: the heuristic's figures: kind, cell [m], cells, configurations
+            placed, whether the friction prior is on, and the start's h [s] (its build
+            time is ``wall_s.heuristic``).
     """
 
     expansions: int = 0
     rollouts: int = 0
+    shots: int = 0
     batches: int = 0
     pruned: int = 0
     rollouts_failed: dict[str, int] = field(default_factory=dict)
     reason: str | None = None
     wall_s: WallTimes = field(default_factory=WallTimes)
     physics: bool = True
+    evaluation: str = "lazy"
+    heuristic: dict = field(default_factory=dict)
 
     def count_failure(self, outcome: str) -> None:
         """Count one failed edge with the ``outcome`` label."""
@@ -147,6 +166,7 @@ class SearchStats:
         out: dict = {
             "expansions": self.expansions,
             "rollouts": self.rollouts,
+            "shots": self.shots,
             "batches": self.batches,
             "pruned": self.pruned,
             "rollouts_failed": dict(self.rollouts_failed),
@@ -155,6 +175,8 @@ class SearchStats:
             out["reason"] = self.reason
         out["wall_s"] = self.wall_s.as_dict()
         out["physics"] = self.physics
+        out["evaluation"] = self.evaluation
+        out["heuristic"] = dict(self.heuristic)
         return out
 
 

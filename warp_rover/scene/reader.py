@@ -164,7 +164,9 @@ def _read_params(r: _Reader, base):
             kw[f.name] = r.number(f.name, lo=lo, hi=hi)
         elif isinstance(default, tuple):
             kw[f.name] = r.vector(f.name, len(default), lo=0.0, lo_open=True)
-        else:  # pragma: no cover - all params are numbers, bools or tuples
+        elif isinstance(default, str):
+            kw[f.name] = r.string(f.name, choices=f.metadata.get("choices"))
+        else:  # pragma: no cover - all params are numbers, bools, strings or tuples
             raise TypeError(f.name)
     r.done()
     return dataclasses.replace(base, **kw)

@@ -1,0 +1,200 @@
+"""The search heuristic: the 2-D cost-to-go is a lower bound on open ground, sees keep-out
+zones and the friction map, and the non-holonomic term and the analytic shots behave as
+claimed (Reeds–Shepp only when reverse is allowed)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from helpers import plane_scene
+
+from warp_rover.params import cruise_speed
+from warp_rover.planning.dubins import dubins_shortest
+from warp_rover.planning.heuristics import _K16, build_cost_to_go, nonholonomic
+from warp_rover.planning.search import Planner
+from warp_rover.planning.segments import sample_segments, segment_end
+from warp_rover.planning.successors import SHOT, SHOT_GUIDED, SHOT_RS, analytic_shot, guided
+from warp_rover.planning.types import Node
+from warp_rover.vehicle.state import VehicleState
+from warp_rover.world import World
+
+WALL = {"shape": "rectangle", "center": [10.0, 4.0], "size": [0.6, 8.0]}  # x = 10, y 0..8
+
+
+def _c2g(world, **kw):
+    sc = world.scene
+    p = sc.planner
+    cruise = cruise_speed(p, world.vehicle.params)
+    c = build_cost_to_go(
+        world.terrain, world.vehicle, world.placer, p, sc.goal[:2], sc.goal_tolerance[0],
+        cruise, **kw,
+    )  # fmt: skip
+    return c, cruise
+
+
+@pytest.fixture(scope="module")
+def open_world():
+    return World(plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(13.0, 5.0, 0.0)))
+
+
+@pytest.fixture(scope="module")
+def wall_world():
+    scene = plane_scene(
+        size=(20.0, 12.0), start=(4.0, 4.0, 0.0), goal=(16.0, 4.0, 0.0), keep_out=[WALL]
+    )
+    return World(scene)
+
+
+def test_cost_to_go_is_a_tight_lower_bound_on_open_ground(open_world):
+    """On flat open ground the 2-D cost-to-go at any point at least 1.5 m inside the map
+    is at most the straight-line time to the goal's tolerance disc, (d - tol) / cruise,
+    and at least 90% of it."""
+    c, cruise = _c2g(open_world)
+    gx, gy, _ = open_world.scene.goal
+    tol = open_world.scene.goal_tolerance[0]
+    xs, ys = np.meshgrid(np.linspace(1.5, 14.5, 27), np.linspace(1.5, 8.5, 15))
+    checked = 0
+    for x, y in zip(xs.ravel(), ys.ravel()):
+        bound = max(math.hypot(gx - x, gy - y) - tol, 0.0) / cruise
+        h = c.at(x, y)
+        assert h <= bound + 1e-9, (x, y, h, bound)
+        if bound > 2.0:
+            assert h >= 0.9 * bound, (x, y, h, bound)
+            checked += 1
+    assert checked > 300
+
+
+def test_cost_to_go_blocks_keep_out_and_detours_around_it(wall_world):
+    """A keep-out wall (x = 10 m, y from 0 to 8 m) between start (4, 4) and goal (16, 4):
+    its cells are blocked, and the start's cost-to-go lies between the shortest way
+    around the wall's end for a point, 2·hypot(6, 4) m, and the way around the end
+    cleared by the rover's half width of 0.65 m plus half a cell diagonal (the grid's
+    resolution), 2·hypot(6, 5.0) m (less the tolerance, over cruise)."""
+    c, cruise = _c2g(wall_world)
+    i, j = int(10.0 // c.cell), int(4.0 // c.cell)
+    assert c.blocked[j, i] and not math.isfinite(c.cost[j, i])
+    tol = wall_world.scene.goal_tolerance[0]
+    h = c.at(4.0, 4.0)
+    lower = (2 * math.hypot(6.0, 4.0) / _K16 - tol - 0.5 * math.sqrt(2) * c.cell) / cruise
+    upper = (2 * math.hypot(6.0, 4.65 + 0.5 * math.sqrt(2) * c.cell) - tol) / cruise
+    straight = (12.0 - tol) / cruise
+    assert straight < lower <= h <= upper, (straight, lower, h, upper)
+
+
+def test_friction_prior_costs_ice_on_a_slope_not_on_the_flat():
+    """The friction prior: on a 6° slope an ice disc (μ = 0.05 < tan 6° = 0.105) cannot
+    hold the rover (tan α / μ = 2.1 ± 10%) and costs ``friction_prior`` times more; the
+    grippy ground around it (μ = 0.8, ratio 0.13) costs nothing extra; the same ice on
+    level ground holds (ratio below 0.05) and costs nothing extra either."""
+    ice = [{"shape": "circle", "center": [10.0, 6.0], "radius": 2.5, "mu": 0.05}]
+    for slope, inside_ratio in ((6.0, math.tan(math.radians(6.0)) / 0.05), (0.0, 0.0)):
+        w = World(
+            plane_scene(
+                size=(20.0, 12.0), slope=slope, start=(2.0, 6.0, 0.0), goal=(18.0, 6.0, 0.0),
+                friction=ice,
+            )
+        )  # fmt: skip
+        c, _ = _c2g(w)
+        j, i = int(6.0 // c.cell), int(10.0 // c.cell)
+        outside = c.hold_ratio[int(6.0 // c.cell), int(4.0 // c.cell)]
+        assert c.multiplier[int(6.0 // c.cell), int(4.0 // c.cell)] == 1.0
+        if slope > 0:
+            assert c.hold_ratio[j, i] == pytest.approx(inside_ratio, rel=0.1)
+            assert c.multiplier[j, i] == w.scene.planner.friction_prior
+            assert outside == pytest.approx(math.tan(math.radians(6.0)) / 0.8, rel=0.1)
+        else:
+            assert c.hold_ratio[j, i] < 0.05
+            assert c.multiplier[j, i] == 1.0
+        off, _ = _c2g(w, friction_prior=False)
+        assert (off.multiplier == 1.0).all()
+
+
+def test_nonholonomic_term_between_straight_line_and_dubins():
+    """For random poses the non-holonomic term lies between the straight-line bound and
+    the Dubins length to the exact goal pose (less the tolerance, over cruise), and the
+    Reeds–Shepp version (reverse allowed) is never larger than the Dubins one."""
+    rng = np.random.default_rng(4)
+    goal = (10.0, 5.0, 0.3)
+    tol = (0.6, math.radians(25.0))
+    for _ in range(200):
+        pose = (*rng.uniform(0.0, 20.0, 2), rng.uniform(-math.pi, math.pi))
+        fwd = nonholonomic(pose, goal, tol, 1.5, 0.8, reverse=False)
+        rev = nonholonomic(pose, goal, tol, 1.5, 0.8, reverse=True)
+        straight = max(math.hypot(goal[0] - pose[0], goal[1] - pose[1]) - tol[0], 0.0) / 0.8
+        exact = max(dubins_shortest(pose, goal, 1.5).length - tol[0], 0.0) / 0.8
+        assert straight - 1e-9 <= rev <= fwd + 1e-9 <= exact + 2e-9, (pose, straight, rev, fwd)
+
+
+def _node(pose) -> Node:
+    return Node(0, pose, VehicleState.__new__(VehicleState), 0.0, None)
+
+
+def test_reeds_shepp_shot_only_when_reverse_is_allowed():
+    """A goal 2.5 m straight behind the node, same heading: with reverse allowed the shot
+    is the Reeds–Shepp path (a reverse piece, shorter than any forward path); without it,
+    or with a prohibitive reverse penalty, it is the forward-only Dubins path. Every shot
+    ends at the goal pose."""
+    node = _node((6.0, 5.0, 0.0))
+    goal = (3.5, 5.0, 0.0)
+    rs = analytic_shot(node, goal, 1.5, reverse=True, reverse_penalty=0.5)
+    fwd = analytic_shot(node, goal, 1.5, reverse=False)
+    dear = analytic_shot(node, goal, 1.5, reverse=True, reverse_penalty=1000.0)
+    assert rs.primitive == SHOT_RS and any(s.direction < 0 for s in rs.segments)
+    for shot in (fwd, dear):
+        assert shot.primitive == SHOT and all(s.direction > 0 for s in shot.segments)
+    assert sum(s.length for s in rs.segments) < sum(s.length for s in fwd.segments)
+    for shot in (rs, fwd, dear):
+        x, y, th = segment_end(shot.segments[-1])
+        assert math.hypot(x - goal[0], y - goal[1]) < 1e-6
+        assert abs(math.remainder(th - goal[2], 2 * math.pi)) < 1e-6
+
+
+def test_guided_successor_follows_the_route_around_the_wall(wall_world):
+    """The guided successor from the start follows the 2-D route: its pieces chain end to
+    start, it runs 8 m along the route (end within 1 m of 8 m of route from the start),
+    never enters a blocked cell; from 6 m before the goal it ends at the goal pose and is
+    named a shot."""
+    c, _ = _c2g(wall_world)
+    start = (4.0, 4.0, 0.0)
+    cand = guided(_node(start), c, wall_world.scene.goal, 8.0, 1.5)
+    segs = cand.segments
+    for a, b in itertools.pairwise(segs):
+        (xa, ya, tha), (xb, yb, thb) = segment_end(a), b.start
+        assert math.hypot(xa - xb, ya - yb) < 1e-6
+        assert abs(math.remainder(tha - thb, 2 * math.pi)) < 1e-6
+    route = c.route(4.0, 4.0)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))])
+    target = route[np.searchsorted(along, 8.0)]
+    end = segment_end(segs[-1])
+    assert math.hypot(end[0] - target[0], end[1] - target[1]) < 1.0
+    xy = sample_segments(segs, 0.1)
+    assert math.isfinite(c.along(xy))
+    near = guided(_node((13.0, 6.0, -0.5)), c, wall_world.scene.goal, 8.0, 1.5)
+    assert near.primitive == SHOT_GUIDED
+    x, y, th = segment_end(near.segments[-1])
+    gx, gy, gth = wall_world.scene.goal
+    assert math.hypot(x - gx, y - gy) < 1e-6 and abs(math.remainder(th - gth, 2 * math.pi)) < 1e-6
+
+
+def test_heuristic_never_exceeds_the_remaining_cost_of_geometric_plans(open_world, wall_world):
+    """With the physics off, an edge costs exactly its length over the cruise speed (level
+    ground: no roughness), so every plan's remaining cost bounds the optimal one from
+    above. On open ground and around the keep-out wall, plain A* (w = 1, primitives only:
+    no shots, no guided successors) finds plans on which the heuristic at every node is
+    at most the remaining cost."""
+    import dataclasses
+
+    for w in (open_world, wall_world):
+        p = dataclasses.replace(
+            w.scene.planner, heuristic_weight=1.0, analytic_shot_every=0, guided_length=0.0
+        )
+        planner = Planner(w, physics=False, quiet=True, params=p)
+        r = planner.run(w.rest_state(w.scene.start))
+        assert r.status == "found" and len(r.path_nodes) >= 3
+        g_goal = r.nodes[r.path_nodes[-1]].g
+        for nid in r.path_nodes:
+            n = r.nodes[nid]
+            assert planner.h(n.pose) <= g_goal - n.g + 1e-9, (nid, planner.h(n.pose), g_goal - n.g)

@@ -1,0 +1,61 @@
+#!/usr/bin/env python3
+"""Generate a planning suite and plan every scene three ways (two-level, physics off,
+two-stage baseline); print the markdown table, write the JSON report.
+
+    python tools/plan_suite.py [--suite N] [--seed S] [--out FILE]
+        [--methods two-level physics-off two-stage] [--only I ...] [--set KEY=VALUE ...]
+
+``--set`` gives every generated scene a ``[planner]`` key (for tuning); values are TOML
+literals (numbers, true/false, "strings"). Deterministic for a seed; the DEM scenes are
+skipped, with the reason, when ../shared/terrain is absent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+from warp_rover.bench.suite import METHODS, format_suite_table, run_suite
+
+
+def _planner_table(pairs: list[str]) -> dict:
+    try:
+        return tomllib.loads("\n".join(pairs))
+    except tomllib.TOMLDecodeError as e:
+        raise SystemExit(f"plan_suite: --set: expected KEY=VALUE TOML pairs: {e}") from None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", type=int, default=30, metavar="N", help="scenes (default 30)")
+    ap.add_argument("--seed", type=int, default=0, metavar="S", help="suite seed (default 0)")
+    ap.add_argument("--out", default="out/suite.json", help="JSON report (default out/suite.json)")
+    ap.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    ap.add_argument("--only", nargs="+", type=int, default=None, metavar="I",
+                    help="plan only these scene indices")  # fmt: skip
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    if args.suite < 1 or args.seed < 0:
+        ap.error("--suite must be >= 1 and --seed >= 0")
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    report = run_suite(
+        args.suite,
+        args.seed,
+        methods=tuple(args.methods),
+        planner=_planner_table(args.set),
+        indices=args.only,
+        out=args.out,
+        log=log,
+    )
+    print(format_suite_table(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

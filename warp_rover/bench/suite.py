@@ -1,0 +1,470 @@
+"""The generated planning suite: scenes nobody tuned for, planned three ways.
+
+``generate_scene(seed, index)`` makes scene ``index`` of suite ``seed`` (deterministic):
+
+- procedural hills of random amplitude (0.1–0.8 m) and wavelength (8–20 m) on a tilt of
+  random size (0–12°) and direction, on a map of 36–44 m × 28–40 m;
+- one or two low-friction patches (μ 0.03–0.15, circles or rectangles) on or near the
+  straight route;
+- zero to two keep-out walls (3–8 m × 0.5 m) near the route;
+- start and goal at least 25 m apart, with random headings;
+- every fifth scene instead a 40 m × 40 m crop of one of the three real DEMs of
+  ``../shared/terrain`` (read through the bundled scenes' relative path, as the bundled
+  DEM scenes do), with a random start/goal pair and up to one low-friction patch;
+  skipped, with the reason, when the DEMs are absent.
+
+A drawn scene is kept only when it is solvable in principle (``_accept``): the start and
+goal poses pass the placement filter, the 2-D grid connects them, and it still does with
+every cell where the friction cannot hold the rover treated as blocked (so a way around
+every patch exists); otherwise it is drawn again from the next sub-seed.
+
+``run_suite`` plans each scene three ways and reports per method: success (found *and*
+validated), wall time (settle, search with the heuristic's build, and validation),
+expansions, rollouts and cost; medians and p90s over the suite and over its slippery
+subset (scenes whose straight route crosses ground where the friction cannot hold the
+rover). Methods:
+
+- ``two-level``: the planner with its defaults (physics in the loop);
+- ``physics-off``: the geometric ablation, validated by the same re-simulation (it is
+  the two-stage baseline's first round, so it is planned once);
+- ``two-stage``: :func:`warp_rover.planning.baseline.plan_two_stage`.
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+from ..io.atomic import write_json
+from ..scene import parse_scene
+
+__all__ = [
+    "DEMS",
+    "METHODS",
+    "format_suite_table",
+    "generate_scene",
+    "run_suite",
+    "summarise",
+]
+
+METHODS = ("two-level", "physics-off", "two-stage")
+"""The planning methods of the suite, in report order."""
+
+DEMS = (
+    ("earth_bc_als_dtm_1m.npy", 1.0, (800.0, 450.0), 0.75),
+    ("mars_jezero_hirise_3p7m.npy", 3.69, (3778.6, 3778.6), 0.7),
+    ("moon_lola_site01_ridge_10m_crop512.npy", 10.0, (5120.0, 5120.0), 0.65),
+)
+"""The real DEMs: file in ../shared/terrain, cell [m], extent (x, y) [m], default μ."""
+
+# The bundled DEM scenes' relative path to the shared terrain, from the scenes folder.
+_SHARED_TERRAIN = "../../shared/terrain"
+# Every this-many-th scene (index % _DEM_EVERY == _DEM_EVERY - 1) is a DEM scene.
+_DEM_EVERY = 5
+# The fewest metres between start and goal.
+_MIN_SEPARATION = 25.0
+# Drawing attempts per scene before it is reported as not generated.
+_MAX_DRAWS = 40
+# Ground where tan(slope) / μ reaches this cannot hold the rover (the slippery subset).
+_HOLD_LIMIT = 1.0
+
+
+def _scenes_dir() -> Path:
+    return Path(str(resources.files("warp_rover.scenes")))
+
+
+def _route_point(rng, start, goal, lo, hi, lateral):
+    """A point on the straight route at a random fraction in [lo, hi], moved sideways by
+    a normal draw of std ``lateral`` [m]."""
+    s, g = np.asarray(start[:2]), np.asarray(goal[:2])
+    d = g - s
+    n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-9)
+    return s + rng.uniform(lo, hi) * d + rng.normal(0.0, lateral) * n
+
+
+def _start_goal(rng, width, height, margin=3.0):
+    """Start and goal poses (x, y, heading [deg]) at least _MIN_SEPARATION apart."""
+    for _ in range(1000):
+        a = rng.uniform([margin, margin], [width - margin, height - margin])
+        b = rng.uniform([margin, margin], [width - margin, height - margin])
+        if np.linalg.norm(a - b) >= _MIN_SEPARATION:
+            break
+    h = rng.uniform(0.0, 360.0, 2)
+    return [float(a[0]), float(a[1]), float(h[0])], [float(b[0]), float(b[1]), float(h[1])]
+
+
+def _clear_of(points, centre, reach) -> bool:
+    """Whether every point (x, y) lies farther than ``reach`` [m] from ``centre``."""
+    return all(math.hypot(p[0] - centre[0], p[1] - centre[1]) > reach for p in points)
+
+
+def _patch(rng, start, goal, mu_range=(0.03, 0.15)):
+    """A low-friction patch on or near the straight route, and its reach [m]."""
+    c = _route_point(rng, start, goal, 0.3, 0.7, 1.5)
+    mu = float(rng.uniform(*mu_range))
+    if rng.random() < 0.5:
+        r = float(rng.uniform(2.5, 5.0))
+        return {"shape": "circle", "center": [float(c[0]), float(c[1])], "radius": r, "mu": mu}, r
+    size = rng.uniform(3.0, 8.0, 2)
+    return {
+        "shape": "rectangle",
+        "center": [float(c[0]), float(c[1])],
+        "size": [float(size[0]), float(size[1])],
+        "angle_deg": float(rng.uniform(0.0, 180.0)),
+        "mu": mu,
+    }, 0.5 * float(np.hypot(*size))
+
+
+def _wall(rng, start, goal):
+    """A keep-out wall near the route, and its reach [m]."""
+    c = _route_point(rng, start, goal, 0.2, 0.8, 4.0)
+    length = float(rng.uniform(3.0, 8.0))
+    return {
+        "shape": "rectangle",
+        "center": [float(c[0]), float(c[1])],
+        "size": [length, 0.5],
+        "angle_deg": float(rng.uniform(0.0, 180.0)),
+    }, 0.5 * length
+
+
+def _obstacles(rng, start, goal, n_patches, n_walls, mu_range=(0.03, 0.15)):
+    """Patches and walls that keep 2.5 m clear of the start and goal."""
+    ends = [start, goal]
+    friction, keep_out = [], []
+    while len(friction) < n_patches:
+        p, reach = _patch(rng, start, goal, mu_range)
+        if _clear_of(ends, p["center"], reach + 2.5):
+            friction.append(p)
+    tries = 0
+    while len(keep_out) < n_walls and tries < 50:
+        tries += 1
+        w, reach = _wall(rng, start, goal)
+        if _clear_of(ends, w["center"], reach + 2.5):
+            keep_out.append(w)
+    return friction, keep_out
+
+
+def _procedural_doc(rng, name: str) -> dict:
+    width, height = float(rng.uniform(36.0, 44.0)), float(rng.uniform(28.0, 40.0))
+    start, goal = _start_goal(rng, width, height)
+    friction, keep_out = _obstacles(
+        rng, start, goal, int(rng.integers(1, 3)), int(rng.integers(0, 3))
+    )
+    return {
+        "name": name,
+        "description": "generated: hills on a tilt, low-friction patches, keep-out walls",
+        "terrain": {
+            "source": "procedural",
+            "size": [width, height],
+            "seed": int(rng.integers(0, 2**31 - 1)),
+            "default_mu": float(rng.uniform(0.6, 0.9)),
+            "procedural": {
+                "hill_amplitude": float(rng.uniform(0.1, 0.8)),
+                "hill_wavelength": float(rng.uniform(8.0, 20.0)),
+                "octaves": int(rng.integers(2, 4)),
+                "slope_deg": float(rng.uniform(0.0, 12.0)),
+                "slope_direction_deg": float(rng.uniform(0.0, 360.0)),
+            },
+        },
+        "friction": friction,
+        "keep_out": keep_out,
+        "start": {"pose": start},
+        "goal": {"pose": goal, "tolerance": [0.6, 25.0]},
+    }
+
+
+def _dem_doc(rng, name: str, which: int) -> dict:
+    file, cell, extent, mu = DEMS[which % len(DEMS)]
+    size = 40.0
+    # Keep two DEM cells clear of the DEM's border, where the interpolant has no support.
+    x0 = float(rng.uniform(2 * cell, extent[0] - size - 2 * cell))
+    y0 = float(rng.uniform(2 * cell, extent[1] - size - 2 * cell))
+    start, goal = _start_goal(rng, size, size)
+    friction, _ = _obstacles(rng, start, goal, int(rng.integers(0, 2)), 0, (0.05, 0.15))
+    return {
+        "name": name,
+        "description": f"generated: a random start/goal pair on {file}",
+        "terrain": {
+            "source": "dem",
+            "spacing": 0.1,
+            "default_mu": mu,
+            "dem": {"path": f"{_SHARED_TERRAIN}/{file}", "crop": [x0, y0, size, size]},
+        },
+        "friction": friction,
+        "start": {"pose": start},
+        "goal": {"pose": goal, "tolerance": [0.7, 30.0]},
+    }
+
+
+def is_dem_index(index: int) -> bool:
+    """Whether scene ``index`` of a suite is a DEM scene."""
+    return index % _DEM_EVERY == _DEM_EVERY - 1
+
+
+def generate_scene(seed: int, index: int, draw: int = 0) -> dict:
+    """The scene document of scene ``index`` of suite ``seed``, drawn for the ``draw``-th
+    time (a rejected draw is replaced by the next)."""
+    rng = np.random.default_rng([seed, index, draw])
+    name = f"suite-{seed}-{index:03d}"
+    if is_dem_index(index):
+        return _dem_doc(rng, name, index // _DEM_EVERY)
+    return _procedural_doc(rng, name)
+
+
+def _accept(world) -> tuple[bool, str, dict]:
+    """Whether a drawn scene is solvable in principle (module docstring), why not, and
+    its facts: whether its straight route crosses ground that cannot hold the rover
+    (``slippery``) and the grid's straight-line hold ratio."""
+    from scipy.ndimage import label
+
+    from ..params import cruise_speed
+    from ..planning.checks import placement_failures
+    from ..planning.heuristics import build_cost_to_go
+
+    sc = world.scene
+    p = sc.planner
+    ends = np.array([sc.start, sc.goal], dtype=np.float64)
+    codes = placement_failures(world.placer.place(ends), p)
+    if codes.any():
+        return False, "start or goal pose fails the placement filter", {}
+    c2g = build_cost_to_go(
+        world.terrain,
+        world.vehicle,
+        world.placer,
+        p,
+        sc.goal[:2],
+        sc.goal_tolerance[0],
+        cruise_speed(p, world.vehicle.params),
+        friction_prior=True,
+    )
+    ny, nx = c2g.cost.shape
+
+    def cell(xy):
+        i = min(max(int(xy[0] // c2g.cell), 0), nx - 1)
+        j = min(max(int(xy[1] // c2g.cell), 0), ny - 1)
+        return j, i
+
+    a, b = cell(sc.start), cell(sc.goal)
+    holdable = ~c2g.blocked & (c2g.hold_ratio < _HOLD_LIMIT)
+    # The start and goal cells stand for their poses, which passed the filter above.
+    for k in (a, b):
+        holdable[k] = True
+    lab, _ = label(holdable, structure=np.ones((3, 3)))
+    if lab[a] == 0 or lab[a] != lab[b]:
+        return False, "no way from start to goal on ground that holds the rover", {}
+    t = np.linspace(0.0, 1.0, 200)
+    line = ends[0, :2] + t[:, None] * (ends[1, :2] - ends[0, :2])
+    ratio = max(float(c2g.hold_ratio[cell(q)]) for q in line)
+    return True, "", {"slippery": bool(ratio >= _HOLD_LIMIT), "route_hold_ratio": ratio}
+
+
+def _median(v):
+    return float(np.median(v)) if len(v) else None
+
+
+def _p90(v):
+    return float(np.percentile(v, 90)) if len(v) else None
+
+
+def summarise(rows: list[dict], method: str) -> dict:
+    """Success rate and the medians and p90s of one method over ``rows`` (planned scenes).
+    Wall time and counts are over every scene; cost over the successful ones."""
+    runs = [r["methods"][method] for r in rows if method in r.get("methods", {})]
+    ok = [r for r in runs if r.get("success")]
+    wall = [r["wall_s"] for r in runs if "wall_s" in r]
+    out = {
+        "scenes": len(runs),
+        "success": len(ok),
+        "success_rate": len(ok) / len(runs) if runs else None,
+    }
+    for key in ("wall_s", "expansions", "rollouts"):
+        vals = [r[key] for r in runs if key in r]
+        out[f"{key}_median"] = _median(vals)
+        out[f"{key}_p90"] = _p90(vals)
+    costs = [r["cost_s"] for r in ok if r.get("cost_s") is not None]
+    out["cost_s_median"] = _median(costs)
+    out["cost_s_p90"] = _p90(costs)
+    out["wall_s_max"] = max(wall) if wall else None
+    return out
+
+
+def _run_entry(result, wall_s, expansions, rollouts) -> dict:
+    """The report entry of one plan."""
+    found = result.status == "found"
+    return {
+        "status": result.status,
+        "validated": bool(result.validated),
+        "success": bool(found and result.validated),
+        "validation_outcome": result.validation.outcome if result.validation else None,
+        "cost_s": float(result.cost) if math.isfinite(result.cost) else None,
+        "wall_s": float(wall_s),
+        "expansions": int(expansions),
+        "rollouts": int(rollouts),
+    }
+
+
+def plan_scene(doc: dict, methods=METHODS, *, log: Callable | None = None) -> dict:
+    """Build scene ``doc``, check it (``_accept``) and plan it with each of ``methods``."""
+    from ..planning.baseline import plan_two_stage
+    from ..planning.search import Planner
+    from ..world import World
+
+    scene = parse_scene(doc, f"<{doc['name']}>", _scenes_dir())
+    t0 = time.perf_counter()
+    world = World(scene)
+    row: dict = {"name": doc["name"], "world_build_s": time.perf_counter() - t0}
+    ok, why, facts = _accept(world)
+    row.update(facts)
+    if not ok:
+        row["rejected"] = why
+        return row
+    t0 = time.perf_counter()
+    start = world.settled_state(scene.start)
+    settle = time.perf_counter() - t0
+    row["settle_s"] = settle
+    row["methods"] = {}
+    if "two-level" in methods:
+        r = Planner(world, quiet=True).run(start)
+        s = r.stats
+        entry = _run_entry(r, settle + s.wall_s.total, s.expansions, s.rollouts)
+        entry["heuristic_build_s"] = s.wall_s.heuristic
+        entry["validation_s"] = s.wall_s.validation
+        entry["shots"] = s.shots
+        entry["rollouts_failed"] = dict(s.rollouts_failed)
+        row["methods"]["two-level"] = entry
+    if "physics-off" in methods or "two-stage" in methods:
+        ts = plan_two_stage(world, start)
+        f = ts.first
+        # The re-simulation is the geometric plan's only rollout.
+        rollouts = int(f.validation is not None)
+        off = _run_entry(f, settle + ts.first_wall_s, f.stats.expansions, rollouts)
+        if "physics-off" in methods:
+            row["methods"]["physics-off"] = off
+        if "two-stage" in methods:
+            entry = _run_entry(ts.result, settle + ts.wall_s, ts.expansions, ts.rollouts)
+            entry["rounds"] = ts.rounds
+            entry["blocked_discs"] = len(ts.discs)
+            row["methods"]["two-stage"] = entry
+    if log:
+        parts = ", ".join(
+            f"{m} {'ok' if e['success'] else e['status']} {e['wall_s']:.1f} s"
+            for m, e in row["methods"].items()
+        )
+        log(f"  {doc['name']}{' (slippery)' if row.get('slippery') else ''}: {parts}")
+    return row
+
+
+def run_suite(
+    n: int,
+    seed: int,
+    *,
+    methods=METHODS,
+    planner: dict | None = None,
+    indices=None,
+    out: str | Path | None = None,
+    log: Callable | None = None,
+) -> dict:
+    """Generate ``n`` scenes of suite ``seed``, plan each with ``methods`` and summarise;
+    writes the report to ``out`` (JSON, atomically) unless None. ``planner``: a
+    ``[planner]`` table given to every scene (default: none, the defaults);
+    ``indices``: plan only these scenes of the ``n``. A DEM scene whose terrain is
+    missing is ``{"name", "skipped"}``; a scene rejected ``_MAX_DRAWS`` times is
+    ``{"name", "rejected"}``."""
+    import os
+
+    t_all = time.perf_counter()
+    load_start = list(os.getloadavg())
+    rows = []
+    for index in range(n) if indices is None else indices:
+        row = None
+        for draw in range(_MAX_DRAWS):
+            doc = generate_scene(seed, index, draw)
+            if planner:
+                doc["planner"] = dict(planner)
+            try:
+                row = plan_scene(doc, methods, log=log)
+            except SceneError as e:
+                if doc["terrain"]["source"] != "dem":
+                    raise
+                row = {"name": doc["name"], "skipped": f"shared terrain missing: {e}"}
+                break
+            row["draw"] = draw
+            if "rejected" not in row:
+                row["scene"] = doc
+                break
+            if log:
+                log(f"  {doc['name']} draw {draw} rejected: {row['rejected']}")
+        rows.append(row)
+    planned = [r for r in rows if "methods" in r]
+    slippery = [r for r in planned if r.get("slippery")]
+    report = {
+        "benchmark": "warp-rover planning suite",
+        "suite": {
+            "n": n,
+            "seed": seed,
+            "methods": list(methods),
+            "planner": dict(planner or {}),
+            "indices": None if indices is None else list(indices),
+        },
+        "machine": {
+            "python": platform.python_version(),
+            "cpu_count": os.cpu_count(),
+            "loadavg_start": load_start,
+        },
+        "scenes": rows,
+        "summary": {m: summarise(planned, m) for m in methods},
+        "summary_slippery": {m: summarise(slippery, m) for m in methods},
+        "skipped": [r["name"] for r in rows if "skipped" in r],
+        "wall_s": time.perf_counter() - t_all,
+    }
+    report["machine"]["loadavg_end"] = list(os.getloadavg())
+    if out is not None:
+        write_json(out, _json_safe(report))
+    return report
+
+
+def _json_safe(o):
+    """``o`` with non-finite floats as None (JSON has no NaN or infinity)."""
+    if isinstance(o, dict):
+        return {k: _json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_safe(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def _fmt(x, spec=".1f"):
+    return "-" if x is None else format(x, spec)
+
+
+def format_suite_table(report: dict) -> str:
+    """The suite's summary as markdown: one row per method, for all scenes and for the
+    slippery subset."""
+    su = report["suite"]
+    lines = [
+        f"Planning suite: {su['n']} scenes, seed {su['seed']}"
+        + (f"; skipped: {', '.join(report['skipped'])}" if report["skipped"] else ""),
+        "",
+        "| subset | method | success | wall median [s] | wall p90 [s] | expansions median "
+        "| expansions p90 | rollouts median | rollouts p90 | cost median [s] | cost p90 [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for subset, key in (("all", "summary"), ("slippery", "summary_slippery")):
+        for m, s in report[key].items():
+            rate = "-" if s["success_rate"] is None else f"{100 * s['success_rate']:.0f}%"
+            lines.append(
+                f"| {subset} | {m} | {s['success']}/{s['scenes']} ({rate}) "
+                f"| {_fmt(s['wall_s_median'])} | {_fmt(s['wall_s_p90'])} "
+                f"| {_fmt(s['expansions_median'], '.0f')} | {_fmt(s['expansions_p90'], '.0f')} "
+                f"| {_fmt(s['rollouts_median'], '.0f')} | {_fmt(s['rollouts_p90'], '.0f')} "
+                f"| {_fmt(s['cost_s_median'])} | {_fmt(s['cost_s_p90'])} |"
+            )
+    return "\n".join(lines)

@@ -1,0 +1,133 @@
+"""The two-stage baseline, the paper's foil: plan geometrically, then simulate.
+
+What a user would build from Hybrid A* plus a simulator: search with the physics off
+(edges checked geometrically and costed by length over the cruise speed, the 2-D
+cost-to-go knowing the map, keep-out zones and the placement filter but not the
+friction map), re-simulate the whole path from the start in one run, and when that run
+fails, block the region where it failed and plan again, up to ``rounds`` times, within
+the scene's budgets (``max_wall_s`` and ``max_expansions`` over all rounds together).
+
+The block is a disc of ``block_radius`` around the point of the nominal path nearest to
+where the re-simulation stopped, and one around the stopping point itself (a rover
+that slid may have stopped off the path); the chassis centre may not enter them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .search import Planner
+from .segments import sample_segments
+from .types import PlanResult
+
+if TYPE_CHECKING:
+    from ..vehicle.state import VehicleState
+    from ..world import World
+
+__all__ = ["TwoStageResult", "plan_two_stage"]
+
+
+@dataclass
+class TwoStageResult:
+    """The outcome of the two-stage baseline.
+
+    Attributes:
+        result: the last round's plan (its ``validated`` is the baseline's success).
+        rounds: geometric plans made [-].
+        discs: the blocked discs (x [m], y [m], radius [m]) at the end.
+        expansions: expansions over all rounds [-].
+        rollouts: re-simulations over all rounds (one per plan found) [-].
+        wall_s: wall time of every round together, searches and re-simulations [s].
+        first: the first round's plan: the plain geometric plan (``--physics off``).
+        first_wall_s: its wall time [s].
+    """
+
+    result: PlanResult
+    rounds: int
+    discs: list[tuple[float, float, float]] = field(default_factory=list)
+    expansions: int = 0
+    rollouts: int = 0
+    wall_s: float = 0.0
+    first: PlanResult | None = None
+    first_wall_s: float = 0.0
+
+    @property
+    def validated(self) -> bool:
+        return bool(self.result.validated)
+
+
+def _blocks(result: PlanResult, radius: float) -> list[tuple[float, float, float]]:
+    """Discs around where the re-simulation of ``result`` stopped: its end point and
+    the nearest point of the nominal path."""
+    end = result.validation.end_state.pose
+    path = sample_segments(result.segments, 0.1)[:, :2]
+    k = int(np.argmin(np.hypot(path[:, 0] - end[0], path[:, 1] - end[1])))
+    out = [(float(path[k, 0]), float(path[k, 1]), radius)]
+    if math.hypot(path[k, 0] - end[0], path[k, 1] - end[1]) > 0.5 * radius:
+        out.append((float(end[0]), float(end[1]), radius))
+    return out
+
+
+def plan_two_stage(
+    world: World,
+    start_state: VehicleState,
+    *,
+    rounds: int = 5,
+    block_radius: float = 2.5,
+    quiet: bool = True,
+) -> TwoStageResult:
+    """Run the two-stage baseline from ``start_state`` (module docstring).
+
+    Args:
+        world: the scene's models; its planner parameters give the budgets.
+        start_state: the settled start.
+        rounds: the most geometric plans M [-].
+        block_radius: radius of each blocked disc [m].
+        quiet: no progress lines.
+    """
+    p = world.scene.planner
+    discs: list[tuple[float, float, float]] = []
+    t0 = time.perf_counter()
+    expansions = rollouts = 0
+    first = None
+    first_wall = 0.0
+    result = None
+    n = 0
+    for n in range(1, rounds + 1):
+        wall_left = p.max_wall_s - (time.perf_counter() - t0)
+        exp_left = p.max_expansions - expansions
+        if n > 1 and (wall_left <= 0.1 or exp_left < 1):
+            n -= 1
+            break
+        params = dataclasses.replace(
+            p, max_wall_s=max(wall_left, 0.1), max_expansions=max(exp_left, 1)
+        )
+        planner = Planner(
+            world, physics=False, quiet=quiet, friction_prior=False, discs=discs, params=params
+        )
+        result = planner.run(start_state)
+        expansions += result.stats.expansions
+        rollouts += result.validation is not None
+        if first is None:
+            first, first_wall = result, time.perf_counter() - t0
+        if result.status != "found" or result.validated:
+            break
+        if result.validation is None:
+            break
+        discs = discs + _blocks(result, block_radius)
+    return TwoStageResult(
+        result=result,
+        rounds=n,
+        discs=discs,
+        expansions=expansions,
+        rollouts=rollouts,
+        wall_s=time.perf_counter() - t0,
+        first=first,
+        first_wall_s=first_wall,
+    )
