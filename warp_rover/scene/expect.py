@@ -13,7 +13,8 @@ def check_expectations(scene, plan: dict) -> list[str]:
     """Return the list of expectations the plan document misses (empty: all met).
 
     Keys: ``status``; ``validated``; ``avoid_mu_below`` (no trajectory sample on ground
-    whose μ is below the value); ``needs_reverse`` (the chosen path has a reverse edge).
+    whose μ is below the value); ``needs_reverse`` (the chosen path has a reverse edge: a
+    reverse primitive, or a Reeds–Shepp shot, which has a reverse piece by construction).
     """
     exp = scene.expect
     problems = []
@@ -29,7 +30,11 @@ def check_expectations(scene, plan: dict) -> list[str]:
             problems.append(f"{bad} trajectory samples on ground with mu < {exp['avoid_mu_below']}")
     if exp.get("needs_reverse"):
         on_path = set(plan["path_nodes"][1:])
-        rev = [e for e in plan["edges"] if e["to"] in on_path and e["primitive"].startswith("rev")]
+        rev = [
+            e
+            for e in plan["edges"]
+            if e["to"] in on_path and e["primitive"].startswith(("rev", "shot:reeds-shepp"))
+        ]
         if not rev:
             problems.append("no reverse edge on the plan, expected a manoeuvre")
     return problems
