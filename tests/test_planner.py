@@ -66,8 +66,11 @@ def _obstacle_scene(evaluation: str = "lazy", k: int = 4, **planner):
 @pytest.fixture(scope="module")
 def obstacle_plans():
     """The same keep-out scene planned with the defaults, lazily and eagerly, and by an
-    uninformed eager search with K = 1 and K = 8 nodes per batch."""
-    plans = {k: _plan(World(_obstacle_scene("eager", k, **UNINFORMED))) for k in (1, 8)}
+    uninformed eager search with K = 1 and K = 8 nodes per batch, with the physics off
+    (the batches are counted the same, without their rollouts)."""
+    plans = {
+        k: _plan(World(_obstacle_scene("eager", k, **UNINFORMED)), physics=False) for k in (1, 8)
+    }
     plans["lazy"] = _plan(World(_obstacle_scene()))
     plans["eager"] = _plan(World(_obstacle_scene("eager")))
     return plans
@@ -78,8 +81,7 @@ def test_keep_out_zone_is_avoided(obstacle_plans):
     trajectory, chassis centre or corner wheel, lies inside it."""
     zone = _obstacle_scene().keep_out
     assert len(zone) == 1
-    assert len(obstacle_plans) == 4
-    for r in obstacle_plans.values():
+    for r in (obstacle_plans["lazy"], obstacle_plans["eager"]):
         assert r.status == "found" and r.validated
         pose = r.validation.trajectory.body_pose
         assert len(pose) > 0
@@ -138,7 +140,7 @@ def test_same_scene_same_plan(tmp_path):
 
 def test_batched_expansion_k1_and_k8(obstacle_plans):
     """Uninformed eager expansion with K = 1 and K = 8 both find plans around the
-    obstacle, and K = 8 needs fewer physics batches than K = 1."""
+    obstacle, and K = 8 needs fewer batches than K = 1."""
     for k in (1, 8):
         assert obstacle_plans[k].status == "found"
         assert obstacle_plans[k].stats.evaluation == "eager"

@@ -3,12 +3,18 @@ its own ``[expect]`` table (``warp_rover.scene.expect.check_expectations``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
 
+import pytest
+
+from warp_rover.cli.plan import run_plan
+from warp_rover.params import PlannerParams
 from warp_rover.scene import load_scene
 from warp_rover.scene.expect import check_expectations
+from warp_rover.world import World
 
 
 def test_flat_plans_and_meets_its_expect_table(tmp_path):
@@ -30,4 +36,26 @@ def test_flat_plans_and_meets_its_expect_table(tmp_path):
     assert {"plan.json", "trajectory.usd", "plan.png"} <= {p.name for p in out.iterdir()}
     plan = json.loads((out / "plan.json").read_text(encoding="utf-8"))
     assert plan["scene"]["sha256"] == scene.sha256
+    assert check_expectations(scene, plan) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["slippery-patch", "slippery-manoeuvre"])
+def test_slippery_scene_plans_with_the_defaults_and_meets_its_expect_table(name, tmp_path):
+    """The two slippery bundled scenes (the paper's Figures 8 and 10), planned with the
+    planner defaults, meet their ``[expect]`` tables: found, validated by re-simulation,
+    and no trajectory sample on the ice. The scenes carry no ``[planner]`` overrides but
+    the reverse penalty of the manoeuvre scene (its point)."""
+    scene = load_scene(name)
+    defaults = PlannerParams()
+    changed = {
+        f.name
+        for f in dataclasses.fields(PlannerParams)
+        if getattr(scene.planner, f.name) != getattr(defaults, f.name)
+    }
+    assert changed <= {"reverse_penalty"}, changed
+    assert "avoid_mu_below" in scene.expect
+    world = World(scene)
+    assert run_plan(world, tmp_path, usd=False, plot=False, quiet=True) == 0
+    plan = json.loads((tmp_path / "plan.json").read_text(encoding="utf-8"))
     assert check_expectations(scene, plan) == []

@@ -33,7 +33,7 @@ rover). Methods:
 from __future__ import annotations
 
 import math
-import platform
+import os
 import time
 from collections.abc import Callable
 from importlib import resources
@@ -284,13 +284,14 @@ def summarise(rows: list[dict], method: str) -> dict:
         "success": len(ok),
         "success_rate": len(ok) / len(runs) if runs else None,
     }
-    for key in ("wall_s", "expansions", "rollouts"):
+    for key in ("wall_s", "cpu_s", "expansions", "rollouts"):
         vals = [r[key] for r in runs if key in r]
         out[f"{key}_median"] = _median(vals)
         out[f"{key}_p90"] = _p90(vals)
-    costs = [r["cost_s"] for r in ok if r.get("cost_s") is not None]
-    out["cost_s_median"] = _median(costs)
-    out["cost_s_p90"] = _p90(costs)
+    for key in ("cost_s", "executed_s"):
+        vals = [r[key] for r in ok if r.get(key) is not None]
+        out[f"{key}_median"] = _median(vals)
+        out[f"{key}_p90"] = _p90(vals)
     out["wall_s_max"] = max(wall) if wall else None
     return out
 
@@ -304,6 +305,9 @@ def _run_entry(result, wall_s, expansions, rollouts) -> dict:
         "success": bool(found and result.validated),
         "validation_outcome": result.validation.outcome if result.validation else None,
         "cost_s": float(result.cost) if math.isfinite(result.cost) else None,
+        # The validated run's duration: comparable across methods, unlike the cost (a
+        # geometric plan is costed by length over speed).
+        "executed_s": float(result.validation.duration) if result.validated else None,
         "wall_s": float(wall_s),
         "expansions": int(expansions),
         "rollouts": int(rollouts),
@@ -325,22 +329,27 @@ def plan_scene(doc: dict, methods=METHODS, *, log: Callable | None = None) -> di
     if not ok:
         row["rejected"] = why
         return row
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     start = world.settled_state(scene.start)
     settle = time.perf_counter() - t0
+    settle_cpu = time.process_time() - c0
     row["settle_s"] = settle
     row["methods"] = {}
     if "two-level" in methods:
+        c0 = time.process_time()
         r = Planner(world, quiet=True).run(start)
         s = r.stats
         entry = _run_entry(r, settle + s.wall_s.total, s.expansions, s.rollouts)
+        entry["cpu_s"] = settle_cpu + time.process_time() - c0
         entry["heuristic_build_s"] = s.wall_s.heuristic
         entry["validation_s"] = s.wall_s.validation
         entry["shots"] = s.shots
         entry["rollouts_failed"] = dict(s.rollouts_failed)
         row["methods"]["two-level"] = entry
     if "physics-off" in methods or "two-stage" in methods:
+        c0 = time.process_time()
         ts = plan_two_stage(world, start)
+        cpu = settle_cpu + time.process_time() - c0
         f = ts.first
         # The re-simulation is the geometric plan's only rollout.
         rollouts = int(f.validation is not None)
@@ -350,6 +359,7 @@ def plan_scene(doc: dict, methods=METHODS, *, log: Callable | None = None) -> di
         if "two-stage" in methods:
             entry = _run_entry(ts.result, settle + ts.wall_s, ts.expansions, ts.rollouts)
             entry["rounds"] = ts.rounds
+            entry["cpu_s"] = cpu
             entry["blocked_discs"] = len(ts.discs)
             row["methods"]["two-stage"] = entry
     if log:
@@ -377,10 +387,10 @@ def run_suite(
     ``indices``: plan only these scenes of the ``n``. A DEM scene whose terrain is
     missing is ``{"name", "skipped"}``; a scene rejected ``_MAX_DRAWS`` times is
     ``{"name", "rejected"}``."""
-    import os
+    from .machine import machine_info
 
     t_all = time.perf_counter()
-    load_start = list(os.getloadavg())
+    machine = machine_info()
     rows = []
     for index in range(n) if indices is None else indices:
         row = None
@@ -413,18 +423,14 @@ def run_suite(
             "planner": dict(planner or {}),
             "indices": None if indices is None else list(indices),
         },
-        "machine": {
-            "python": platform.python_version(),
-            "cpu_count": os.cpu_count(),
-            "loadavg_start": load_start,
-        },
+        "machine": machine,
         "scenes": rows,
         "summary": {m: summarise(planned, m) for m in methods},
         "summary_slippery": {m: summarise(slippery, m) for m in methods},
         "skipped": [r["name"] for r in rows if "skipped" in r],
         "wall_s": time.perf_counter() - t_all,
     }
-    report["machine"]["loadavg_end"] = list(os.getloadavg())
+    report["load_end"] = list(os.getloadavg())
     if out is not None:
         write_json(out, _json_safe(report))
     return report
@@ -449,13 +455,22 @@ def format_suite_table(report: dict) -> str:
     """The suite's summary as markdown: one row per method, for all scenes and for the
     slippery subset."""
     su = report["suite"]
+    m = report["machine"]
+    load = m.get("loadavg_1_5_15") or []
     lines = [
         f"Planning suite: {su['n']} scenes, seed {su['seed']}"
-        + (f"; skipped: {', '.join(report['skipped'])}" if report["skipped"] else ""),
+        + (f", [planner] {su['planner']}" if su.get("planner") else "")
+        + (f"; skipped: {', '.join(report['skipped'])}" if report["skipped"] else "")
+        + f"; {m.get('cpu_model', '?')}, {m.get('cpu_usable', '?')} cores usable, load "
+        + " ".join(f"{x:.2f}" for x in load)
+        + " at start, "
+        + " ".join(f"{x:.2f}" for x in report.get("load_end", []))
+        + f" at end; {report['wall_s'] / 60:.0f} min",
         "",
-        "| subset | method | success | wall median [s] | wall p90 [s] | expansions median "
-        "| expansions p90 | rollouts median | rollouts p90 | cost median [s] | cost p90 [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| subset | method | success | wall median [s] | wall p90 [s] | CPU median [s] "
+        "| expansions median | expansions p90 | rollouts median | rollouts p90 "
+        "| executed median [s] | cost median [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for subset, key in (("all", "summary"), ("slippery", "summary_slippery")):
         for m, s in report[key].items():
@@ -463,8 +478,9 @@ def format_suite_table(report: dict) -> str:
             lines.append(
                 f"| {subset} | {m} | {s['success']}/{s['scenes']} ({rate}) "
                 f"| {_fmt(s['wall_s_median'])} | {_fmt(s['wall_s_p90'])} "
+                f"| {_fmt(s['cpu_s_median'])} "
                 f"| {_fmt(s['expansions_median'], '.0f')} | {_fmt(s['expansions_p90'], '.0f')} "
                 f"| {_fmt(s['rollouts_median'], '.0f')} | {_fmt(s['rollouts_p90'], '.0f')} "
-                f"| {_fmt(s['cost_s_median'])} | {_fmt(s['cost_s_p90'])} |"
+                f"| {_fmt(s['executed_s_median'])} | {_fmt(s['cost_s_median'])} |"
             )
     return "\n".join(lines)

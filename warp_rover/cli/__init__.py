@@ -96,9 +96,25 @@ def _cmd_scenes(args) -> int:
 
 
 def _cmd_bench(args) -> int:
+    log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    if args.seed is not None and args.suite is None:
+        raise InputError("--seed: expected together with --suite N")
+    if args.suite is not None:
+        if args.suite < 1 or (args.seed or 0) < 0:
+            raise InputError(
+                f"--suite/--seed: expected N >= 1 and S >= 0, got {args.suite} and {args.seed}"
+            )
+        from ..bench.suite import format_suite_table, run_suite
+
+        out = Path(args.out or "out/suite.json")
+        report = run_suite(args.suite, args.seed or 0, out=out, log=log)
+        print(format_suite_table(report))
+        if not args.quiet:
+            print(f"bench: wrote {out}", file=sys.stderr)
+        return 0
     from ..bench import format_table, run_bench
 
-    log = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    args.out = args.out or "out/bench.json"
     report = run_bench(args.quick, Path(args.out), args.scenes, log=log)
     print(format_table(report))
     if not args.quiet:
@@ -159,7 +175,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="small sizes and the flat scene only (CI smoke test, < 2 min)",
     )
     be.add_argument(
-        "--out", default="out/bench.json", help="JSON report file (default: out/bench.json)"
+        "--out",
+        default=None,
+        help="JSON report file (default: out/bench.json; with --suite: out/suite.json)",
+    )
+    be.add_argument(
+        "--suite",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead: plan N generated scenes three ways (two-level, physics off, two-stage)",
+    )
+    be.add_argument(
+        "--seed", type=int, default=None, metavar="S", help="the suite's seed (default 0)"
     )
     be.add_argument(
         "--scenes",
