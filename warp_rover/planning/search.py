@@ -143,6 +143,7 @@ class _Search:
     forward_failures: dict[int, int] = field(default_factory=dict)  # node id -> failed
     reverse_queued: set[int] = field(default_factory=set)
     shot_chances: int = 0  # expansions (lazy) from within the shot range so far
+    shots_failed: int = 0  # analytic shots the physics rejected so far
     min_h: float = math.inf  # the smallest h of any node so far [s]
     last_log: float = 0.0
 
@@ -429,8 +430,9 @@ class Planner:
     def _shot(self, s: _Search, batch: list[tuple[Node, int]]) -> Candidate | None:
         """An analytic shot from the popped node nearest the goal (by h): eager, every
         ``analytic_shot_every`` batches; lazy, every ``analytic_shot_every`` expansions
-        from within range. Only from within ``analytic_shot_range`` and, with the 2-D
-        cost-to-go, only when the shot's nominal cost is within _SHOT_PROMISE of it."""
+        from within range; the interval doubles with each shot the physics rejected.
+        Only from within ``analytic_shot_range`` and, with the 2-D cost-to-go, only when
+        the shot's nominal cost is within _SHOT_PROMISE of it."""
         p = self.p
         if not p.analytic_shot_every or not batch:
             return None
@@ -438,11 +440,14 @@ class Planner:
         gx, gy, _ = self.goal.pose
         if math.hypot(gx - n.pose[0], gy - n.pose[1]) > p.analytic_shot_range:
             return None
+        # Each shot the physics rejected doubles the interval: a shot that failed once
+        # usually fails again from the next nodes, and a long failed rollout costs a batch.
+        every = p.analytic_shot_every * 2 ** min(s.shots_failed, 10)
         if p.evaluation == "lazy":
             s.shot_chances += 1
-            if (s.shot_chances - 1) % p.analytic_shot_every:
+            if (s.shot_chances - 1) % every:
                 return None
-        elif s.stats.batches % p.analytic_shot_every:
+        elif s.stats.batches % every:
             return None
         shot = analytic_shot(
             n,
@@ -509,6 +514,8 @@ class Planner:
                 s.edges.append(_record(c, None, res.outcome, res))
                 s.stats.count_failure(res.outcome)
                 self._count_forward_failure(s, c)
+                if c.primitive.startswith(("shot:dubins", "shot:reeds-shepp")):
+                    s.shots_failed += 1
                 # Remember where the physics failed, to steer the search away.
                 s.failures.add(res.end_state.pose)
                 continue
