@@ -152,6 +152,22 @@ def test_reeds_shepp_shot_only_when_reverse_is_allowed():
         assert abs(math.remainder(th - goal[2], 2 * math.pi)) < 1e-6
 
 
+def test_shot_aims_anywhere_in_the_heading_tolerance():
+    """A goal 2.5 m ahead and 1.5 m to the left at the node's heading is too tight an S
+    for r = 1.5 m: the Dubins shot at the exact heading loops (longer than 10 m). With a
+    heading slack of 15° the shot ends at the goal position within 15° of its heading
+    and is shorter than 3.5 m."""
+    node = _node((2.0, 5.0, 0.0))
+    goal = (4.5, 6.5, 0.0)
+    exact = analytic_shot(node, goal, 1.5)
+    slack = analytic_shot(node, goal, 1.5, heading_slack=math.radians(15.0))
+    assert sum(s.length for s in exact.segments) > 10.0
+    assert sum(s.length for s in slack.segments) < 3.5
+    x, y, th = segment_end(slack.segments[-1])
+    assert math.hypot(x - goal[0], y - goal[1]) < 1e-6
+    assert abs(math.remainder(th - goal[2], 2 * math.pi)) <= math.radians(15.0) + 1e-9
+
+
 def test_guided_successor_follows_the_route_around_the_wall(wall_world):
     """The guided successor from the start follows the 2-D route: its pieces chain end to
     start, it runs 8 m along the route (end within 1 m of 8 m of route from the start),

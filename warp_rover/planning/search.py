@@ -84,6 +84,8 @@ _REVERSE_AFTER_FAILURES = 3
 # the best way goes around would fail, and a long failed rollout costs a whole batch.
 _SHOT_PROMISE = 1.3
 _SHOT_SLACK_S = 2.0
+# Shots aim this share of the goal's heading tolerance off its heading, when shorter.
+_SHOT_HEADING_SHARE = 0.6
 # At most one progress line per this many seconds [s].
 _PROGRESS_EVERY_S = 1.0
 
@@ -188,6 +190,9 @@ class Planner:
         self.friction_prior = physics if friction_prior is None else friction_prior
         self.discs = discs
         self.cost_to_go: CostToGo | None = None
+        # Shots aim anywhere in this much of the goal's heading tolerance [rad], leaving
+        # the rest for the tracking error at arrival.
+        self._heading_slack = _SHOT_HEADING_SHARE * self.goal.heading_tol
 
     def run(self, start_state: VehicleState) -> PlanResult:
         """Search from ``start_state`` to the scene's goal; see the module docstring."""
@@ -414,7 +419,14 @@ class Planner:
         for n, dirn in batch:
             succ = primitives(n, dirn, p)
             if dirn > 0 and p.guided_length > 0 and self.cost_to_go is not None:
-                g = guided(n, self.cost_to_go, self.goal.pose, p.guided_length, p.min_turn_radius)
+                g = guided(
+                    n,
+                    self.cost_to_go,
+                    self.goal.pose,
+                    p.guided_length,
+                    p.min_turn_radius,
+                    heading_slack=self._heading_slack,
+                )
                 if g is not None:
                     succ.append(g)
             for c in succ:
@@ -455,6 +467,7 @@ class Planner:
             p.min_turn_radius,
             reverse=p.reverse,
             reverse_penalty=p.reverse_penalty,
+            heading_slack=self._heading_slack,
         )
         if shot is None or self.cost_to_go is None:
             return shot

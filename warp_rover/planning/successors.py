@@ -95,6 +95,16 @@ def _weighted_length(path: NominalPath, reverse_penalty: float) -> float:
     return sum(p.length * (1.0 + reverse_penalty * (p.direction < 0)) for p in path.segments)
 
 
+def _goal_headings(goal, heading_slack: float) -> list[tuple[float, float, float]]:
+    """The goal pose and the same position at ± ``heading_slack`` [rad]: the shots aim
+    anywhere in the goal's heading tolerance, not only at its centre."""
+    gx, gy, gth = (float(v) for v in goal[:3])
+    out = [(gx, gy, gth)]
+    if heading_slack > 0:
+        out += [(gx, gy, gth - heading_slack), (gx, gy, gth + heading_slack)]
+    return out
+
+
 def analytic_shot(
     node: Node,
     goal,
@@ -102,16 +112,23 @@ def analytic_shot(
     *,
     reverse: bool = False,
     reverse_penalty: float = 0.0,
+    heading_slack: float = 0.0,
 ) -> Candidate | None:
     """The analytic shot from ``node`` to the ``goal`` pose, as in Hybrid A*: the shortest
     Dubins path, or, when ``reverse`` is allowed, whichever Dubins or Reeds–Shepp path
-    is cheapest with reverse metres weighted by 1 + ``reverse_penalty``. None when the
-    node already is at the goal pose (the path has no length)."""
-    best = dubins_shortest(tuple(node.pose), tuple(goal), min_turn_radius)
-    name = SHOT
-    if reverse:
-        cost = _weighted_length(best, reverse_penalty)
-        for path in reeds_shepp_candidates(tuple(node.pose), tuple(goal), min_turn_radius):
+    is cheapest with reverse metres weighted by 1 + ``reverse_penalty``, to the goal
+    position at the goal heading or ± ``heading_slack`` [rad] (the first on a tie). None
+    when the node already is at the goal pose (the path has no length)."""
+    start = tuple(node.pose)
+    best, cost, name = None, math.inf, SHOT
+    for g in _goal_headings(goal, heading_slack):
+        path = dubins_shortest(start, g, min_turn_radius)
+        c = _weighted_length(path, reverse_penalty)
+        if c < cost - 1e-9:
+            best, cost, name = path, c, SHOT
+        if not reverse:
+            continue
+        for path in reeds_shepp_candidates(start, g, min_turn_radius):
             c = _weighted_length(path, reverse_penalty)
             if c < cost - 1e-9 and any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
                 best, cost, name = path, c, SHOT_RS
@@ -120,14 +137,22 @@ def analytic_shot(
 
 
 def guided(
-    node: Node, cost_to_go: CostToGo, goal, max_length: float, min_turn_radius: float
+    node: Node,
+    cost_to_go: CostToGo,
+    goal,
+    max_length: float,
+    min_turn_radius: float,
+    *,
+    heading_slack: float = 0.0,
 ) -> Candidate | None:
     """The guided successor: follow the 2-D cost-to-go's cheapest grid route from
     ``node`` for up to ``max_length`` [m] (to the ``goal`` pose when it is nearer), as
     forward Dubins arc-straight-arc pieces through waypoints along the route, each headed
     along it. The waypoints are _GUIDE_SPACING apart, or half that when the pieces would
-    cut through a blocked cell (the route hugs obstacles). None when the node's cell has
-    no route.
+    cut through a blocked cell (the route hugs obstacles); at the goal the heading is the
+    goal's or ± ``heading_slack`` [rad], whichever makes the last piece shortest, and the
+    way in may instead end on a straight from an approach pose. None when the node's
+    cell has no route.
 
     The search's primitives advance ``primitive_length`` per rollout; this one advances
     several times as far along the way the heuristic already knows, so an open route
@@ -147,23 +172,52 @@ def guided(
         return None
     to_goal = total <= max_length
     end_s = total if to_goal else max_length
+    if not to_goal:
+        segs = _following(node.pose, pts, s, end_s, None, min_turn_radius, cost_to_go)
+        return Candidate(node, segs, f"{GUIDED} L={end_s:.1f}", False) if segs else None
+    # To the goal: along the route all the way, or along it to an approach pose 2 r_min
+    # before the goal on its heading, then straight in; the shorter that stays off
+    # blocked cells. The route knows nothing of headings, and a goal approached from the
+    # side would otherwise need a loop at the very end.
+    goals = _goal_headings(goal, heading_slack)
+    options = [_following(node.pose, pts, s, total, goals, min_turn_radius, cost_to_go)]
+    back = 2.0 * min_turn_radius
+    if total > 2.0 * back:
+        gth = float(goal[2])
+        approach = (gx - back * math.cos(gth), gy - back * math.sin(gth), gth)
+        lead = _following(node.pose, pts, s, total - back, [approach], min_turn_radius,
+                          cost_to_go)  # fmt: skip
+        if lead:
+            options.append([*lead, Segment(approach, 0.0, back, 1)])
+    options = [o for o in options if o and math.isfinite(cost_to_go.along(_xy(o)))] or [
+        o for o in options if o
+    ]
+    if not options:
+        return None
+    segs = min(options, key=lambda o: sum(seg.length for seg in o))
+    return Candidate(node, segs, SHOT_GUIDED, False)
+
+
+def _xy(segs: list[Segment]) -> np.ndarray:
+    return sample_segments(segs, 0.25)
+
+
+def _following(start, pts, s, end_s, goals, min_turn_radius, cost_to_go) -> list[Segment]:
+    """``_through_waypoints`` at _GUIDE_SPACING, or at half that when the pieces cut
+    through a blocked cell of ``cost_to_go``."""
     segs: list[Segment] = []
     for spacing in (_GUIDE_SPACING, 0.5 * _GUIDE_SPACING):
-        segs = _through_waypoints(node.pose, pts, s, end_s, spacing, goal if to_goal else None,
-                                  min_turn_radius)  # fmt: skip
-        if segs and math.isfinite(cost_to_go.along(sample_segments(segs, 0.25))):
+        segs = _through_waypoints(start, pts, s, end_s, spacing, goals, min_turn_radius)
+        if segs and math.isfinite(cost_to_go.along(_xy(segs))):
             break
-    if not segs:
-        return None
-    name = SHOT_GUIDED if to_goal else f"{GUIDED} L={end_s:.1f}"
-    return Candidate(node, segs, name, False)
+    return segs
 
 
-def _through_waypoints(start, pts, s, end_s, spacing, goal, min_turn_radius) -> list[Segment]:
+def _through_waypoints(start, pts, s, end_s, spacing, goals, min_turn_radius) -> list[Segment]:
     """Forward CSC Dubins pieces from pose ``start`` through waypoints every about
     ``spacing`` [m] of the polyline ``pts`` (K, 2) (arc length ``s``) up to ``end_s``,
     each headed along the polyline there (over ±``spacing``/2); the last waypoint is the
-    ``goal`` pose when given."""
+    one of the ``goals`` poses (when given) that the shortest last piece reaches."""
     total = float(s[-1])
     n_wp = max(1, int(math.ceil(end_s / spacing)))
 
@@ -175,12 +229,13 @@ def _through_waypoints(start, pts, s, end_s, spacing, goal, min_turn_radius) -> 
     cur = tuple(start)
     for k in range(1, n_wp + 1):
         sk = end_s * k / n_wp
-        if goal is not None and k == n_wp:
-            wp = (float(goal[0]), float(goal[1]), float(goal[2]))
-        else:
-            a, b = at(sk - 0.5 * spacing), at(sk + 0.5 * spacing)
-            x, y = at(sk)
-            wp = (float(x), float(y), math.atan2(b[1] - a[1], b[0] - a[0]))
+        if goals is not None and k == n_wp:
+            last = [dubins_segments(cur, g, min_turn_radius, csc_only=True) for g in goals]
+            segs.extend(min(last, key=lambda p: sum(seg.length for seg in p)))
+            break
+        a, b = at(sk - 0.5 * spacing), at(sk + 0.5 * spacing)
+        x, y = at(sk)
+        wp = (float(x), float(y), math.atan2(b[1] - a[1], b[0] - a[0]))
         segs.extend(dubins_segments(cur, wp, min_turn_radius, csc_only=True))
         cur = wp
     return segs
