@@ -2,8 +2,10 @@
 
 ``generate_scene(seed, index)`` makes scene ``index`` of suite ``seed`` (deterministic):
 
-- procedural hills of random amplitude (0.1–0.8 m) and wavelength (8–20 m) on a tilt of
-  random size (0–12°) and direction, on a map of 36–44 m × 28–40 m;
+- procedural hills of random amplitude (0.1–0.5 m) and wavelength (10–20 m) on a tilt of
+  random size (0–12°) and direction, on a map of 36–44 m × 28–40 m (the hills alone
+  have median slopes of 2–8° and 90th percentiles of 4–14°, the range of the bundled
+  and real-terrain scenes; the tilt adds to them);
 - one or two low-friction patches (μ 0.03–0.15, circles or rectangles) on or near the
   straight route;
 - zero to two keep-out walls (3–8 m × 0.5 m) near the route;
@@ -14,9 +16,11 @@
   skipped, with the reason, when the DEMs are absent.
 
 A drawn scene is kept only when it is solvable in principle (``_accept``): the start and
-goal poses pass the placement filter, the 2-D grid connects them, and it still does with
-every cell where the friction cannot hold the rover treated as blocked (so a way around
-every patch exists); otherwise it is drawn again from the next sub-seed.
+goal poses pass the placement filter and stand on ground that holds the rover with a
+margin (slope demand at most _END_HOLD of the friction, so that it can turn there), and
+the 2-D grid connects them with every cell where the friction cannot hold the rover
+treated as blocked (so a way around every patch exists); otherwise it is drawn again
+from the next sub-seed.
 
 ``run_suite`` plans each scene three ways and reports per method: success (found *and*
 validated), wall time (settle, search with the heuristic's build, and validation),
@@ -74,6 +78,8 @@ _MIN_SEPARATION = 25.0
 _MAX_DRAWS = 40
 # Ground where tan(slope) / μ reaches this cannot hold the rover (the slippery subset).
 _HOLD_LIMIT = 1.0
+# The start and goal need a margin: tan(slope) / μ at most this there.
+_END_HOLD = 0.6
 
 
 def _scenes_dir() -> Path:
@@ -166,8 +172,8 @@ def _procedural_doc(rng, name: str) -> dict:
             "seed": int(rng.integers(0, 2**31 - 1)),
             "default_mu": float(rng.uniform(0.6, 0.9)),
             "procedural": {
-                "hill_amplitude": float(rng.uniform(0.1, 0.8)),
-                "hill_wavelength": float(rng.uniform(8.0, 20.0)),
+                "hill_amplitude": float(rng.uniform(0.1, 0.5)),
+                "hill_wavelength": float(rng.uniform(10.0, 20.0)),
                 "octaves": int(rng.integers(2, 4)),
                 "slope_deg": float(rng.uniform(0.0, 12.0)),
                 "slope_direction_deg": float(rng.uniform(0.0, 360.0)),
@@ -252,6 +258,8 @@ def _accept(world) -> tuple[bool, str, dict]:
         return j, i
 
     a, b = cell(sc.start), cell(sc.goal)
+    if max(c2g.hold_ratio[a], c2g.hold_ratio[b]) > _END_HOLD:
+        return False, "start or goal on ground too steep for its friction to turn on", {}
     holdable = ~c2g.blocked & (c2g.hold_ratio < _HOLD_LIMIT)
     # The start and goal cells stand for their poses, which passed the filter above.
     for k in (a, b):

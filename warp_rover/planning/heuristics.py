@@ -139,10 +139,11 @@ class CostToGo:
             best = max(best, d / _K16 - math.hypot(x - cx, y - cy) * rate)
         return max(best, 0.0) if best > -math.inf else math.inf
 
-    def along(self, poses: np.ndarray) -> float:
+    def along(self, poses: np.ndarray, *, prior: bool = True) -> float:
         """Estimated cost [s] of driving through the sampled poses (N, 3) (x [m], y [m],
-        …): each step's length times the rate of the cell at its midpoint; inf when a
-        midpoint lies in a blocked cell."""
+        …): each step's length times the rate of the cell at its midpoint (``prior``
+        False: without the friction prior's multiplier, the travel time and tilt term
+        the edge cost would count); inf when a midpoint lies in a blocked cell."""
         xy = np.asarray(poses, dtype=np.float64)[:, :2]
         if len(xy) < 2:
             return 0.0
@@ -151,9 +152,19 @@ class CostToGo:
         ny, nx = self.rate.shape
         i = np.clip(np.floor(mid[:, 0] / self.cell).astype(np.int64), 0, nx - 1)
         j = np.clip(np.floor(mid[:, 1] / self.cell).astype(np.int64), 0, ny - 1)
-        rate = self.rate[j, i]
+        rate = self.rate[j, i] if prior else self.rate[j, i] / self.multiplier[j, i]
         # A zero-length step costs nothing, even in a blocked cell (0 * inf is NaN).
         return float(np.where(ds > 0, ds * np.where(ds > 0, rate, 0.0), 0.0).sum())
+
+    def worst_hold(self, poses: np.ndarray) -> float:
+        """The largest slope demand over friction tan α / μ (``hold_ratio``) of the cells
+        the sampled poses (N, 3) (x [m], y [m], …) pass through; inf through a blocked
+        cell."""
+        xy = np.asarray(poses, dtype=np.float64)[:, :2]
+        ny, nx = self.rate.shape
+        i = np.clip(np.floor(xy[:, 0] / self.cell).astype(np.int64), 0, nx - 1)
+        j = np.clip(np.floor(xy[:, 1] / self.cell).astype(np.int64), 0, ny - 1)
+        return float(self.hold_ratio[j, i].max()) if len(xy) else 0.0
 
     def route(self, x: float, y: float) -> np.ndarray | None:
         """The cell centres (K, 2) [m] of the cheapest grid way from the cell of (x, y)

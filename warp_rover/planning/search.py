@@ -47,6 +47,8 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
+import numpy as np
+
 from ..kernels.types import Outcome
 from ..params import PlannerParams, cruise_speed
 from ..sim.types import RolloutResult
@@ -65,7 +67,7 @@ from .cost import (
 from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic
 from .rollout import edge_spec, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
-from .successors import analytic_shot, guided, lattice_key, primitives
+from .successors import analytic_shots, guided, lattice_key, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
 if TYPE_CHECKING:
@@ -79,11 +81,12 @@ __all__ = ["Planner", "plan"]
 _G_EPS = 1e-9
 # A node with this many failed forward successors (of five) gets a reverse expansion.
 _REVERSE_AFTER_FAILURES = 3
-# A shot is tried only if its nominal cost along the 2-D grid is at most this factor of
-# the node's 2-D cost-to-go plus _SHOT_SLACK_S: a shot across ice or past a wall that
-# the best way goes around would fail, and a long failed rollout costs a whole batch.
-_SHOT_PROMISE = 1.3
-_SHOT_SLACK_S = 2.0
+# A shot is tried only if it crosses no ground where the friction cannot hold the rover
+# (tan α / μ below this; ``CostToGo.worst_hold``) and no blocked cell: a shot across
+# ice that the 2-D route goes around would fail, and a long failed rollout costs a batch.
+_SHOT_HOLD_LIMIT = 1.0
+# The most shots, cheapest first, checked against the 2-D grid per attempt.
+_SHOT_CHOICES = 8
 # Shots aim this share of the goal's heading tolerance off its heading, when shorter.
 _SHOT_HEADING_SHARE = 0.6
 # At most one progress line per this many seconds [s].
@@ -295,12 +298,15 @@ class Planner:
         return max(h2d, h_nh)
 
     def _nominal_cost(self, c: Candidate) -> float:
-        """Estimated cost of candidate edge ``c`` before it is simulated [s]: the 2-D
-        grid's cost along its path (travel time, tilt term, friction prior) or its length
-        over the cruise speed, plus the roughness and reverse terms of the edge cost."""
+        """Estimated cost of candidate edge ``c`` before it is simulated [s]: what the
+        edge cost would count on the nominal path, travel time and tilt term along the
+        2-D grid (or the length over the cruise speed), roughness and the reverse term.
+        Not the friction prior: that is a guess at whether the edge will succeed, and h
+        at the edge's end already carries it; an estimate above the true cost would keep
+        a good edge, a shot above all, from ever reaching the front."""
         length = sum(seg.length for seg in c.segments)
         if self.cost_to_go is not None:
-            along = self.cost_to_go.along(sample_segments(c.segments, 0.25))
+            along = self.cost_to_go.along(sample_segments(c.segments, 0.25), prior=False)
         else:
             along = length / self.cruise
         p = self.p
@@ -440,11 +446,13 @@ class Planner:
         return cands
 
     def _shot(self, s: _Search, batch: list[tuple[Node, int]]) -> Candidate | None:
-        """An analytic shot from the popped node nearest the goal (by h): eager, every
+        """The cheapest promising analytic shot (``successors.analytic_shots``) from the
+        popped node nearest the goal (by h): eager, every
         ``analytic_shot_every`` batches; lazy, every ``analytic_shot_every`` expansions
         from within range; the interval doubles with each shot the physics rejected.
-        Only from within ``analytic_shot_range`` and, with the 2-D cost-to-go, only when
-        the shot's nominal cost is within _SHOT_PROMISE of it."""
+        Only from within ``analytic_shot_range`` and, with the 2-D cost-to-go, only a
+        shot that crosses no ground that cannot hold the rover (_SHOT_HOLD_LIMIT) and
+        passes the geometric check."""
         p = self.p
         if not p.analytic_shot_every or not batch:
             return None
@@ -461,7 +469,7 @@ class Planner:
                 return None
         elif s.stats.batches % every:
             return None
-        shot = analytic_shot(
+        shots = analytic_shots(
             n,
             self.goal.pose,
             p.min_turn_radius,
@@ -469,11 +477,23 @@ class Planner:
             reverse_penalty=p.reverse_penalty,
             heading_slack=self._heading_slack,
         )
-        if shot is None or self.cost_to_go is None:
-            return shot
-        nominal = self.cost_to_go.along(sample_segments(shot.segments, 0.25))
-        best = self.cost_to_go.at(n.pose[0], n.pose[1])
-        return shot if nominal <= _SHOT_PROMISE * best + _SHOT_SLACK_S else None
+        if self.cost_to_go is None:
+            return shots[0] if shots else None
+        # The cheapest that keeps off ground that cannot hold the rover and passes the
+        # geometric check (one placement batch for all: milliseconds, against seconds of
+        # rollout).
+        here = self.cost_to_go.worst_hold(np.asarray([n.pose]))
+        limit = max(_SHOT_HOLD_LIMIT, here)  # a node already on such ground may leave it
+        promising = [
+            shot
+            for shot in shots[:_SHOT_CHOICES]
+            if self.cost_to_go.worst_hold(sample_segments(shot.segments, 0.25)) <= limit
+            and math.isfinite(self.cost_to_go.along(sample_segments(shot.segments, 0.25)))
+        ]
+        if not promising:
+            return None
+        reasons = geometric_check(self.world.placer, p, [c.segments for c in promising], self.discs)
+        return next((c for c, why in zip(promising, reasons) if not why), None)
 
     def _filter(self, s: _Search, cands: list[Candidate]) -> list[Candidate]:
         """The candidates that pass the geometric check; the others are recorded as

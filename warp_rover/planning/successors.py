@@ -29,6 +29,7 @@ __all__ = [
     "SHOT_GUIDED",
     "SHOT_RS",
     "analytic_shot",
+    "analytic_shots",
     "dubins_segments",
     "guided",
     "lattice_key",
@@ -105,6 +106,41 @@ def _goal_headings(goal, heading_slack: float) -> list[tuple[float, float, float
     return out
 
 
+def analytic_shots(
+    node: Node,
+    goal,
+    min_turn_radius: float,
+    *,
+    reverse: bool = False,
+    reverse_penalty: float = 0.0,
+    heading_slack: float = 0.0,
+) -> list[Candidate]:
+    """The analytic shots from ``node`` to the ``goal`` position at the goal heading or
+    ± ``heading_slack`` [rad], cheapest first: the shortest Dubins path to each, and,
+    when ``reverse`` is allowed, every Reeds–Shepp path with a reverse piece, with
+    reverse metres weighted by 1 + ``reverse_penalty`` (the proportion of the edge cost);
+    on a tie the Dubins path and the exact heading come first. Empty when the node
+    already is at the goal pose."""
+    start = tuple(node.pose)
+    ranked: list[tuple[float, int, NominalPath, str]] = []
+    for g in _goal_headings(goal, heading_slack):
+        path = dubins_shortest(start, g, min_turn_radius)
+        ranked.append((_weighted_length(path, reverse_penalty), len(ranked), path, SHOT))
+        if not reverse:
+            continue
+        for path in reeds_shepp_candidates(start, g, min_turn_radius):
+            if any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
+                c = _weighted_length(path, reverse_penalty)
+                ranked.append((c, len(ranked), path, SHOT_RS))
+    ranked.sort(key=lambda r: (round(r[0], 9), r[1]))
+    out = []
+    for _, _, path, name in ranked:
+        segs = path_segments(node.pose, path)
+        if segs:
+            out.append(Candidate(node, segs, name, False))
+    return out
+
+
 def analytic_shot(
     node: Node,
     goal,
@@ -114,26 +150,16 @@ def analytic_shot(
     reverse_penalty: float = 0.0,
     heading_slack: float = 0.0,
 ) -> Candidate | None:
-    """The analytic shot from ``node`` to the ``goal`` pose, as in Hybrid A*: the shortest
-    Dubins path, or, when ``reverse`` is allowed, whichever Dubins or Reeds–Shepp path
-    is cheapest with reverse metres weighted by 1 + ``reverse_penalty``, to the goal
-    position at the goal heading or ± ``heading_slack`` [rad] (the first on a tie). None
-    when the node already is at the goal pose (the path has no length)."""
-    start = tuple(node.pose)
-    best, cost, name = None, math.inf, SHOT
-    for g in _goal_headings(goal, heading_slack):
-        path = dubins_shortest(start, g, min_turn_radius)
-        c = _weighted_length(path, reverse_penalty)
-        if c < cost - 1e-9:
-            best, cost, name = path, c, SHOT
-        if not reverse:
-            continue
-        for path in reeds_shepp_candidates(start, g, min_turn_radius):
-            c = _weighted_length(path, reverse_penalty)
-            if c < cost - 1e-9 and any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
-                best, cost, name = path, c, SHOT_RS
-    segs = path_segments(node.pose, best)
-    return Candidate(node, segs, name, False) if segs else None
+    """The cheapest of ``analytic_shots``, as in Hybrid A*; None when there is none."""
+    shots = analytic_shots(
+        node,
+        goal,
+        min_turn_radius,
+        reverse=reverse,
+        reverse_penalty=reverse_penalty,
+        heading_slack=heading_slack,
+    )
+    return shots[0] if shots else None
 
 
 def guided(
