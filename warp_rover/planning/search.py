@@ -40,34 +40,23 @@ reverse expansions (``_queue_reverse``). A lazy batch replaces the first three s
 
 from __future__ import annotations
 
-import heapq
 import math
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..kernels.types import Outcome
 from ..params import PlannerParams, cruise_speed
 from ..sim.types import RolloutResult
 from ..vehicle.state import VehicleState
 from .checks import geometric_check, goal_connected, roughness
-from .cost import (
-    FailureGrid,
-    Goal,
-    at_goal,
-    edge_cost,
-    goal_error,
-    heuristic,
-    priority,
-    reverse_fraction,
-)
-from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic
+from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, priority
+from .guide import Guide
+from .open_list import CANDIDATE, NODE, OpenEntry, OpenList
 from .rollout import edge_spec, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
-from .successors import analytic_shots, guided, lattice_key, primitives
+from .successors import lattice_key, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
 if TYPE_CHECKING:
@@ -81,55 +70,8 @@ __all__ = ["Planner", "plan"]
 _G_EPS = 1e-9
 # A node with this many failed forward successors (of five) gets a reverse expansion.
 _REVERSE_AFTER_FAILURES = 3
-# A shot is tried only if it crosses no ground where the friction cannot hold the rover
-# (tan α / μ below this; ``CostToGo.worst_hold``) and no blocked cell: a shot across
-# ice that the 2-D route goes around would fail, and a long failed rollout costs a batch.
-_SHOT_HOLD_LIMIT = 1.0
-# The most shots, cheapest first, checked against the 2-D grid per attempt.
-_SHOT_CHOICES = 8
-# Shots aim this share of the goal's heading tolerance off its heading, when shorter.
-_SHOT_HEADING_SHARE = 0.6
 # At most one progress line per this many seconds [s].
 _PROGRESS_EVERY_S = 1.0
-
-_NODE, _CAND = 0, 1
-
-
-class _Entry(NamedTuple):
-    """An open entry; the heap orders by (f, tie), and tie is unique. ``kind`` _NODE:
-    node ``ref`` to expand in ``direction`` (1 forward, -1 reverse); _CAND: candidate
-    ``ref`` of ``_Search.cands`` to simulate (lazy evaluation)."""
-
-    f: float
-    tie: int
-    kind: int
-    ref: int
-    direction: int
-
-
-class _OpenList:
-    """A binary heap of open entries. Each new entry takes the next tie number, so equal
-    priorities pop in the order pushed; a re-prioritised entry keeps its number."""
-
-    def __init__(self) -> None:
-        self._heap: list[_Entry] = []
-        self._tie = 0
-
-    def __len__(self) -> int:
-        return len(self._heap)
-
-    def push(self, f: float, kind: int, ref: int, direction: int = 1) -> None:
-        heapq.heappush(self._heap, _Entry(f, self._tie, kind, ref, direction))
-        self._tie += 1
-
-    def repush(self, entry: _Entry, f: float) -> None:
-        heapq.heappush(self._heap, entry._replace(f=f))
-
-    def pop(self) -> _Entry:
-        return heapq.heappop(self._heap)
-
-    def best_f(self) -> float:
-        return self._heap[0].f if self._heap else float("nan")
 
 
 @dataclass
@@ -137,7 +79,7 @@ class _Search:
     """The state of one search."""
 
     nodes: list[Node]
-    open: _OpenList
+    open: OpenList
     best_g: dict[tuple[int, int, int], float]
     closed: set[tuple[int, int]] = field(default_factory=set)  # (node id, direction)
     failures: FailureGrid = field(default_factory=FailureGrid)
@@ -192,10 +134,7 @@ class Planner:
         self.goal = Goal(world.scene.goal, *world.scene.goal_tolerance)
         self.friction_prior = physics if friction_prior is None else friction_prior
         self.discs = discs
-        self.cost_to_go: CostToGo | None = None
-        # Shots aim anywhere in this much of the goal's heading tolerance [rad], leaving
-        # the rest for the tracking error at arrival.
-        self._heading_slack = _SHOT_HEADING_SHARE * self.goal.heading_tol
+        self.guide: Guide | None = None
 
     def run(self, start_state: VehicleState) -> PlanResult:
         """Search from ``start_state`` to the scene's goal; see the module docstring."""
@@ -249,70 +188,9 @@ class Planner:
         spec = edge_spec(self.world, Edge(start_state, segments), slack_s=2.0)
         return self.world.simulator.run([spec])[0]
 
-    # ------------------------------------------------------------------ heuristic
-    def _build_heuristic(self, s: _Search) -> None:
-        """The 2-D cost-to-go of the scene, once per search (``heuristic = "terrain"``)."""
-        p = self.p
-        info = {"kind": p.heuristic}
-        if p.heuristic == "terrain":
-            w = self.world
-            self.cost_to_go = build_cost_to_go(
-                w.terrain,
-                w.vehicle,
-                w.placer,
-                p,
-                self.goal.pose[:2],
-                self.goal.position_tol,
-                self.cruise,
-                friction_prior=self.friction_prior,
-                discs=self.discs,
-                threads=w.scene.simulation.threads,
-            )
-            c = self.cost_to_go
-            info.update(
-                cell_m=c.cell,
-                cells=int(c.cost.size),
-                placements=c.placements,
-                friction_prior=self.friction_prior,
-            )
-            s.stats.wall_s.heuristic = c.build_s
-        s.stats.heuristic = info
-
     def h(self, pose) -> float:
-        """The heuristic [s] at vehicle pose ``pose`` (x [m], y [m], θ [rad])."""
-        if self.cost_to_go is None:
-            return heuristic(pose, self.goal, self.top_speed)
-        h2d = self.cost_to_go.at(pose[0], pose[1])
-        if not math.isfinite(h2d):
-            # A pose the grid calls blocked: keep it, far behind every reachable one.
-            h2d = heuristic(pose, self.goal, self.cruise) + UNREACHABLE_S
-        p = self.p
-        h_nh = nonholonomic(
-            pose,
-            self.goal.pose,
-            (self.goal.position_tol, self.goal.heading_tol),
-            p.min_turn_radius,
-            self.cruise,
-            reverse=p.reverse,
-        )
-        return max(h2d, h_nh)
-
-    def _nominal_cost(self, c: Candidate) -> float:
-        """Estimated cost of candidate edge ``c`` before it is simulated [s]: what the
-        edge cost would count on the nominal path, travel time and tilt term along the
-        2-D grid (or the length over the cruise speed), roughness and the reverse term.
-        Not the friction prior: that is a guess at whether the edge will succeed, and h
-        at the edge's end already carries it; an estimate above the true cost would keep
-        a good edge, a shot above all, from ever reaching the front."""
-        length = sum(seg.length for seg in c.segments)
-        if self.cost_to_go is not None:
-            along = self.cost_to_go.along(sample_segments(c.segments, 0.25), prior=False)
-        else:
-            along = length / self.cruise
-        p = self.p
-        rough = roughness(self.world.terrain.heightfield, c.segments)
-        rev = p.reverse_penalty * length / self.cruise * reverse_fraction(c.segments)
-        return along + p.w_roughness * rough + rev
+        """The heuristic [s] at vehicle pose ``pose`` (``Guide.h``), once ``run`` began."""
+        return self.guide.h(pose)
 
     # ------------------------------------------------------------------ the steps
     def _start(self, start_state: VehicleState) -> _Search:
@@ -320,18 +198,28 @@ class Planner:
         start = Node(0, start_state.pose, start_state, 0.0, None)
         s = _Search(
             nodes=[start],
-            open=_OpenList(),
+            open=OpenList(),
             best_g={lattice_key(start.pose, self.p): 0.0},
             stats=SearchStats(physics=self.physics, evaluation=self.p.evaluation),
         )
-        self._build_heuristic(s)
+        self.guide = Guide(
+            self.world,
+            self.p,
+            self.goal,
+            self.cruise,
+            self.top_speed,
+            friction_prior=self.friction_prior,
+            discs=self.discs,
+        )
+        s.stats.heuristic = dict(self.guide.info)
+        s.stats.wall_s.heuristic = self.guide.build_s
         h0 = self.h(start.pose)
         s.stats.heuristic["start_h_s"] = h0
         s.min_h = h0
-        s.open.push(self.p.heuristic_weight * h0, _NODE, start.id, 1)
+        s.open.push(self.p.heuristic_weight * h0, NODE, start.id, 1)
         return s
 
-    def _pop_node(self, s: _Search, entry: _Entry) -> tuple[Node | None, bool]:
+    def _pop_node(self, s: _Search, entry: OpenEntry) -> tuple[Node | None, bool]:
         """Checks of a popped node entry: (node, at_goal) when it is to be expanded (or
         ends the search), (None, False) when it is closed, dominated, or re-queued with
         the failure penalty found since it was pushed."""
@@ -375,7 +263,7 @@ class Planner:
         batch: list[Candidate] = []
         while s.open and len(batch) < p.lazy_batch:
             entry = s.open.pop()
-            if entry.kind == _NODE:
+            if entry.kind == NODE:
                 n, goal = self._pop_node(s, entry)
                 if goal:
                     return batch, n
@@ -383,11 +271,11 @@ class Planner:
                     continue
                 s.stats.expansions += 1
                 for c in self._filter(s, self._expand(s, [(n, entry.direction)])):
-                    c.g_est = n.g + self._nominal_cost(c)
+                    c.g_est = n.g + self.guide.nominal_cost(c)
                     end = segment_end(c.segments[-1])
                     s.cands.append(c)
                     f = priority(c.g_est, self._h_end(c, end), end, s.failures, p)
-                    s.open.push(f, _CAND, len(s.cands) - 1)
+                    s.open.push(f, CANDIDATE, len(s.cands) - 1)
                 self._queue_reverse(s)
                 continue
             c = s.cands[entry.ref]
@@ -424,17 +312,9 @@ class Planner:
         cands: list[Candidate] = []
         for n, dirn in batch:
             succ = primitives(n, dirn, p)
-            if dirn > 0 and p.guided_length > 0 and self.cost_to_go is not None:
-                g = guided(
-                    n,
-                    self.cost_to_go,
-                    self.goal.pose,
-                    p.guided_length,
-                    p.min_turn_radius,
-                    heading_slack=self._heading_slack,
-                )
-                if g is not None:
-                    succ.append(g)
+            g = self.guide.guided(n) if dirn > 0 else None
+            if g is not None:
+                succ.append(g)
             for c in succ:
                 if self._dominated(s, c):
                     s.stats.pruned += 1
@@ -446,13 +326,10 @@ class Planner:
         return cands
 
     def _shot(self, s: _Search, batch: list[tuple[Node, int]]) -> Candidate | None:
-        """The cheapest promising analytic shot (``successors.analytic_shots``) from the
-        popped node nearest the goal (by h): eager, every
+        """An analytic shot worth simulating (``Guide.shot``) from the popped node
+        nearest the goal (by h), from within ``analytic_shot_range``: eager, every
         ``analytic_shot_every`` batches; lazy, every ``analytic_shot_every`` expansions
-        from within range; the interval doubles with each shot the physics rejected.
-        Only from within ``analytic_shot_range`` and, with the 2-D cost-to-go, only a
-        shot that crosses no ground that cannot hold the rover (_SHOT_HOLD_LIMIT) and
-        passes the geometric check."""
+        from within range; the interval doubles with each shot the physics rejected."""
         p = self.p
         if not p.analytic_shot_every or not batch:
             return None
@@ -469,31 +346,7 @@ class Planner:
                 return None
         elif s.stats.batches % every:
             return None
-        shots = analytic_shots(
-            n,
-            self.goal.pose,
-            p.min_turn_radius,
-            reverse=p.reverse,
-            reverse_penalty=p.reverse_penalty,
-            heading_slack=self._heading_slack,
-        )
-        if self.cost_to_go is None:
-            return shots[0] if shots else None
-        # The cheapest that keeps off ground that cannot hold the rover and passes the
-        # geometric check (one placement batch for all: milliseconds, against seconds of
-        # rollout).
-        here = self.cost_to_go.worst_hold(np.asarray([n.pose]))
-        limit = max(_SHOT_HOLD_LIMIT, here)  # a node already on such ground may leave it
-        promising = [
-            shot
-            for shot in shots[:_SHOT_CHOICES]
-            if self.cost_to_go.worst_hold(sample_segments(shot.segments, 0.25)) <= limit
-            and math.isfinite(self.cost_to_go.along(sample_segments(shot.segments, 0.25)))
-        ]
-        if not promising:
-            return None
-        reasons = geometric_check(self.world.placer, p, [c.segments for c in promising], self.discs)
-        return next((c for c, why in zip(promising, reasons) if not why), None)
+        return self.guide.shot(n)
 
     def _filter(self, s: _Search, cands: list[Candidate]) -> list[Candidate]:
         """The candidates that pass the geometric check; the others are recorded as
@@ -577,7 +430,7 @@ class Planner:
                 continue
             h = self.h(node.pose)
             s.min_h = min(s.min_h, h)
-            s.open.push(priority(g, h, node.pose, s.failures, self.p), _NODE, nid, 1)
+            s.open.push(priority(g, h, node.pose, s.failures, self.p), NODE, nid, 1)
         return min(at_goal_nodes, key=lambda n: n.g) if at_goal_nodes else None
 
     def _queue_reverse(self, s: _Search) -> None:
@@ -589,7 +442,7 @@ class Planner:
             if count >= _REVERSE_AFTER_FAILURES and nid not in s.reverse_queued:
                 s.reverse_queued.add(nid)
                 n = s.nodes[nid]
-                s.open.push(self._priority(s, n) + self.p.reverse_penalty, _NODE, nid, -1)
+                s.open.push(self._priority(s, n) + self.p.reverse_penalty, NODE, nid, -1)
 
     def _finish(
         self,
