@@ -44,8 +44,7 @@ def test_flat_plans_and_meets_its_expect_table(tmp_path):
 def test_slippery_scene_plans_with_the_defaults_and_meets_its_expect_table(name, tmp_path):
     """The two slippery bundled scenes (the paper's Figures 8 and 10), planned with the
     planner defaults, meet their ``[expect]`` tables: found, validated by re-simulation,
-    and no trajectory sample on the ice. The scenes carry no ``[planner]`` overrides but
-    the reverse penalty of the manoeuvre scene (its point)."""
+    and no trajectory sample on the ice. The scenes carry no ``[planner]`` overrides."""
     scene = load_scene(name)
     defaults = PlannerParams()
     changed = {
@@ -53,7 +52,7 @@ def test_slippery_scene_plans_with_the_defaults_and_meets_its_expect_table(name,
         for f in dataclasses.fields(PlannerParams)
         if getattr(scene.planner, f.name) != getattr(defaults, f.name)
     }
-    assert changed <= {"reverse_penalty"}, changed
+    assert not changed, changed
     assert "avoid_mu_below" in scene.expect
     world = World(scene)
     assert run_plan(world, tmp_path, usd=False, plot=False, quiet=True) == 0
