@@ -69,11 +69,13 @@ def test_cost_to_go_is_a_tight_lower_bound_on_open_ground(open_world):
 
 def test_cost_to_go_blocks_keep_out_and_detours_around_it(wall_world):
     """A keep-out wall (x = 10 m, y from 0 to 8 m) between start (4, 4) and goal (16, 4):
-    its cells are blocked, and the start's cost-to-go lies between the shortest way
-    around the wall's end for a point, 2·hypot(6, 4) m, and the way around the end
-    cleared by the rover's half width of 0.65 m plus half a cell diagonal (the grid's
-    resolution), 2·hypot(6, 5.0) m (less the tolerance, over cruise)."""
-    c, cruise = _c2g(wall_world)
+    its cells are blocked, and (without the clearance cost) the start's cost-to-go lies
+    between the shortest way around the wall's end for a point, 2·hypot(6, 4) m, and the
+    way around the end cleared by the rover's half width of 0.65 m plus half a cell
+    diagonal (the grid's resolution), 2·hypot(6, 5.0) m (less the tolerance, over
+    cruise). With the clearance cost, the route from the start passes through fewer cells
+    next to a blocked one than without."""
+    c, cruise = _c2g(wall_world, clearance=False)
     i, j = int(10.0 // c.cell), int(4.0 // c.cell)
     assert c.blocked[j, i] and not math.isfinite(c.cost[j, i])
     tol = wall_world.scene.goal_tolerance[0]
@@ -82,6 +84,13 @@ def test_cost_to_go_blocks_keep_out_and_detours_around_it(wall_world):
     upper = (2 * math.hypot(6.0, 4.65 + 0.5 * math.sqrt(2) * c.cell) - tol) / cruise
     straight = (12.0 - tol) / cruise
     assert straight < lower <= h <= upper, (straight, lower, h, upper)
+
+    def grazing(grid):
+        ii, jj = (grid.route(4.0, 4.0) // grid.cell).astype(int).T
+        b = grid.blocked
+        return sum(b[max(j - 1, 0) : j + 2, max(i - 1, 0) : i + 2].any() for i, j in zip(ii, jj))
+
+    assert grazing(_c2g(wall_world)[0]) < grazing(c), (grazing(_c2g(wall_world)[0]), grazing(c))
 
 
 def test_friction_prior_costs_ice_on_a_slope_not_on_the_flat():

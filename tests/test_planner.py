@@ -29,14 +29,31 @@ def flat_world():
     return World(plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(13.0, 5.0, 0.0)))
 
 
-def test_open_ground_cost_near_straight_line(flat_world):
+@pytest.fixture(scope="module")
+def flat_plan(flat_world):
+    return _plan(flat_world)
+
+
+def test_open_ground_cost_near_straight_line(flat_world, flat_plan):
     """On flat open ground the plan's cost is within 1.15x the straight-line travel time
     (distance / cruise speed), and the plan is validated by re-simulation."""
-    r = _plan(flat_world)
+    r = flat_plan
     assert r.status == "found" and r.validated
     straight = 11.0 / flat_world.scene.planner.cruise_speed
     assert r.cost <= 1.15 * straight, (r.cost, straight)
     assert r.goal_error[0] <= flat_world.scene.goal_tolerance[0]
+
+
+def test_one_edge_plan_is_its_own_validation(flat_world, flat_plan):
+    """On open ground the plan is one edge from the start (the guided route), so its
+    rollout serves as the validation; re-simulating the plan from the start in a run of
+    its own gives the same outcome and the same trajectory, bit for bit."""
+    r = flat_plan
+    assert len(r.path_nodes) == 2 and r.stats.validation_reused
+    again = Planner(flat_world, quiet=True).validate(r.start_state, r.segments)
+    assert again.outcome == r.validation.outcome == "ok"
+    assert np.array_equal(again.trajectory.body_pose, r.validation.trajectory.body_pose)
+    assert np.array_equal(again.end_state.body_x, r.validation.end_state.body_x)
 
 
 OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}

@@ -18,7 +18,7 @@ from .checks import geometric_check, roughness
 from .cost import Goal, heuristic, reverse_fraction
 from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic
 from .segments import sample_segments
-from .successors import analytic_shots, guided
+from .successors import analytic_shots, guided_options
 from .types import Candidate, Node
 
 if TYPE_CHECKING:
@@ -136,20 +136,32 @@ class Guide:
         rev = p.reverse_penalty * length / self.cruise * reverse_fraction(c.segments)
         return along + p.w_roughness * rough + rev
 
-    def guided(self, node: Node) -> Candidate | None:
-        """The guided successor of ``node`` (``successors.guided``), or None (no grid,
-        ``guided_length`` 0, or no route)."""
+    def guided(self, node: Node, *, max_length: float | None = None) -> Candidate | None:
+        """The guided successor of ``node`` over ``max_length`` [m] (default
+        ``guided_length``; inf: the whole route to the goal): of
+        ``successors.guided_options``, the shortest that crosses no blocked cell and
+        passes the geometric check; None when none does (or no grid, or
+        ``guided_length`` 0)."""
         p = self.p
-        if self.cost_to_go is None or p.guided_length <= 0:
+        c2g = self.cost_to_go
+        if c2g is None or p.guided_length <= 0:
             return None
-        return guided(
+        name, options = guided_options(
             node,
-            self.cost_to_go,
+            c2g,
             self.goal.pose,
-            p.guided_length,
+            p.guided_length if max_length is None else max_length,
             p.min_turn_radius,
             heading_slack=self.heading_slack,
         )
+        options = [o for o in options if o and math.isfinite(c2g.along(sample_segments(o, 0.25)))]
+        if not options:
+            return None
+        # The shortest that passes the geometric check (one placement batch for all).
+        options.sort(key=lambda o: sum(seg.length for seg in o))
+        reasons = geometric_check(self.world.placer, p, options, self.discs)
+        ok = [o for o, why in zip(options, reasons) if not why]
+        return Candidate(node, ok[0], name, False) if ok else None
 
     def shot(self, node: Node) -> Candidate | None:
         """The cheapest analytic shot from ``node`` (``successors.analytic_shots``) worth

@@ -30,7 +30,8 @@ Admissibility (h never above the true remaining cost):
   are seeded with their distance to the tolerance disc;
 - it is *not* a bound where the friction prior applies (the physics may carry the rover
   across), where the tilt term uses the placed rather than the simulated tilt, next to
-  obstacles whose blocked cells a rover between two cell centres could pass, or where a
+  obstacles (the clearance factor; and blocked cells a rover between two cell centres
+  could pass), or where a
   pose lies in a blocked or disconnected cell (then it is the straight-line bound plus
   ``UNREACHABLE_S``, so the search stays complete);
 - the non-holonomic term samples the goal's heading tolerance at three headings, not the
@@ -70,6 +71,8 @@ _MAX_CELLS = 128 * 128
 _K16 = 1.0 / math.cos(0.5 * math.atan(0.5))
 # The friction prior starts to cost at this fraction of the holding limit tan α = μ.
 _PRIOR_ONSET = 0.5
+# Cost factor of a free cell next to a blocked one (the route's clearance).
+_CLEARANCE_FACTOR = 1.25
 # Added to the straight-line bound for a pose the grid calls blocked or disconnected [s].
 UNREACHABLE_S = 1000.0
 # 16 neighbours (di, dj) and, for the knight moves, the two cells they pass between.
@@ -89,6 +92,8 @@ class CostToGo:
         hold_ratio: slope demand over friction tan α / μ at the best heading, (ny, nx);
             inf where blocked.
         multiplier: the friction prior's factor on ``rate`` [-], (ny, nx).
+        base_rate: what the edge cost counts per metre of the cell [s/m] (travel time
+            and tilt term: no prior, no clearance), (ny, nx); inf where blocked.
         build_s: wall time of the build [s] (placement, prior and Dijkstra).
         placements: configurations placed [-].
         predecessor: the next cell (flat index j·nx + i) on the cheapest way from each
@@ -105,6 +110,7 @@ class CostToGo:
     build_s: float
     placements: int
     predecessor: np.ndarray | None = None
+    base_rate: np.ndarray | None = None
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         ny, nx = self.cost.shape
@@ -142,8 +148,8 @@ class CostToGo:
     def along(self, poses: np.ndarray, *, prior: bool = True) -> float:
         """Estimated cost [s] of driving through the sampled poses (N, 3) (x [m], y [m],
         …): each step's length times the rate of the cell at its midpoint (``prior``
-        False: without the friction prior's multiplier, the travel time and tilt term
-        the edge cost would count); inf when a midpoint lies in a blocked cell."""
+        False: the base rate, the travel time and tilt term the edge cost would count);
+        inf when a midpoint lies in a blocked cell."""
         xy = np.asarray(poses, dtype=np.float64)[:, :2]
         if len(xy) < 2:
             return 0.0
@@ -152,7 +158,7 @@ class CostToGo:
         ny, nx = self.rate.shape
         i = np.clip(np.floor(mid[:, 0] / self.cell).astype(np.int64), 0, nx - 1)
         j = np.clip(np.floor(mid[:, 1] / self.cell).astype(np.int64), 0, ny - 1)
-        rate = self.rate[j, i] if prior else self.rate[j, i] / self.multiplier[j, i]
+        rate = self.rate[j, i] if prior else self.base_rate[j, i]
         # A zero-length step costs nothing, even in a blocked cell (0 * inf is NaN).
         return float(np.where(ds > 0, ds * np.where(ds > 0, rate, 0.0), 0.0).sum())
 
@@ -256,6 +262,7 @@ def build_cost_to_go(
     cruise: float,
     *,
     friction_prior: bool = True,
+    clearance: bool = True,
     discs=None,
     threads: int = 2,
 ) -> CostToGo:
@@ -268,6 +275,7 @@ def build_cost_to_go(
         cruise: the reference speed [m/s].
         friction_prior: apply the friction multiplier (off: geometry only, as a Hybrid
             A* heuristic knows it).
+        clearance: cells next to blocked ones cost ``_CLEARANCE_FACTOR`` times more.
         discs: extra blocked regions (M, 3) of (x, y, radius) [m] for the chassis centre.
         threads: host threads for the placements.
     """
@@ -302,7 +310,11 @@ def build_cost_to_go(
     else:
         mult = np.ones_like(hold)
     per_m = 1.0 / cruise + p.w_tilt * np.where(free, tilt_min, 0.0) / p.primitive_length
-    rate = np.where(free, mult * per_m, np.inf)
+    # Cells next to a blocked one cost a little more, so that the cheapest route keeps
+    # half a cell off obstacles instead of grazing them: the guided successor follows
+    # it with arcs, which cut the corners a grazing route takes.
+    near = _next_to(~free) if clearance else np.zeros_like(free)
+    rate = np.where(free, mult * np.where(near, _CLEARANCE_FACTOR, 1.0) * per_m, np.inf)
 
     # Dijkstra from a virtual source joined to the free cells near the goal, each at the
     # cost of its way to the tolerance disc.
@@ -334,7 +346,19 @@ def build_cost_to_go(
         build_s=time.perf_counter() - t0,
         placements=len(configs),
         predecessor=np.where(pred < 0, -1, pred),
+        base_rate=np.where(free, per_m, np.inf),
     )
+
+
+def _next_to(blocked: np.ndarray) -> np.ndarray:
+    """Cells with a blocked cell among their 8 neighbours, (ny, nx) bool."""
+    out = np.zeros_like(blocked)
+    ny, nx = blocked.shape
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            src = blocked[max(0, dj) : ny + min(0, dj), max(0, di) : nx + min(0, di)]
+            out[max(0, -dj) : ny - max(0, dj), max(0, -di) : nx - max(0, di)] |= src
+    return out
 
 
 def _wheel_mu(terrain: TerrainModel, vehicle: VehicleModel, configs: np.ndarray) -> np.ndarray:

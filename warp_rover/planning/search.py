@@ -20,8 +20,9 @@ paper's backtracking). Two evaluation orders (``PlannerParams.evaluation``):
   surviving successors are simulated in one batch.
 
 Reverse successors are generated on demand: for a node at least three of whose five
-forward motions failed (a manoeuvre is needed), as a later open entry with the reverse
-penalty. A rollout that fails also raises the priority of nodes near where it failed
+forward motions failed (a manoeuvre is needed), and for a node near the goal that faces
+away from the goal's heading (``_endgame_reverse``), as a later open entry with the
+reverse penalty. A rollout that fails also raises the priority of nodes near where it failed
 (``cost.FailureGrid``), so the search leaves an area the physics keeps rejecting.
 
 Search order and heuristic: weighted A* on h = max(2-D cost-to-go, Dubins or Reeds–Shepp
@@ -312,7 +313,11 @@ class Planner:
         cands: list[Candidate] = []
         for n, dirn in batch:
             succ = primitives(n, dirn, p)
-            g = self.guide.guided(n) if dirn > 0 else None
+            # From the start, the guided successor runs the whole route to the goal:
+            # when the physics agrees with the 2-D route, the plan is that one rollout,
+            # and it is its own validation (``_finish``).
+            whole = math.inf if n.parent is None else None
+            g = self.guide.guided(n, max_length=whole) if dirn > 0 else None
             if g is not None:
                 succ.append(g)
             for c in succ:
@@ -431,6 +436,7 @@ class Planner:
             h = self.h(node.pose)
             s.min_h = min(s.min_h, h)
             s.open.push(priority(g, h, node.pose, s.failures, self.p), NODE, nid, 1)
+            self._endgame_reverse(s, node)
         return min(at_goal_nodes, key=lambda n: n.g) if at_goal_nodes else None
 
     def _queue_reverse(self, s: _Search) -> None:
@@ -443,6 +449,19 @@ class Planner:
                 s.reverse_queued.add(nid)
                 n = s.nodes[nid]
                 s.open.push(self._priority(s, n) + self.p.reverse_penalty, NODE, nid, -1)
+
+    def _endgame_reverse(self, s: _Search, node: Node) -> None:
+        """Reverse in the end game: a node within two turning radii (plus the tolerance)
+        of the goal but facing more than 90° away from its heading is worth a manoeuvre
+        even when its forward motions succeed: they cannot turn it round in the room
+        left."""
+        p = self.p
+        if not p.reverse or node.id in s.reverse_queued:
+            return
+        d, dth = goal_error(node.pose, self.goal)
+        if d <= 2.0 * p.min_turn_radius + self.goal.position_tol and dth > 0.5 * math.pi:
+            s.reverse_queued.add(node.id)
+            s.open.push(self._priority(s, node) + p.reverse_penalty, NODE, node.id, -1)
 
     def _finish(
         self,
@@ -470,8 +489,16 @@ class Planner:
         validation = None
         validated = False
         goal_err = (math.nan, math.nan)
-        if segments:
+        if len(path_nodes) == 2 and goal_node.result is not None:
+            # One edge from the start: its rollout is a continuous run from the start
+            # along the whole plan, which is what the validation would re-simulate, bit
+            # for bit (tests/test_planner.py); only its time limit was shorter, and it
+            # ended inside it.
+            validation = goal_node.result
+            s.stats.validation_reused = True
+        elif segments:
             validation = self.validate(start_state, segments)
+        if validation is not None:
             end_pose = validation.end_state.pose
             goal_err = goal_error(end_pose, self.goal)
             validated = validation.outcome == Outcome.OK.label and at_goal(end_pose, self.goal)

@@ -32,6 +32,7 @@ __all__ = [
     "analytic_shots",
     "dubins_segments",
     "guided",
+    "guided_options",
     "lattice_key",
     "primitives",
 ]
@@ -162,7 +163,7 @@ def analytic_shot(
     return shots[0] if shots else None
 
 
-def guided(
+def guided_options(
     node: Node,
     cost_to_go: CostToGo,
     goal,
@@ -170,22 +171,20 @@ def guided(
     min_turn_radius: float,
     *,
     heading_slack: float = 0.0,
-) -> Candidate | None:
-    """The guided successor: follow the 2-D cost-to-go's cheapest grid route from
-    ``node`` for up to ``max_length`` [m] (to the ``goal`` pose when it is nearer), as
-    forward Dubins arc-straight-arc pieces through waypoints along the route, each headed
-    along it. The waypoints are _GUIDE_SPACING apart, or half that when the pieces would
-    cut through a blocked cell (the route hugs obstacles); at the goal the heading is the
+) -> tuple[str, list[list[Segment]]]:
+    """The ways to follow the 2-D cost-to-go's cheapest grid route from ``node`` for up to
+    ``max_length`` [m] (to the ``goal`` pose when it is nearer), as forward Dubins
+    arc-straight-arc pieces through waypoints along the route, each headed along it:
+    waypoints _GUIDE_SPACING apart, half that (closer to a route that hugs an obstacle),
+    or twice that (room to turn towards the route first). At the goal the heading is the
     goal's or ± ``heading_slack`` [rad], whichever makes the last piece shortest, and the
-    way in may instead end on a straight from an approach pose. None when the node's
-    cell has no route.
-
-    The search's primitives advance ``primitive_length`` per rollout; this one advances
-    several times as far along the way the heuristic already knows, so an open route
-    costs few batches, and the primitives remain for where the physics disagrees."""
+    way in may instead end on a straight from an approach pose 2 r_min before the goal on
+    its heading (the route knows nothing of headings, and a goal approached from the side
+    would otherwise need a loop at the very end). Returns (the primitive name, the
+    options); no option when the node's cell has no route."""
     route = cost_to_go.route(node.pose[0], node.pose[1])
     if route is None:
-        return None
+        return GUIDED, []
     gx, gy = float(goal[0]), float(goal[1])
     # The route from the node's own position: drop the cell centre it starts in and end
     # at the goal position itself.
@@ -195,48 +194,53 @@ def guided(
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     total = float(s[-1])
     if total < 1e-6:
-        return None
-    to_goal = total <= max_length
-    end_s = total if to_goal else max_length
-    if not to_goal:
-        segs = _following(node.pose, pts, s, end_s, None, min_turn_radius, cost_to_go)
-        return Candidate(node, segs, f"{GUIDED} L={end_s:.1f}", False) if segs else None
-    # To the goal: along the route all the way, or along it to an approach pose 2 r_min
-    # before the goal on its heading, then straight in; the shorter that stays off
-    # blocked cells. The route knows nothing of headings, and a goal approached from the
-    # side would otherwise need a loop at the very end.
+        return GUIDED, []
+    spacings = (_GUIDE_SPACING, 0.5 * _GUIDE_SPACING, 2.0 * _GUIDE_SPACING)
+    r = min_turn_radius
+    if total > max_length:
+        name = f"{GUIDED} L={max_length:.1f}"
+        return name, [
+            _through_waypoints(node.pose, pts, s, max_length, d, None, r) for d in spacings
+        ]
     goals = _goal_headings(goal, heading_slack)
-    options = [_following(node.pose, pts, s, total, goals, min_turn_radius, cost_to_go)]
+    options = [_through_waypoints(node.pose, pts, s, total, d, goals, r) for d in spacings]
     back = 2.0 * min_turn_radius
     if total > 2.0 * back:
         gth = float(goal[2])
         approach = (gx - back * math.cos(gth), gy - back * math.sin(gth), gth)
-        lead = _following(node.pose, pts, s, total - back, [approach], min_turn_radius,
-                          cost_to_go)  # fmt: skip
-        if lead:
+        for d in spacings:
+            lead = _through_waypoints(node.pose, pts, s, total - back, d, [approach], r)
             options.append([*lead, Segment(approach, 0.0, back, 1)])
-    options = [o for o in options if o and math.isfinite(cost_to_go.along(_xy(o)))] or [
-        o for o in options if o
-    ]
+    return SHOT_GUIDED, options
+
+
+def guided(
+    node: Node,
+    cost_to_go: CostToGo,
+    goal,
+    max_length: float,
+    min_turn_radius: float,
+    *,
+    heading_slack: float = 0.0,
+) -> Candidate | None:
+    """The guided successor: of ``guided_options``, the shortest that crosses no blocked
+    cell of the grid (or the shortest); None when there is none. The search's
+    primitives advance ``primitive_length`` per rollout; this one advances several times
+    as far along the way the heuristic already knows, so an open route costs few
+    batches, and the primitives remain for where the physics disagrees."""
+    name, options = guided_options(
+        node, cost_to_go, goal, max_length, min_turn_radius, heading_slack=heading_slack
+    )
+    options = [o for o in options if o]
+    clear = [o for o in options if math.isfinite(cost_to_go.along(sample_segments(o, 0.25)))]
+    options = clear or options
     if not options:
         return None
-    segs = min(options, key=lambda o: sum(seg.length for seg in o))
-    return Candidate(node, segs, SHOT_GUIDED, False)
+    return Candidate(node, min(options, key=_length), name, False)
 
 
-def _xy(segs: list[Segment]) -> np.ndarray:
-    return sample_segments(segs, 0.25)
-
-
-def _following(start, pts, s, end_s, goals, min_turn_radius, cost_to_go) -> list[Segment]:
-    """``_through_waypoints`` at _GUIDE_SPACING, or at half that when the pieces cut
-    through a blocked cell of ``cost_to_go``."""
-    segs: list[Segment] = []
-    for spacing in (_GUIDE_SPACING, 0.5 * _GUIDE_SPACING):
-        segs = _through_waypoints(start, pts, s, end_s, spacing, goals, min_turn_radius)
-        if segs and math.isfinite(cost_to_go.along(_xy(segs))):
-            break
-    return segs
+def _length(segs: list[Segment]) -> float:
+    return sum(seg.length for seg in segs)
 
 
 def _through_waypoints(start, pts, s, end_s, spacing, goals, min_turn_radius) -> list[Segment]:

@@ -140,6 +140,8 @@ class SearchStats:
         wall_s: the wall-clock times.
         physics: whether edges were simulated (False: the geometric ablation).
         evaluation: "lazy" or "eager" (``PlannerParams.evaluation``).
+        validation_reused: the plan is one edge from the start, whose rollout served as
+            the validation (the same continuous run from the start, bit for bit).
         heuristic: the heuristic's figures: kind, cell [m], cells, configurations
             placed, whether the friction prior is on, and the start's h [s] (its build
             time is ``wall_s.heuristic``).
@@ -155,6 +157,7 @@ class SearchStats:
     wall_s: WallTimes = field(default_factory=WallTimes)
     physics: bool = True
     evaluation: str = "lazy"
+    validation_reused: bool = False
     heuristic: dict = field(default_factory=dict)
 
     def count_failure(self, outcome: str) -> None:
@@ -176,6 +179,7 @@ class SearchStats:
         out["wall_s"] = self.wall_s.as_dict()
         out["physics"] = self.physics
         out["evaluation"] = self.evaluation
+        out["validation_reused"] = self.validation_reused
         out["heuristic"] = dict(self.heuristic)
         return out
 
