@@ -27,6 +27,7 @@ TERRAIN_KEYS = {
     "covering_max_error_m",
     "mu_range",
     "connector_count",
+    "height_datum_m",
 }
 # Keys terrain.json writes beyond DESIGN.md today; a new one must be added here on purpose.
 EXTRA_TERRAIN_KEYS = {"envelope_max_error_m", "sphere_radius_m", "particle_mass_kg"}
@@ -150,6 +151,8 @@ def test_terrain_plane_outputs(tmp_path, capsys):
     np.testing.assert_allclose(heights, expected, atol=1e-5)
     assert doc["height_range_m"] == pytest.approx([0.0, float(expected.max())], abs=1e-5)
     assert doc["mu_range"] == pytest.approx([0.3, 0.8])
+    assert doc["height_datum_m"] == 0.0  # nothing shifted, no source map: no other key
+    assert "source_origin_m" not in doc and "source_crs" not in doc
 
 
 def test_terrain_procedural_outputs(tmp_path, capsys):
@@ -304,16 +307,19 @@ def test_usage_error_exit_code_2(capsys):
     assert "usage:" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["batch", "--help"], ["bench", "--help"]])
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["batch", "--help"], ["bench", "--help"], ["scene", "--help"]]
+)
 def test_help_imports_no_warp(argv):
     """In a fresh process, ``warp-rover --help`` (and a subcommand's) prints the usage and
-    exits 0 without importing Warp: the parser, batch's options included, is built from
-    modules that do not import it; the commands load it only when they run."""
+    exits 0 without importing Warp or Dask: the parser, batch's options included, is
+    built from modules that do not import them; the commands load them only when they
+    run."""
     code = (
         "import sys\n"
         "from warp_rover.cli import main\n"
         f"rc = main({argv!r})\n"
-        "loaded = sorted(m for m in sys.modules if m == 'warp' or m.startswith('warp.'))\n"
+        "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('warp', 'distributed'))\n"
         "print('warp modules:', loaded, file=sys.stderr)\n"
         "sys.exit(rc if not loaded else 3)\n"
     )
