@@ -146,8 +146,10 @@ class PlannerParams:
     reverse_penalty: float = _f(1.0, 0.0, 1e3, "extra cost per reverse second [s/s]")
     batch_nodes: int = _f(4, 1, 256, "K: open nodes popped per batched expansion")
     max_expansions: int = _f(600, 1, 10**7)
-    max_wall_s: float = _f(300.0, 0.1, 1e6)
-    cruise_speed: float = _f(0.8, 0.05, 20.0, "reference speed along nominal paths [m/s]")
+    max_wall_s: float = _f(
+        120.0, 0.1, 1e6, "wall-clock budget [s] (suite: no plan found after 40 s on 2 cores)"
+    )
+    cruise_speed: float = _f(1.0, 0.05, 20.0, "reference speed along nominal paths [m/s]")
     heuristic_weight: float = _f(1.5, 1.0, 10.0, "w of weighted A* (cost <= w x optimum)")
     failure_penalty: float = _f(
         1.0, 0.0, 1e3, "priority penalty [s] per failed rollout ending within ~1 m"
@@ -171,9 +173,9 @@ class PlannerParams:
         ("lazy", "eager"),
         "lazy: simulate an edge when it reaches the front; eager: every successor of K nodes",
     )
-    lazy_batch: int = _f(8, 1, 256, "lazy: rollouts per batch, the best unsimulated edges")
+    lazy_batch: int = _f(4, 1, 256, "lazy: rollouts per batch, the best unsimulated edges")
     guided_length: float = _f(
-        8.0, 0.0, 1e4, "guided successor along the 2-D cost-to-go's route [m] (0: none)"
+        12.0, 0.0, 1e4, "guided successor along the 2-D cost-to-go's route [m] (0: none)"
     )
     w_slip: float = _f(2.0, 0.0, 1e3, "cost per unit of mean slip ratio per second")
     w_tilt: float = _f(0.05, 0.0, 1e3, "cost per degree of max tilt per edge")
