@@ -56,6 +56,25 @@ def test_one_edge_plan_is_its_own_validation(flat_world, flat_plan):
     assert np.array_equal(again.end_state.body_x, r.validation.end_state.body_x)
 
 
+def test_arcs_past_a_half_circle_are_cut_and_tracked(flat_world):
+    """An analytic path whose arc turns 198° (5.2 m at r = 1.5 m) is cut into arcs of at
+    most 90° (the TRACK controller fails an arc past a half circle at its first step);
+    the controller tracks the cut arc to its end ("ok", within the 0.3 m sub-goal
+    tolerance of the end pose)."""
+    from warp_rover.planning.dubins import NominalPath, PathSegment
+    from warp_rover.planning.segments import MAX_SEGMENT_TURN, path_segments, segment_end
+
+    st = flat_world.settled_state((5.0, 5.0, 0.0))
+    path = NominalPath(tuple(st.pose), (PathSegment("R", 5.2, -1.0 / 1.5, 1),), "R")
+    segs = path_segments(st.pose, path)
+    assert len(segs) == 3 and all(abs(s.kappa) * s.length <= MAX_SEGMENT_TURN for s in segs)
+    planner = Planner(flat_world, quiet=True)
+    cut = planner.validate(st, segs)
+    end = segment_end(segs[-1])
+    x, y = cut.end_state.pose[:2]
+    assert cut.outcome == "ok" and math.hypot(x - end[0], y - end[1]) <= 0.3
+
+
 OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}
 
 

@@ -9,7 +9,9 @@ the scene's budgets (``max_wall_s`` and ``max_expansions`` over all rounds toget
 
 The block is a disc of ``block_radius`` around the point of the nominal path nearest to
 where the re-simulation stopped, and one around the stopping point itself (a rover
-that slid may have stopped off the path); the chassis centre may not enter them.
+that slid may have stopped off the path); the chassis centre may not enter them. A disc
+is shrunk to leave 1 m around the start and the goal, and dropped when that leaves it
+under a quarter of the radius; a failure with no disc left to place ends the baseline.
 """
 
 from __future__ import annotations
@@ -62,15 +64,22 @@ class TwoStageResult:
         return bool(self.result.validated)
 
 
-def _blocks(result: PlanResult, radius: float) -> list[tuple[float, float, float]]:
-    """Discs around where the re-simulation of ``result`` stopped: its end point and
-    the nearest point of the nominal path."""
+def _blocks(result: PlanResult, radius: float, keep_clear) -> list[tuple[float, float, float]]:
+    """Discs around where the re-simulation of ``result`` stopped: its end point and the
+    nearest point of the nominal path, each shrunk so that it leaves 1 m around every
+    point of ``keep_clear`` (the start and the goal, which a block must not cut off);
+    none smaller than a quarter of ``radius``."""
     end = result.validation.end_state.pose
     path = sample_segments(result.segments, 0.1)[:, :2]
     k = int(np.argmin(np.hypot(path[:, 0] - end[0], path[:, 1] - end[1])))
-    out = [(float(path[k, 0]), float(path[k, 1]), radius)]
+    centres = [(float(path[k, 0]), float(path[k, 1]))]
     if math.hypot(path[k, 0] - end[0], path[k, 1] - end[1]) > 0.5 * radius:
-        out.append((float(end[0]), float(end[1]), radius))
+        centres.append((float(end[0]), float(end[1])))
+    out = []
+    for cx, cy in centres:
+        r = min([radius] + [math.hypot(cx - p[0], cy - p[1]) - 1.0 for p in keep_clear])
+        if r >= 0.25 * radius:
+            out.append((cx, cy, r))
     return out
 
 
@@ -120,7 +129,10 @@ def plan_two_stage(
             break
         if result.validation is None:
             break
-        discs = discs + _blocks(result, block_radius)
+        new = _blocks(result, block_radius, (world.scene.start, world.scene.goal))
+        if not new:
+            break  # it failed where no block may go (at the start or the goal)
+        discs = discs + new
     return TwoStageResult(
         result=result,
         rounds=n,

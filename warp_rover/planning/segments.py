@@ -16,6 +16,7 @@ from ..vehicle.state import VehicleState
 from .dubins import NominalPath, advance_pose
 
 __all__ = [
+    "MAX_SEGMENT_TURN",
     "Edge",
     "Segment",
     "nominal_duration",
@@ -54,18 +55,28 @@ def segment_end(seg: Segment) -> tuple[float, float, float]:
     return (float(x), float(y), float(th))
 
 
+# The longest turn of one tracked segment [rad]: the TRACK controller fails an arc of
+# more than half a circle at its first step (its projection on the arc is ambiguous), so
+# analytic paths are cut into arcs of at most a quarter circle.
+MAX_SEGMENT_TURN = 0.5 * math.pi
+
+
 def path_segments(start, path: NominalPath) -> list[Segment]:
     """The pieces of an analytic path from pose ``start``, chained end to start; pieces
-    shorter than 1 µm are dropped. Reverse pieces (negative ``direction`` of a
+    shorter than 1 µm are dropped, and an arc turning more than ``MAX_SEGMENT_TURN`` is
+    cut into equal arcs that do not. Reverse pieces (negative ``direction`` of a
     Reeds–Shepp piece) keep their direction."""
     segs: list[Segment] = []
     cur = tuple(start)
     for piece in path.segments:
         if piece.length < 1e-6:
             continue
-        seg = Segment(cur, piece.curvature, piece.length, piece.direction)
-        segs.append(seg)
-        cur = segment_end(seg)
+        turn = abs(piece.curvature) * piece.length
+        n = max(1, int(math.ceil(turn / MAX_SEGMENT_TURN - 1e-9)))
+        for _ in range(n):
+            seg = Segment(cur, piece.curvature, piece.length / n, piece.direction)
+            segs.append(seg)
+            cur = segment_end(seg)
     return segs
 
 
