@@ -223,3 +223,18 @@ def test_heuristic_never_exceeds_the_remaining_cost_of_geometric_plans(open_worl
         for nid in r.path_nodes:
             n = r.nodes[nid]
             assert planner.h(n.pose) <= g_goal - n.g + 1e-9, (nid, planner.h(n.pose), g_goal - n.g)
+
+
+def test_refine_raises_the_cost_where_a_rollout_failed_and_the_route_goes_around(open_world):
+    """A failed rollout at the middle of the straight route (``CostToGo.refine``, 1.5 m
+    disc, factor 3): the cost-to-go from the start grows but stays finite, the cells of
+    the disc cost three times as much, and the cheapest route keeps out of the disc."""
+    c, _ = _c2g(open_world)
+    before = c.at(2.0, 5.0)
+    inside = c.rate[10, 15]  # the cell centred at (7.75, 5.25)
+    c.refine([(7.5, 5.0)], 1.5, 3.0)
+    assert c.refinements == 1
+    assert math.isfinite(c.at(2.0, 5.0)) and c.at(2.0, 5.0) > before
+    assert c.rate[10, 15] == pytest.approx(3.0 * inside)
+    route = c.route(2.0, 5.0)
+    assert np.hypot(route[:, 0] - 7.5, route[:, 1] - 5.0).min() > 1.5 - 0.5

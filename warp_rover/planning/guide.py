@@ -36,6 +36,16 @@ _SHOT_CHOICES = 8
 # Shots aim this share of the goal's heading tolerance off its heading, when shorter,
 # leaving the rest for the tracking error at arrival.
 _SHOT_HEADING_SHARE = 0.6
+# Turning radius of the ways into the goal (analytic shots, a guided successor that ends
+# at the goal), in units of ``min_turn_radius``, after 0, 1, 2, 3 or more of them failed
+# in the physics: a turn at κmax on a slope often exceeds the heading-deviation limit
+# (skid steering), and a wider one usually does not.
+GENTLE_RADII = (1.0, 1.5, 2.0, 3.0)
+
+
+def gentle_radius(min_turn_radius: float, failed: int) -> float:
+    """The turning radius [m] of the ways into the goal after ``failed`` of them failed."""
+    return min_turn_radius * GENTLE_RADII[min(max(failed, 0), len(GENTLE_RADII) - 1)]
 
 
 class Guide:
@@ -136,12 +146,15 @@ class Guide:
         rev = p.reverse_penalty * length / self.cruise * reverse_fraction(c.segments)
         return along + p.w_roughness * rough + rev
 
-    def guided(self, node: Node, *, max_length: float | None = None) -> Candidate | None:
+    def guided(
+        self, node: Node, *, max_length: float | None = None, goal_radius: float | None = None
+    ) -> Candidate | None:
         """The guided successor of ``node`` over ``max_length`` [m] (default
         ``guided_length``; inf: the whole route to the goal): of
         ``successors.guided_options``, the shortest that crosses no blocked cell and
         passes the geometric check; None when none does (or no grid, or
-        ``guided_length`` 0)."""
+        ``guided_length`` 0). ``goal_radius``: the turning radius [m] of an option that
+        ends at the goal (default ``min_turn_radius``; ``gentle_radius``)."""
         p = self.p
         c2g = self.cost_to_go
         if c2g is None or p.guided_length <= 0:
@@ -153,6 +166,7 @@ class Guide:
             p.guided_length if max_length is None else max_length,
             p.min_turn_radius,
             heading_slack=self.heading_slack,
+            goal_radius=goal_radius,
         )
         options = [o for o in options if o and math.isfinite(c2g.along(sample_segments(o, 0.25)))]
         if not options:
@@ -163,17 +177,18 @@ class Guide:
         ok = [o for o, why in zip(options, reasons) if not why]
         return Candidate(node, ok[0], name, False) if ok else None
 
-    def shot(self, node: Node) -> Candidate | None:
+    def shot(self, node: Node, *, radius: float | None = None) -> Candidate | None:
         """The cheapest analytic shot from ``node`` (``successors.analytic_shots``) worth
         simulating: with the 2-D grid, one that crosses no ground that cannot hold the
         rover (unless the node already stands on such ground) nor a blocked cell, and
         that passes the geometric check (one placement batch for all the candidates:
-        milliseconds, against seconds of rollout)."""
+        milliseconds, against seconds of rollout). ``radius``: the shots' turning radius
+        [m] (default ``min_turn_radius``; ``gentle_radius``)."""
         p = self.p
         shots = analytic_shots(
             node,
             self.goal.pose,
-            p.min_turn_radius,
+            p.min_turn_radius if radius is None else radius,
             reverse=p.reverse,
             reverse_penalty=p.reverse_penalty,
             heading_slack=self.heading_slack,

@@ -111,6 +111,35 @@ class CostToGo:
     placements: int
     predecessor: np.ndarray | None = None
     base_rate: np.ndarray | None = None
+    goal_xy: tuple[float, float] = (0.0, 0.0)
+    goal_tolerance: float = 0.0
+    refinements: int = 0
+    refine_s: float = 0.0
+
+    def refine(self, points, radius: float, factor: float) -> None:
+        """Learn from a failed rollout: the free cells whose centres lie within ``radius``
+        [m] of any of ``points`` (K, 2) [m] cost ``factor`` times more (``rate``, and so
+        ``along``), and the cost-to-go and its routes are solved again (milliseconds).
+        The cheapest route, and with it the guided successor, then goes around where the
+        physics failed; h only grows there (not admissible: the physics may succeed
+        there on another heading)."""
+        t0 = time.perf_counter()
+        ny, nx = self.cost.shape
+        xs = (np.arange(nx) + 0.5) * self.cell
+        ys = (np.arange(ny) + 0.5) * self.cell
+        hit = np.zeros((ny, nx), dtype=bool)
+        for px, py in np.asarray(points, dtype=np.float64).reshape(-1, 2):
+            hit |= (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= radius * radius
+        hit &= ~self.blocked
+        if not hit.any():
+            return
+        self.rate = np.where(hit, self.rate * factor, self.rate)
+        self.multiplier = np.where(hit, self.multiplier * factor, self.multiplier)
+        self.cost, self.predecessor = _solve(
+            ~self.blocked, self.rate, self.cell, self.goal_xy, self.goal_tolerance
+        )
+        self.refinements += 1
+        self.refine_s += time.perf_counter() - t0
 
     def _cell(self, x: float, y: float) -> tuple[int, int]:
         ny, nx = self.cost.shape
@@ -316,8 +345,28 @@ def build_cost_to_go(
     near = _next_to(~free) if clearance else np.zeros_like(free)
     rate = np.where(free, mult * np.where(near, _CLEARANCE_FACTOR, 1.0) * per_m, np.inf)
 
-    # Dijkstra from a virtual source joined to the free cells near the goal, each at the
-    # cost of its way to the tolerance disc.
+    cost, pred = _solve(free, rate, cell, goal_xy, goal_tolerance)
+    return CostToGo(
+        cell=cell,
+        cost=cost,
+        rate=rate,
+        blocked=~free,
+        hold_ratio=hold,
+        multiplier=mult,
+        build_s=time.perf_counter() - t0,
+        placements=len(configs),
+        predecessor=pred,
+        base_rate=np.where(free, per_m, np.inf),
+        goal_xy=(float(goal_xy[0]), float(goal_xy[1])),
+        goal_tolerance=float(goal_tolerance),
+    )
+
+
+def _solve(free: np.ndarray, rate: np.ndarray, cell: float, goal_xy, goal_tolerance: float):
+    """Dijkstra from a virtual source joined to the free cells near the goal, each at the
+    cost of its way to the tolerance disc: (cost-to-go (ny, nx) [s], predecessor (ny, nx):
+    the next cell towards the goal, -1 where none, ``cost.size`` at a goal cell)."""
+    ny, nx = free.shape
     n = nx * ny
     rows, cols, w = _edges(free, rate, cell)
     gx, gy = goal_xy
@@ -336,18 +385,7 @@ def build_cost_to_go(
     cost = dist[:n].reshape(ny, nx)
     # From the source, predecessors point back towards it: from a cell, towards the goal.
     pred = pred[:n].reshape(ny, nx)
-    return CostToGo(
-        cell=cell,
-        cost=cost,
-        rate=rate,
-        blocked=~free,
-        hold_ratio=hold,
-        multiplier=mult,
-        build_s=time.perf_counter() - t0,
-        placements=len(configs),
-        predecessor=np.where(pred < 0, -1, pred),
-        base_rate=np.where(free, per_m, np.inf),
-    )
+    return cost, np.where(pred < 0, -1, pred)
 
 
 def _next_to(blocked: np.ndarray) -> np.ndarray:

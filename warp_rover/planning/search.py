@@ -47,13 +47,15 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..kernels.types import Outcome
 from ..params import PlannerParams, cruise_speed
 from ..sim.types import RolloutResult
 from ..vehicle.state import VehicleState
 from .checks import geometric_check, goal_connected, roughness
 from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, priority
-from .guide import Guide
+from .guide import Guide, gentle_radius
 from .open_list import CANDIDATE, NODE, OpenEntry, OpenList
 from .rollout import edge_spec, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
@@ -73,6 +75,13 @@ _G_EPS = 1e-9
 _REVERSE_AFTER_FAILURES = 3
 # At most one progress line per this many seconds [s].
 _PROGRESS_EVERY_S = 1.0
+# A failed guided successor or shot raises the 2-D cost of the cells within this radius
+# [m] of where it failed (and of the nominal path's nearest point) by this factor.
+_REFINE_RADIUS = 1.5
+_REFINE_FACTOR = 3.0
+# Lazy: after each failed guided successor or shot, the whole route from the start is
+# tried again (refined grid, gentler way into the goal), at most this many times.
+_WHOLE_RETRIES = 4
 
 
 @dataclass
@@ -92,6 +101,8 @@ class _Search:
     reverse_queued: set[int] = field(default_factory=set)
     shot_chances: int = 0  # expansions (lazy) from within the shot range so far
     shots_failed: int = 0  # analytic shots the physics rejected so far
+    goal_failed: int = 0  # ways into the goal (shots, guided to the goal) it rejected
+    whole_tried: list[float] = field(default_factory=list)  # lengths of whole-route tries
     min_h: float = math.inf  # the smallest h of any node so far [s]
     last_log: float = 0.0
 
@@ -317,7 +328,11 @@ class Planner:
             # when the physics agrees with the 2-D route, the plan is that one rollout,
             # and it is its own validation (``_finish``).
             whole = math.inf if n.parent is None else None
-            g = self.guide.guided(n, max_length=whole) if dirn > 0 else None
+            g = None
+            if dirn > 0:
+                g = self.guide.guided(n, max_length=whole, goal_radius=self._goal_radius(s))
+                if g is not None and n.parent is None:
+                    s.whole_tried.append(sum(seg.length for seg in g.segments))
             if g is not None:
                 succ.append(g)
             for c in succ:
@@ -351,7 +366,12 @@ class Planner:
                 return None
         elif s.stats.batches % every:
             return None
-        return self.guide.shot(n)
+        return self.guide.shot(n, radius=self._goal_radius(s))
+
+    def _goal_radius(self, s: _Search) -> float:
+        """The turning radius [m] of the ways into the goal, wider after each of them
+        the physics rejected (``guide.gentle_radius``)."""
+        return gentle_radius(self.p.min_turn_radius, s.goal_failed)
 
     def _filter(self, s: _Search, cands: list[Candidate]) -> list[Candidate]:
         """The candidates that pass the geometric check; the others are recorded as
@@ -409,6 +429,8 @@ class Planner:
                     s.shots_failed += 1
                 # Remember where the physics failed, to steer the search away.
                 s.failures.add(res.end_state.pose)
+                if c.is_guided or c.is_shot:
+                    self._learn(s, c, res)
                 continue
             if res is None:
                 end_pose = segment_end(c.segments[-1])
@@ -438,6 +460,46 @@ class Planner:
             s.open.push(priority(g, h, node.pose, s.failures, self.p), NODE, nid, 1)
             self._endgame_reverse(s, node)
         return min(at_goal_nodes, key=lambda n: n.g) if at_goal_nodes else None
+
+    def _learn(self, s: _Search, c: Candidate, res: RolloutResult) -> None:
+        """A guided successor or shot the physics rejected. Near the goal (within two
+        turning radii plus the tolerance) or on a shot, the ways into the goal turn
+        wider from now on (``_goal_radius``); elsewhere the 2-D cost-to-go is refined
+        around where it failed (``CostToGo.refine``), so that the cheapest route, which
+        the guided successors follow, goes around. Lazy: then the whole route from the
+        start is tried again (``_retry_whole``)."""
+        end = res.end_state.pose
+        d, _ = goal_error(end, self.goal)
+        near_goal = d <= 2.0 * self._goal_radius(s) + self.goal.position_tol
+        c2g = self.guide.cost_to_go
+        if c.is_shot or near_goal:
+            s.goal_failed += 1
+        if not near_goal and c2g is not None:
+            path = sample_segments(c.segments, 0.1)[:, :2]
+            k = int(np.argmin(np.hypot(path[:, 0] - end[0], path[:, 1] - end[1])))
+            c2g.refine([path[k], end[:2]], _REFINE_RADIUS, _REFINE_FACTOR)
+        if self.p.evaluation == "lazy":
+            self._retry_whole(s)
+
+    def _retry_whole(self, s: _Search) -> None:
+        """Push the guided successor along the whole (refined) route from the start, with
+        the current way into the goal, unless tried ``_WHOLE_RETRIES`` times or the same
+        route (by length) was tried already: when it runs, the plan is that one rollout,
+        its own validation."""
+        if len(s.whole_tried) >= _WHOLE_RETRIES:
+            return
+        start = s.nodes[0]
+        c = self.guide.guided(start, max_length=math.inf, goal_radius=self._goal_radius(s))
+        if c is None:
+            return
+        length = sum(seg.length for seg in c.segments)
+        if any(abs(length - t) < 0.05 for t in s.whole_tried):
+            return
+        s.whole_tried.append(length)
+        c.g_est = start.g + self.guide.nominal_cost(c)
+        end = segment_end(c.segments[-1])
+        s.cands.append(c)
+        s.open.push(priority(c.g_est, 0.0, end, s.failures, self.p), CANDIDATE, len(s.cands) - 1)
 
     def _queue_reverse(self, s: _Search) -> None:
         """Reverse on demand: a node most of whose forward motions failed is worth a
@@ -485,6 +547,11 @@ class Planner:
             for i in path_nodes[1:]:
                 segments.extend(s.nodes[i].segments)
             cost = goal_node.g
+        c2g = self.guide.cost_to_go if self.guide is not None else None
+        if c2g is not None:
+            s.stats.heuristic["refinements"] = c2g.refinements
+            s.stats.heuristic["refine_s"] = c2g.refine_s
+        s.stats.heuristic["whole_route_tries"] = len(s.whole_tried)
         t_val = time.perf_counter()
         validation = None
         validated = False

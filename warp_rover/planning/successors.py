@@ -171,6 +171,7 @@ def guided_options(
     min_turn_radius: float,
     *,
     heading_slack: float = 0.0,
+    goal_radius: float | None = None,
 ) -> tuple[str, list[list[Segment]]]:
     """The ways to follow the 2-D cost-to-go's cheapest grid route from ``node`` for up to
     ``max_length`` [m] (to the ``goal`` pose when it is nearer), as forward Dubins
@@ -181,7 +182,9 @@ def guided_options(
     way in may instead end on a straight from an approach pose 2 r_min before the goal on
     its heading (the route knows nothing of headings, and a goal approached from the side
     would otherwise need a loop at the very end). Returns (the primitive name, the
-    options); no option when the node's cell has no route."""
+    options); no option when the node's cell has no route. ``goal_radius`` [m] (default
+    ``min_turn_radius``): the turning radius of an option that ends at the goal, and its
+    approach pose 2 ``goal_radius`` before it."""
     route = cost_to_go.route(node.pose[0], node.pose[1])
     if route is None:
         return GUIDED, []
@@ -202,9 +205,10 @@ def guided_options(
         return name, [
             _through_waypoints(node.pose, pts, s, max_length, d, None, r) for d in spacings
         ]
+    r = min_turn_radius if goal_radius is None else goal_radius
     goals = _goal_headings(goal, heading_slack)
     options = [_through_waypoints(node.pose, pts, s, total, d, goals, r) for d in spacings]
-    back = 2.0 * min_turn_radius
+    back = 2.0 * r
     if total > 2.0 * back:
         gth = float(goal[2])
         approach = (gx - back * math.cos(gth), gy - back * math.sin(gth), gth)
