@@ -420,6 +420,18 @@ def run_suite(
             if log:
                 log(f"  {doc['name']} draw {draw} rejected: {row['rejected']}")
         rows.append(row)
+        if out is not None and len(rows) < (n if indices is None else len(indices)):
+            # The report so far, marked partial: a long suite stopped early keeps it.
+            write_json(out, _json_safe(_report(rows, n, seed, methods, planner, indices,
+                                               machine, t_all, partial=True)))  # fmt: skip
+    report = _report(rows, n, seed, methods, planner, indices, machine, t_all)
+    if out is not None:
+        write_json(out, _json_safe(report))
+    return report
+
+
+def _report(rows, n, seed, methods, planner, indices, machine, t_all, *, partial=False):
+    """The suite report of the scenes planned so far (``rows``)."""
     planned = [r for r in rows if "methods" in r]
     slippery = [r for r in planned if r.get("slippery")]
     report = {
@@ -438,9 +450,9 @@ def run_suite(
         "skipped": [r["name"] for r in rows if "skipped" in r],
         "wall_s": time.perf_counter() - t_all,
     }
+    if partial:
+        report["partial"] = f"{len(rows)} of the scenes planned so far"
     report["load_end"] = list(os.getloadavg())
-    if out is not None:
-        write_json(out, _json_safe(report))
     return report
 
 
