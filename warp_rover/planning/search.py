@@ -23,7 +23,12 @@ Reverse successors are generated on demand: for a node at least three of whose f
 forward motions failed (a manoeuvre is needed), and for a node near the goal that faces
 away from the goal's heading (``_endgame_reverse``), as a later open entry with the
 reverse penalty. A rollout that fails also raises the priority of nodes near where it failed
-(``cost.FailureGrid``), so the search leaves an area the physics keeps rejecting.
+(``cost.FailureGrid``), so the search leaves an area the physics keeps rejecting. A failed
+guided successor or shot teaches more (``_learn``): away from the goal it refines the 2-D
+cost-to-go around where it failed (``heuristics.CostToGo.refine``), so that the route the
+guided successors follow goes around; near the goal it widens the turning radius of the
+ways into the goal (``guide.gentle_radius``); and, lazy, the whole route from the start
+is tried again with both (``_retry_whole``).
 
 Search order and heuristic: weighted A* on h = max(2-D cost-to-go, Dubins or Reeds–Shepp
 distance) (``heuristics``; ``heuristic = "euclidean"``: the straight line over the top
