@@ -29,47 +29,95 @@ def flat_world():
     return World(plane_scene(size=(16.0, 10.0), start=(2.0, 5.0, 0.0), goal=(13.0, 5.0, 0.0)))
 
 
-def test_open_ground_cost_near_straight_line(flat_world):
+@pytest.fixture(scope="module")
+def flat_plan(flat_world):
+    return _plan(flat_world)
+
+
+def test_open_ground_cost_near_straight_line(flat_world, flat_plan):
     """On flat open ground the plan's cost is within 1.15x the straight-line travel time
     (distance / cruise speed), and the plan is validated by re-simulation."""
-    r = _plan(flat_world)
+    r = flat_plan
     assert r.status == "found" and r.validated
     straight = 11.0 / flat_world.scene.planner.cruise_speed
     assert r.cost <= 1.15 * straight, (r.cost, straight)
     assert r.goal_error[0] <= flat_world.scene.goal_tolerance[0]
 
 
+def test_one_edge_plan_is_its_own_validation(flat_world, flat_plan):
+    """On open ground the plan is one edge from the start (the guided route), so its
+    rollout serves as the validation; re-simulating the plan from the start in a run of
+    its own gives the same outcome and the same trajectory, bit for bit."""
+    r = flat_plan
+    assert len(r.path_nodes) == 2 and r.stats.validation_reused
+    again = Planner(flat_world, quiet=True).validate(r.start_state, r.segments)
+    assert again.outcome == r.validation.outcome == "ok"
+    assert np.array_equal(again.trajectory.body_pose, r.validation.trajectory.body_pose)
+    assert np.array_equal(again.end_state.body_x, r.validation.end_state.body_x)
+
+
+def test_arcs_past_a_half_circle_are_cut_and_tracked(flat_world):
+    """An analytic path whose arc turns 198° (5.2 m at r = 1.5 m) is cut into arcs of at
+    most 90° (the TRACK controller fails an arc past a half circle at its first step);
+    the controller tracks the cut arc to its end ("ok", within the 0.3 m sub-goal
+    tolerance of the end pose)."""
+    from warp_rover.planning.dubins import NominalPath, PathSegment
+    from warp_rover.planning.segments import MAX_SEGMENT_TURN, path_segments, segment_end
+
+    st = flat_world.settled_state((5.0, 5.0, 0.0))
+    path = NominalPath(tuple(st.pose), (PathSegment("R", 5.2, -1.0 / 1.5, 1),), "R")
+    segs = path_segments(st.pose, path)
+    assert len(segs) == 3 and all(abs(s.kappa) * s.length <= MAX_SEGMENT_TURN for s in segs)
+    planner = Planner(flat_world, quiet=True)
+    cut = planner.validate(st, segs)
+    end = segment_end(segs[-1])
+    x, y = cut.end_state.pose[:2]
+    assert cut.outcome == "ok" and math.hypot(x - end[0], y - end[1]) <= 0.3
+
+
 OBSTACLE = {"shape": "rectangle", "center": [6.5, 4.0], "size": [1.2, 3.0]}
 
 
-def _obstacle_scene(k: int):
+# An uninformed search (straight-line heuristic, primitives only), where batching many
+# nodes pays; the defaults reach this goal in a handful of batches whatever K is.
+UNINFORMED = {
+    "heuristic": "euclidean",
+    "guided_length": 0.0,
+    "heuristic_weight": 2.0,
+    "primitive_length": 2.0,
+    "cruise_speed": 1.0,
+}
+
+
+def _obstacle_scene(evaluation: str = "lazy", k: int = 4, **planner):
     return plane_scene(
         size=(13.0, 8.0),
         start=(2.0, 4.0, 0.0),
         goal=(11.5, 4.0, 0.0),
         keep_out=[OBSTACLE],
-        planner={
-            "batch_nodes": k,
-            "heuristic_weight": 2.0,
-            "primitive_length": 2.0,
-            "cruise_speed": 1.0,
-        },
+        planner={"evaluation": evaluation, "batch_nodes": k, **planner},
     )
 
 
 @pytest.fixture(scope="module")
 def obstacle_plans():
-    """The same keep-out scene planned with K = 1 and K = 8 nodes per batch."""
-    return {k: _plan(World(_obstacle_scene(k))) for k in (1, 8)}
+    """The same keep-out scene planned with the defaults, lazily and eagerly, and by an
+    uninformed eager search with K = 1 and K = 8 nodes per batch, with the physics off
+    (the batches are counted the same, without their rollouts)."""
+    plans = {
+        k: _plan(World(_obstacle_scene("eager", k, **UNINFORMED)), physics=False) for k in (1, 8)
+    }
+    plans["lazy"] = _plan(World(_obstacle_scene()))
+    plans["eager"] = _plan(World(_obstacle_scene("eager")))
+    return plans
 
 
 def test_keep_out_zone_is_avoided(obstacle_plans):
     """A keep-out zone between start and goal is avoided: no sample of the re-simulated
     trajectory, chassis centre or corner wheel, lies inside it."""
-    zone = _obstacle_scene(8).keep_out
+    zone = _obstacle_scene().keep_out
     assert len(zone) == 1
-    assert sorted(obstacle_plans) == [1, 8]
-    for r in obstacle_plans.values():
+    for r in (obstacle_plans["lazy"], obstacle_plans["eager"]):
         assert r.status == "found" and r.validated
         pose = r.validation.trajectory.body_pose
         assert len(pose) > 0
@@ -127,13 +175,27 @@ def test_same_scene_same_plan(tmp_path):
 
 
 def test_batched_expansion_k1_and_k8(obstacle_plans):
-    """K = 1 and K = 8 both find plans around the obstacle, and K = 8 needs fewer physics
-    batches than K = 1."""
-    assert sorted(obstacle_plans) == [1, 8]
-    for r in obstacle_plans.values():
-        assert r.status == "found"
+    """Uninformed eager expansion with K = 1 and K = 8 both find plans around the
+    obstacle, and K = 8 needs fewer batches than K = 1."""
+    for k in (1, 8):
+        assert obstacle_plans[k].status == "found"
+        assert obstacle_plans[k].stats.evaluation == "eager"
     b1, b8 = obstacle_plans[1].stats.batches, obstacle_plans[8].stats.batches
     assert b8 < b1, (b1, b8)
+
+
+def test_lazy_and_eager_plans_cost_about_the_same(obstacle_plans):
+    """With the default heuristic, lazy evaluation (simulate an edge only when it reaches
+    the front) and eager expansion (simulate every successor of K = 4 nodes) find plans
+    around the obstacle whose costs differ by at most 15%, and the lazy search simulates
+    fewer edges."""
+    lazy, eager = obstacle_plans["lazy"], obstacle_plans["eager"]
+    assert lazy.stats.evaluation == "lazy" and lazy.status == "found"
+    assert abs(lazy.cost - eager.cost) <= 0.15 * min(lazy.cost, eager.cost), (
+        lazy.cost,
+        eager.cost,
+    )
+    assert lazy.stats.rollouts < eager.stats.rollouts, (lazy.stats.rollouts, eager.stats.rollouts)
 
 
 def _slippery_scene():
@@ -155,22 +217,11 @@ def _slippery_scene():
         "friction": [{"shape": "circle", "center": [13.0, 8.0], "radius": 3.0, "mu": 0.05}],
         "start": {"pose": [3.0, 8.0, 0.0]},
         "goal": {"pose": [23.0, 8.0, 0.0], "tolerance": [0.6, 25.0]},
-        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
     }
     return parse_scene(d, "<slippery-small>", Path("."))
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason=(
-        "issue 11's physics (exact Coulomb friction on the envelope contact): the "
-        "physics-on plan skirts the ice with one side's wheels on it, and its continuous "
-        "re-simulation slips (max deviation 0.300 m > d_max 0.3 m, 121 of 634 chassis "
-        "samples over mu < 0.2), so it is not validated. The planner is re-tuned on the "
-        "new physics in issue 12 (branch planner)."
-    ),
-)
 def test_physics_in_the_loop_avoids_slippery_patch():
     """The paper's Figure 8 in small: an ice patch (μ = 0.05) on a 6° side slope lies on
     the direct route. With physics on the plan is found and validated and no trajectory
@@ -204,7 +255,6 @@ def test_hill_too_steep_is_skirted():
         },
         "start": {"pose": [2.5, 8.0, 0.0]},
         "goal": {"pose": [21.5, 8.0, 0.0], "tolerance": [0.6, 25.0]},
-        "planner": {"heuristic_weight": 2.0, "primitive_length": 2.0, "cruise_speed": 1.0},
     }
     w = World(parse_scene(d, "<hill>", Path(".")))
     r = _plan(w)

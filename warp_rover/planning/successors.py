@@ -1,5 +1,5 @@
-"""Successors of a node: the motion primitives, the analytic (Dubins) shot at the goal, and
-the lattice cell a pose falls in.
+"""Successors of a node: the motion primitives, the analytic shot at the goal (Dubins, or
+Reeds–Shepp when reverse is allowed), and the lattice cell a pose falls in.
 
 The primitives are circular arcs and straights of curvature {-κmax, -κmax/2, 0, κmax/2,
 κmax} (κmax = 1 / ``min_turn_radius``) over ``primitive_length``, forwards or in reverse,
@@ -10,16 +10,44 @@ started from the node's pose. The lattice only decides which nodes count as the 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..params import PlannerParams
-from .dubins import dubins_shortest
-from .segments import Segment, path_segments
+from .dubins import NominalPath, dubins_shortest
+from .reeds_shepp import reeds_shepp_candidates
+from .segments import Segment, path_segments, sample_segments
 from .types import Candidate, Node
 
-__all__ = ["SHOT", "analytic_shot", "dubins_segments", "lattice_key", "primitives"]
+if TYPE_CHECKING:
+    from .heuristics import CostToGo
+
+__all__ = [
+    "GUIDED",
+    "SHOT",
+    "SHOT_GUIDED",
+    "SHOT_RS",
+    "analytic_shot",
+    "analytic_shots",
+    "dubins_segments",
+    "guided",
+    "guided_options",
+    "lattice_key",
+    "primitives",
+]
 
 SHOT = "shot:dubins"
-"""The primitive name of an analytic shot in plan.json."""
+"""The primitive name of a Dubins (forward-only) analytic shot in plan.json."""
+SHOT_RS = "shot:reeds-shepp"
+"""The primitive name of a Reeds–Shepp analytic shot (with a reverse piece) in plan.json."""
+SHOT_GUIDED = "shot:guided"
+"""The primitive name of a guided successor that runs all the way to the goal."""
+GUIDED = "guided"
+"""The primitive name (prefix) of a guided successor that stops short of the goal."""
+
+# Waypoints of a guided successor are about this far apart along the grid route [m].
+_GUIDE_SPACING = 3.0
 
 # Curvatures of the primitives as fractions of κmax, in the order they are tried (the
 # order of the candidates in a batch, and so of the edges in plan.json).
@@ -63,8 +91,185 @@ def dubins_segments(
     return path_segments(start, path)
 
 
-def analytic_shot(node: Node, goal, min_turn_radius: float) -> Candidate | None:
-    """The Dubins shot from ``node`` to the ``goal`` pose, as in Hybrid A*; None when the
-    node already is at the goal pose (the path has no length)."""
-    segs = dubins_segments(node.pose, goal, min_turn_radius)
-    return Candidate(node, segs, SHOT, False) if segs else None
+def _weighted_length(path: NominalPath, reverse_penalty: float) -> float:
+    """Length [m] with each reverse metre counted 1 + ``reverse_penalty`` times, the
+    proportion of ``cost.edge_cost``."""
+    return sum(p.length * (1.0 + reverse_penalty * (p.direction < 0)) for p in path.segments)
+
+
+def _goal_headings(goal, heading_slack: float) -> list[tuple[float, float, float]]:
+    """The goal pose and the same position at ± ``heading_slack`` [rad]: the shots aim
+    anywhere in the goal's heading tolerance, not only at its centre."""
+    gx, gy, gth = (float(v) for v in goal[:3])
+    out = [(gx, gy, gth)]
+    if heading_slack > 0:
+        out += [(gx, gy, gth - heading_slack), (gx, gy, gth + heading_slack)]
+    return out
+
+
+def analytic_shots(
+    node: Node,
+    goal,
+    min_turn_radius: float,
+    *,
+    reverse: bool = False,
+    reverse_penalty: float = 0.0,
+    heading_slack: float = 0.0,
+) -> list[Candidate]:
+    """The analytic shots from ``node`` to the ``goal`` position at the goal heading or
+    ± ``heading_slack`` [rad], cheapest first: the shortest Dubins path to each, and,
+    when ``reverse`` is allowed, every Reeds–Shepp path with a reverse piece, with
+    reverse metres weighted by 1 + ``reverse_penalty`` (the proportion of the edge cost);
+    on a tie the Dubins path and the exact heading come first. Empty when the node
+    already is at the goal pose."""
+    start = tuple(node.pose)
+    ranked: list[tuple[float, int, NominalPath, str]] = []
+    for g in _goal_headings(goal, heading_slack):
+        path = dubins_shortest(start, g, min_turn_radius)
+        ranked.append((_weighted_length(path, reverse_penalty), len(ranked), path, SHOT))
+        if not reverse:
+            continue
+        for path in reeds_shepp_candidates(start, g, min_turn_radius):
+            if any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
+                c = _weighted_length(path, reverse_penalty)
+                ranked.append((c, len(ranked), path, SHOT_RS))
+    ranked.sort(key=lambda r: (round(r[0], 9), r[1]))
+    out = []
+    for _, _, path, name in ranked:
+        segs = path_segments(node.pose, path)
+        if segs:
+            out.append(Candidate(node, segs, name, False))
+    return out
+
+
+def analytic_shot(
+    node: Node,
+    goal,
+    min_turn_radius: float,
+    *,
+    reverse: bool = False,
+    reverse_penalty: float = 0.0,
+    heading_slack: float = 0.0,
+) -> Candidate | None:
+    """The cheapest of ``analytic_shots``, as in Hybrid A*; None when there is none."""
+    shots = analytic_shots(
+        node,
+        goal,
+        min_turn_radius,
+        reverse=reverse,
+        reverse_penalty=reverse_penalty,
+        heading_slack=heading_slack,
+    )
+    return shots[0] if shots else None
+
+
+def guided_options(
+    node: Node,
+    cost_to_go: CostToGo,
+    goal,
+    max_length: float,
+    min_turn_radius: float,
+    *,
+    heading_slack: float = 0.0,
+    goal_radius: float | None = None,
+) -> tuple[str, list[list[Segment]]]:
+    """The ways to follow the 2-D cost-to-go's cheapest grid route from ``node`` for up to
+    ``max_length`` [m] (to the ``goal`` pose when it is nearer), as forward Dubins
+    arc-straight-arc pieces through waypoints along the route, each headed along it:
+    waypoints _GUIDE_SPACING apart, half that (closer to a route that hugs an obstacle),
+    or twice that (room to turn towards the route first). At the goal the heading is the
+    goal's or ± ``heading_slack`` [rad], whichever makes the last piece shortest, and the
+    way in may instead end on a straight from an approach pose 2 r_min before the goal on
+    its heading (the route knows nothing of headings, and a goal approached from the side
+    would otherwise need a loop at the very end). Returns (the primitive name, the
+    options); no option when the node's cell has no route. ``goal_radius`` [m] (default
+    ``min_turn_radius``): the turning radius of an option that ends at the goal, and its
+    approach pose 2 ``goal_radius`` before it."""
+    route = cost_to_go.route(node.pose[0], node.pose[1])
+    if route is None:
+        return GUIDED, []
+    gx, gy = float(goal[0]), float(goal[1])
+    # The route from the node's own position: drop the cell centre it starts in and end
+    # at the goal position itself.
+    pts = np.vstack([np.asarray(node.pose[:2])[None, :], route[1:], [[gx, gy]]])
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    pts = pts[np.concatenate([[True], step > 1e-9])]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    total = float(s[-1])
+    if total < 1e-6:
+        return GUIDED, []
+    spacings = (_GUIDE_SPACING, 0.5 * _GUIDE_SPACING, 2.0 * _GUIDE_SPACING)
+    r = min_turn_radius
+    if total > max_length:
+        name = f"{GUIDED} L={max_length:.1f}"
+        return name, [
+            _through_waypoints(node.pose, pts, s, max_length, d, None, r) for d in spacings
+        ]
+    r = min_turn_radius if goal_radius is None else goal_radius
+    goals = _goal_headings(goal, heading_slack)
+    options = [_through_waypoints(node.pose, pts, s, total, d, goals, r) for d in spacings]
+    back = 2.0 * r
+    if total > 2.0 * back:
+        gth = float(goal[2])
+        approach = (gx - back * math.cos(gth), gy - back * math.sin(gth), gth)
+        for d in spacings:
+            lead = _through_waypoints(node.pose, pts, s, total - back, d, [approach], r)
+            options.append([*lead, Segment(approach, 0.0, back, 1)])
+    return SHOT_GUIDED, options
+
+
+def guided(
+    node: Node,
+    cost_to_go: CostToGo,
+    goal,
+    max_length: float,
+    min_turn_radius: float,
+    *,
+    heading_slack: float = 0.0,
+) -> Candidate | None:
+    """The guided successor: of ``guided_options``, the shortest that crosses no blocked
+    cell of the grid (or the shortest); None when there is none. The search's
+    primitives advance ``primitive_length`` per rollout; this one advances several times
+    as far along the way the heuristic already knows, so an open route costs few
+    batches, and the primitives remain for where the physics disagrees."""
+    name, options = guided_options(
+        node, cost_to_go, goal, max_length, min_turn_radius, heading_slack=heading_slack
+    )
+    options = [o for o in options if o]
+    clear = [o for o in options if math.isfinite(cost_to_go.along(sample_segments(o, 0.25)))]
+    options = clear or options
+    if not options:
+        return None
+    return Candidate(node, min(options, key=_length), name, False)
+
+
+def _length(segs: list[Segment]) -> float:
+    return sum(seg.length for seg in segs)
+
+
+def _through_waypoints(start, pts, s, end_s, spacing, goals, min_turn_radius) -> list[Segment]:
+    """Forward CSC Dubins pieces from pose ``start`` through waypoints every about
+    ``spacing`` [m] of the polyline ``pts`` (K, 2) (arc length ``s``) up to ``end_s``,
+    each headed along the polyline there (over ±``spacing``/2); the last waypoint is the
+    one of the ``goals`` poses (when given) that the shortest last piece reaches."""
+    total = float(s[-1])
+    n_wp = max(1, int(math.ceil(end_s / spacing)))
+
+    def at(v):
+        v = min(max(v, 0.0), total)
+        return np.interp(v, s, pts[:, 0]), np.interp(v, s, pts[:, 1])
+
+    segs: list[Segment] = []
+    cur = tuple(start)
+    for k in range(1, n_wp + 1):
+        sk = end_s * k / n_wp
+        if goals is not None and k == n_wp:
+            last = [dubins_segments(cur, g, min_turn_radius, csc_only=True) for g in goals]
+            segs.extend(min(last, key=lambda p: sum(seg.length for seg in p)))
+            break
+        a, b = at(sk - 0.5 * spacing), at(sk + 0.5 * spacing)
+        x, y = at(sk)
+        wp = (float(x), float(y), math.atan2(b[1] - a[1], b[0] - a[0]))
+        segs.extend(dubins_segments(cur, wp, min_turn_radius, csc_only=True))
+        cur = wp
+    return segs
