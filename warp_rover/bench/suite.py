@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..device import init_warp
 from ..errors import SceneError
 from ..io.atomic import write_json
 from ..scene import parse_scene
@@ -398,6 +399,7 @@ def run_suite(
     from .machine import machine_info
 
     t_all = time.perf_counter()
+    init_warp("cpu")  # quiet on a CPU machine, before machine_info asks Warp
     machine = machine_info()
     rows = []
     for index in range(n) if indices is None else indices:
