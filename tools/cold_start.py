@@ -6,7 +6,8 @@ Warp module (cold), the second finds them all in the cache (warm), and a run on 
 scene shows whether the compiled modules depend on the scene (they must not: the cache is
 keyed by the kernels' source, and scene values reach the kernels as arguments). A
 ``batch`` worker is a process like these and inherits ``WARP_CACHE_PATH`` (or the default
-cache, ``~/.cache/warp``) from the client, so it reuses the same modules.
+cache, ``~/.cache/warp``) from the client, so it reuses the same modules; on a local
+cluster of several workers the client compiles them once before the workers start.
 
 Prints JSON: per run the wall time [s], the exit code and the modules in the cache after
 it. Time it on an idle machine and quote the command with the figures.
