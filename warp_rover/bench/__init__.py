@@ -22,7 +22,6 @@ the physics tests).
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ from pathlib import Path
 # through .planner): a long run then uses one version of the code even if the files
 # change while it runs.
 from ..device import init_warp
-from ..io.atomic import write_json
+from ..io.atomic import json_safe, write_json
 from .machine import machine_info
 from .planner import measure_planner, planner_scenes
 from .report import format_table
@@ -134,16 +133,5 @@ def run_bench(
     wall["total"] = time.perf_counter() - t_all
     report["wall_s"] = wall
     if out is not None:
-        write_json(out, _json_safe(report))
+        write_json(out, json_safe(report))
     return report
-
-
-def _json_safe(o):
-    """``o`` with non-finite floats as None (JSON has no NaN or infinity)."""
-    if isinstance(o, dict):
-        return {k: _json_safe(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_json_safe(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o

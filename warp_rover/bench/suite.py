@@ -47,7 +47,7 @@ import numpy as np
 
 from ..device import init_warp
 from ..errors import SceneError
-from ..io.atomic import write_json
+from ..io.atomic import json_safe, write_json
 from ..scene import parse_scene
 
 __all__ = [
@@ -424,11 +424,11 @@ def run_suite(
         rows.append(row)
         if out is not None and len(rows) < (n if indices is None else len(indices)):
             # The report so far, marked partial: a long suite stopped early keeps it.
-            write_json(out, _json_safe(_report(rows, n, seed, methods, planner, indices,
+            write_json(out, json_safe(_report(rows, n, seed, methods, planner, indices,
                                                machine, t_all, partial=True)))  # fmt: skip
     report = _report(rows, n, seed, methods, planner, indices, machine, t_all)
     if out is not None:
-        write_json(out, _json_safe(report))
+        write_json(out, json_safe(report))
     return report
 
 
@@ -456,17 +456,6 @@ def _report(rows, n, seed, methods, planner, indices, machine, t_all, *, partial
         report["partial"] = f"{len(rows)} of the scenes planned so far"
     report["load_end"] = list(os.getloadavg())
     return report
-
-
-def _json_safe(o):
-    """``o`` with non-finite floats as None (JSON has no NaN or infinity)."""
-    if isinstance(o, dict):
-        return {k: _json_safe(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_json_safe(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    return o
 
 
 def _fmt(x, spec=".1f"):

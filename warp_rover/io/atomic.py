@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from contextlib import contextmanager
@@ -10,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_json", "write_npy"]
+__all__ = ["atomic_path", "json_safe", "write_json", "write_npy"]
 
 
 @contextmanager
@@ -48,6 +49,18 @@ def _default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def json_safe(o):
+    """``o`` with non-finite floats as None (JSON has no NaN or infinity), for reports
+    whose figures may be missing; :func:`write_json` refuses them otherwise."""
+    if isinstance(o, dict):
+        return {k: json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_safe(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
 
 
 def write_json(path: str | Path, data: dict, *, indent: int | None = 1) -> Path:
