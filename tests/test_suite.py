@@ -61,9 +61,8 @@ def test_summary_medians_and_p90_of_known_rows():
 @pytest.mark.slow
 def test_one_scene_planned_three_ways(tmp_path):
     """Scene 1 of suite 0 (one of the quick ones) planned by every method with the
-    defaults: a row per method
-    with a status, wall time and validation, the summary counting one scene each, and the
-    JSON report written."""
+    defaults: a row per method with a status, a wall time and success = found and
+    validated, the summary counting one scene each, and the JSON report written."""
     out = tmp_path / "suite.json"
     report = run_suite(2, 0, indices=[1], out=out)
     assert json.loads(out.read_text())["suite"] == report["suite"]
