@@ -118,9 +118,7 @@ class OneWheelOnFlatPatch:
             rest_q=self.static.rest_q.numpy().astype(np.float64),
             nx=NX,
             ny=NY,
-            heightfield=SimpleNamespace(
-                node_normals=lambda: np.tile([0.0, 0.0, 1.0], (NX * NY, 1))
-            ),
+            node_gradients=lambda: np.tile(np.float32([0.0, 0.0, 1.0]), (NX * NY, 1)),
         )
         tables = self.windows.tables(grid)
         self.tables = tables

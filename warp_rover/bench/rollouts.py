@@ -61,7 +61,7 @@ _AGREE_S = 1.0e-3
 
 def bench_scene() -> Scene:
     """A 30 m x 30 m procedural map of gentle hills (0.3 m amplitude), no rocks, at the
-    default spacing (0.1 m) and time step."""
+    default spacing (0.1 m) and time step; edges driven at 0.8 m/s."""
     data = {
         "name": "bench-rollouts",
         "terrain": {
@@ -72,6 +72,10 @@ def bench_scene() -> Scene:
         },
         "start": {"pose": [5.0, 15.0, 0.0]},
         "goal": {"pose": [25.0, 15.0, 0.0]},
+        # The benchmark's workload stays fixed when the planner's defaults move (issue 12
+        # raised the default cruise speed to 1.0 m/s): edges at 0.8 m/s, as the figures
+        # before issue 13 were measured.
+        "planner": {"cruise_speed": 0.8},
     }
     return parse_scene(data, "<bench>", Path("."))
 

@@ -26,7 +26,7 @@ from ..kernels.lanes import vec8
 from ..kernels.types import BODY_COUNT, NEIGHBOR_COUNT, WHEEL_COUNT
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
-from .windows import node_gradients, window_blocks
+from .windows import window_blocks
 
 __all__ = [
     "BatchArrays",
@@ -114,7 +114,7 @@ class StaticArrays:
         hf = terrain.heightfield
         return cls(
             heights=_to_device(hf.heights, float, device),
-            node_g=_to_device(node_gradients(terrain), wp.vec3, device),
+            node_g=_to_device(terrain.node_gradients(), wp.vec3, device),
             rest_q=_to_device(terrain.rest_q, wp.vec3, device),
             particle_mu=_to_device(terrain.mu, float, device),
             body_mass=_to_device(vehicle.body_mass, float, device),

@@ -21,7 +21,6 @@ __all__ = [
     "CorridorWindows",
     "WindowTables",
     "displaced_height",
-    "node_gradients",
     "window_blocks",
     "window_for",
     "window_need",
@@ -30,14 +29,6 @@ __all__ = [
 HALO = 1
 """Cells of rest ground around a corridor's bounding box in its window: every corridor
 particle's 8 neighbours are then in the window."""
-
-
-def node_gradients(terrain: TerrainModel) -> np.ndarray:
-    """(−∂h/∂x, −∂h/∂y, 1) at every node of the map, (ny·nx, 3) float32: turns a
-    particle's displacement into the height change of the displaced surface
-    (``kernels.contact``)."""
-    normals = terrain.heightfield.node_normals().reshape(-1, 3)
-    return (normals / normals[:, 2:3]).astype(np.float32)
 
 
 def displaced_height(q: np.ndarray, rest: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -176,7 +167,7 @@ class CorridorWindows:
         """The window tables of every rollout on ``terrain``'s map."""
         B, NB = self.rollouts, self.blocks
         nx, ny = terrain.nx, terrain.ny
-        node_g = node_gradients(terrain)
+        node_g = terrain.node_gradients()
         rest = np.zeros((B, 3, NB, LANES), np.float32)
         grad = np.zeros((B, 3, NB, LANES), np.float32)
         rest_length = np.full((B, 8, NB, LANES), -1.0, np.float32)

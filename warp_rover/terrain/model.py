@@ -10,7 +10,7 @@ boundary of that union.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -60,6 +60,17 @@ class TerrainModel:
     neighbor_kd: float
     covering_max_error_m: float = float("nan")
     envelope_max_error_m: float = float("nan")
+    _node_g: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    def node_gradients(self) -> np.ndarray:
+        """(−∂h/∂x, −∂h/∂y, 1) at every node of the map, (ny·nx, 3) float32: turns a
+        particle's displacement into the height change of the displaced surface
+        (``kernels.contact``). Computed on the first call (a bicubic over the whole
+        map, tens of milliseconds) and kept: every batch's window tables read it."""
+        if self._node_g is None:
+            normals = self.heightfield.node_normals().reshape(-1, 3)
+            self._node_g = (normals / normals[:, 2:3]).astype(np.float32)
+        return self._node_g
 
     @property
     def nx(self) -> int:
