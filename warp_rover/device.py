@@ -67,15 +67,16 @@ def init_warp(device: str = "cpu") -> None:
 
 SIM_KERNEL_MODULES = ("contact", "terrain", "placement", "bodies", "control")
 """The ``warp_rover.kernels`` modules every plan uses, the slowest to compile first
-(on the 2-core CPU machine, cold: 6.4, 4.6, 4.3, 1.6 and 1.3 s)."""
+(on the 2-core CPU machine, cold: 6.6, 4.5, 4.0, 1.7 and 1.3 s)."""
 
 
 def load_kernels(device: str = "cpu", modules=SIM_KERNEL_MODULES, threads: int | None = None):
     """Compiles (or, warm, loads from Warp's kernel cache) ``modules`` of
     ``warp_rover.kernels`` for ``device``, on up to ``threads`` host threads (default: the
     CPU count, at most 4). Warp runs a module's native compile outside its code-generation
-    lock, so modules compile in parallel: a cold start pays about the longest share, not
-    the sum. Loaded modules return at once, so calling this again costs nothing.
+    lock, so the native compiles overlap while the code generation stays serial: cold, on
+    the 2-core machine, 15.5 s of wall against 18.2 s one module after another. Modules
+    already loaded return at once, so calling this again costs little.
 
     Warp's cache (``WARP_CACHE_PATH``, default ``~/.cache/warp``) is keyed by each module's
     source: later processes, ``batch`` workers among them, load the compiled modules from
