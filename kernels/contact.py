@@ -247,6 +247,29 @@ def _bilinear(heights: wp.array2d[float], spacing: float, x: float, y: float) ->
 
 
 @wp.func
+def _add_contact(
+    res: wp.vec4,
+    arm: wp.vec3,
+    f_sum: wp.vec3,
+    t_sum: wp.vec3,
+    load: float,
+    load_grip: float,
+    load_slide: float,
+):
+    """The wheel's sums with one more contact: ``res`` as ``_contact`` returns it, ``arm``
+    the contact point less the wheel centre [m]. Returns (force [N], torque [N·m], load,
+    load in grip, load in slide [N])."""
+    f = wp.vec3(res[0], res[1], res[2])
+    grip = load_grip
+    slide = load_slide
+    if res[3] > 0.0:
+        grip = load_grip + res[3]
+    else:
+        slide = load_slide - res[3]
+    return f_sum + f, t_sum + wp.cross(arm, f), load + wp.abs(res[3]), grip, slide
+
+
+@wp.func
 def _contact(
     params: ContactParams,
     heights: wp.array2d[float],
@@ -455,14 +478,9 @@ def wheel_contact(
                 params, heights, particle_mu, org, window, b, w, k, xw, vw, ww, p, n,
                 pen, vs, contact_state, contact_delta, particle_f_out,
             )  # fmt: skip
-            f = wp.vec3(res[0], res[1], res[2])
-            f_sum += f
-            t_sum += wp.cross(p - xw, f)
-            load += wp.abs(res[3])
-            if res[3] > 0.0:
-                load_grip += res[3]
-            else:
-                load_slide -= res[3]
+            f_sum, t_sum, load, load_grip, load_slide = _add_contact(
+                res, p - xw, f_sum, t_sum, load, load_grip, load_slide
+            )
         else:
             contact_state[b, w, k] = ContactState.NONE
             contact_delta[b, w, k] = wp.vec3(0.0)
@@ -534,14 +552,9 @@ def wheel_contact(
                                 xw, vw, ww, q2, n2, pen2, vs2, contact_state, contact_delta,
                                 particle_f_out,
                             )  # fmt: skip
-                            f = wp.vec3(res[0], res[1], res[2])
-                            f_sum += f
-                            t_sum += wp.cross(q2 - xw, f)
-                            load += wp.abs(res[3])
-                            if res[3] > 0.0:
-                                load_grip += res[3]
-                            else:
-                                load_slide -= res[3]
+                            f_sum, t_sum, load, load_grip, load_slide = _add_contact(
+                                res, q2 - xw, f_sum, t_sum, load, load_grip, load_slide
+                            )
             if found == 0:
                 contact_state[b, w, slot] = ContactState.NONE
                 contact_delta[b, w, slot] = wp.vec3(0.0)
