@@ -58,7 +58,7 @@ in the tangent plane):
 
 import warp as wp
 
-from .heightfield import _cr_dw, _cr_w
+from .heightfield import _cr_dw, _cr_w, height_normal_at
 from .lanes import vec8
 from .types import FIRST_WHEEL, LANES, ContactState
 
@@ -85,6 +85,10 @@ class ContactParams:
     tangent_kd: float  # GRIP damping of one slice [N·s/m]
     dt: float  # time step [s]
     window: wp.vec2i  # (rows, cells per row) of the batch's particle windows
+    map_size: wp.vec2i  # (nx, ny) nodes of the map's particle grid
+    height_margin: int  # nodes of the height windows around the particle windows
+    map_spacing: float  # sample spacing of the map's height model [m]
+    map_origin: wp.vec2  # (x, y) of the height model's sample (0, 0) [m]
 
 
 @wp.func
@@ -169,6 +173,39 @@ def _cell_add(a_out: wp.array3d[vec8], b: int, cell: int, v: wp.vec3):
 
 
 @wp.func
+def _node_value(
+    values: wp.array3d[float], params: ContactParams, org: wp.vec2i, b: int, i: int, j: int
+) -> float:
+    """Map node (i, j)'s value in rollout b's node window ``values`` (B, rows, cols): the
+    window of ``params.height_margin`` nodes around the particle window at ``org``. The
+    indices are clamped to the map (its edge values repeat past it), then to the window
+    (a point beyond it reads the window's edge)."""
+    ic = wp.clamp(i, 0, params.map_size[0] - 1)
+    jc = wp.clamp(j, 0, params.map_size[1] - 1)
+    li = wp.clamp(ic - org[0] + params.height_margin, 0, values.shape[2] - 1)
+    lj = wp.clamp(jc - org[1] + params.height_margin, 0, values.shape[1] - 1)
+    return values[b, lj, li]
+
+
+@wp.func
+def _in_node_window(
+    values: wp.array3d[float], params: ContactParams, org: wp.vec2i, i0: int, j0: int, k: int
+) -> int:
+    """1 when the nodes i0 - 1 .. i0 + k, j0 - 1 .. j0 + k (clamped to the map) all lie in
+    the rollout's node window ``values`` (``_node_value``), else 0."""
+    nx = params.map_size[0]
+    ny = params.map_size[1]
+    m = params.height_margin
+    lo_i = wp.clamp(i0 - 1, 0, nx - 1) - org[0] + m
+    hi_i = wp.clamp(i0 + k, 0, nx - 1) - org[0] + m
+    lo_j = wp.clamp(j0 - 1, 0, ny - 1) - org[1] + m
+    hi_j = wp.clamp(j0 + k, 0, ny - 1) - org[1] + m
+    if lo_i < 0 or lo_j < 0 or hi_i >= values.shape[2] or hi_j >= values.shape[1]:
+        return 0
+    return 1
+
+
+@wp.func
 def _weights4(t: float):
     """Catmull-Rom and B-spline tap weights and their derivatives at fraction t."""
     return (
@@ -181,11 +218,12 @@ def _weights4(t: float):
 
 @wp.func
 def _surface(
-    heights: wp.array2d[float],
+    map_height: wp.array2d[float],
+    heights: wp.array3d[float],
     particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     org: wp.vec2i,
-    window: wp.vec2i,
+    params: ContactParams,
     b: int,
     spacing: float,
     x: float,
@@ -195,13 +233,22 @@ def _surface(
     """(unit normal, height [m]) of rollout b's contact surface at (x, y) [m], and the
     surface material's velocity there [m/s]. ``full`` 0: the rest surface only (the
     heightfield, no velocity); 1: with the particle displacements; 2: also the velocity.
-    One pass computes the Catmull-Rom and B-spline weights of every tap once."""
-    ny = heights.shape[0]
-    nx = heights.shape[1]
+    One pass computes the Catmull-Rom and B-spline weights of every tap once.
+
+    The rest heights come from the rollout's node window; a point whose taps leave it
+    (far past the corridor: the particles there are at rest) reads the map's height
+    model ``map_height`` instead, so there is ground everywhere."""
+    nx = params.map_size[0]
+    ny = params.map_size[1]
+    window = params.window
     cx = _cell(x, spacing, nx)
     cy = _cell(y, spacing, ny)
     i0 = int(cx[0])
     j0 = int(cy[0])
+    if _in_node_window(heights, params, org, i0, j0, 2) == 0:
+        return height_normal_at(map_height, params.map_spacing, params.map_origin, x, y), wp.vec3(
+            0.0
+        )
     wxc, dwxc, wxb, dwxb = _weights4(cx[1])
     wyc, dwyc, wyb, dwyb = _weights4(cy[1])
     h = float(0.0)
@@ -210,10 +257,9 @@ def _surface(
     vs = wp.vec3(0.0)
     for r in range(4):
         jj = j0 + r - 1
-        jc = wp.clamp(jj, 0, ny - 1)
         for q in range(4):
             ii = i0 + q - 1
-            h0 = heights[jc, wp.clamp(ii, 0, nx - 1)]
+            h0 = _node_value(heights, params, org, b, ii, jj)
             h += wyc[r] * wxc[q] * h0
             hx += wyc[r] * dwxc[q] * h0
             hy += dwyc[r] * wxc[q] * h0
@@ -231,18 +277,31 @@ def _surface(
 
 
 @wp.func
-def _bilinear(heights: wp.array2d[float], spacing: float, x: float, y: float) -> float:
-    """Rest height [m] by bilinear interpolation (the cheap test of the rim scan)."""
-    ny = heights.shape[0]
-    nx = heights.shape[1]
-    cx = _cell(x, spacing, nx)
-    cy = _cell(y, spacing, ny)
+def _bilinear(
+    map_height: wp.array2d[float],
+    heights: wp.array3d[float],
+    params: ContactParams,
+    org: wp.vec2i,
+    b: int,
+    x: float,
+    y: float,
+) -> float:
+    """Rest height [m] by bilinear interpolation (the cheap test of the rim scan); the
+    map's height model past the node window (as ``_surface``)."""
+    nx = params.map_size[0]
+    ny = params.map_size[1]
+    cx = _cell(x, params.spacing, nx)
+    cy = _cell(y, params.spacing, ny)
     i0 = int(cx[0])
     j0 = int(cy[0])
+    if _in_node_window(heights, params, org, i0 + 1, j0 + 1, 0) == 0:
+        return height_normal_at(map_height, params.map_spacing, params.map_origin, x, y)[3]
     i1 = wp.min(i0 + 1, nx - 1)
     j1 = wp.min(j0 + 1, ny - 1)
-    a = heights[j0, i0] * (1.0 - cx[1]) + heights[j0, i1] * cx[1]
-    c = heights[j1, i0] * (1.0 - cx[1]) + heights[j1, i1] * cx[1]
+    a = _node_value(heights, params, org, b, i0, j0) * (1.0 - cx[1])
+    a += _node_value(heights, params, org, b, i1, j0) * cx[1]
+    c = _node_value(heights, params, org, b, i0, j1) * (1.0 - cx[1])
+    c += _node_value(heights, params, org, b, i1, j1) * cx[1]
     return a * (1.0 - cy[1]) + c * cy[1]
 
 
@@ -272,10 +331,8 @@ def _add_contact(
 @wp.func
 def _contact(
     params: ContactParams,
-    heights: wp.array2d[float],
-    particle_mu: wp.array[float],
+    node_mu: wp.array3d[float],
     org: wp.vec2i,
-    window: wp.vec2i,
     b: int,
     w: int,
     k: int,
@@ -296,16 +353,17 @@ def _contact(
     penetration pen > 0 [m], surface material velocity vs), automaton slot k: normal
     force, friction, the reaction on the corridor nodes. Returns (force on the wheel [N],
     F_n [N]), F_n negative when the contact slides."""
-    ny = heights.shape[0]
-    nx = heights.shape[1]
+    nx = params.map_size[0]
+    ny = params.map_size[1]
+    window = params.window
     vrel = vw + wp.cross(ww, p - xw) - vs
     vn = wp.dot(vrel, n)
     fn = wp.max(params.contact_ke * pen - params.contact_kd * vn, 0.0)
     vt = vrel - vn * n
     inv_s = 1.0 / params.spacing
-    mi = wp.clamp(int(wp.round(p[0] * inv_s)), 0, nx - 1)
-    mj = wp.clamp(int(wp.round(p[1] * inv_s)), 0, ny - 1)
-    mu = particle_mu[mj * nx + mi]
+    mu = _node_value(
+        node_mu, params, org, b, int(wp.round(p[0] * inv_s)), int(wp.round(p[1] * inv_s))
+    )
     state = contact_state[b, w, k]
     delta = contact_delta[b, w, k]
     if state == ContactState.NONE:
@@ -362,9 +420,10 @@ def _rim(c: wp.vec3, up: wp.vec3, fwd: wp.vec3, radius: float, phi: float) -> wp
 def wheel_contact(
     # Model:
     params: ContactParams,
-    heights: wp.array2d[float],
-    particle_mu: wp.array[float],
-    # Batch:
+    map_height: wp.array2d[float],
+    # Batch (the node windows, and where each rollout's particle window lies):
+    node_height: wp.array3d[float],
+    node_mu: wp.array3d[float],
     rollout_active: wp.array[wp.int32],
     window_origin: wp.array[wp.vec2i],
     # State in:
@@ -387,17 +446,19 @@ def wheel_contact(
     """Contact forces on wheel w of rollout b [N, N·m about the wheel centre], its normal
     load [N] and its dominant contact state; the reactions go to the corridor nodes.
 
-    ``heights`` (ny, nx) rest heights [m]; ``particle_dh`` (B, NB) the height change of
-    the displaced surface at each window cell [m] (``kernels.terrain``) and
-    ``particle_qd`` (B, 3, NB) the cells' velocities [m/s]; ``particle_mu`` (ny·nx,) friction
-    coefficients. ``contact_state`` and ``contact_delta`` are (B, WHEEL_COUNT,
+    ``map_height`` the map's height model (``ContactParams.map_spacing``, ``map_origin``),
+    read past the node windows; ``node_height`` (B, rows, cols) the rest heights [m] of
+    the map nodes around each
+    rollout's particle window (``_node_value``) and ``node_mu`` their friction
+    coefficients; ``particle_dh`` (B, NB) the height change of the displaced surface at
+    each window cell [m] (``kernels.terrain``) and ``particle_qd`` (B, 3, NB) the cells'
+    velocities [m/s]. ``contact_state`` and ``contact_delta`` are (B, WHEEL_COUNT,
     SLICE_CONTACTS·slices): slot k is the bottom contact of slice k, slices + k its
     front and 2·slices + k its rear second contact (``kernels.types.SLICE_CONTACTS``).
     """
     b, w = wp.tid()
     if rollout_active[b] == 0:
         return
-    window = params.window
     slices = params.slices
     radius = params.wheel_radius
     spacing = params.spacing
@@ -422,7 +483,7 @@ def wheel_contact(
         xw + ((2.0 * (float(mid_k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width) * axis
     )
     hn_mid, _vz = _surface(
-        heights, particle_dh, particle_qd, org, window, b, spacing,
+        map_height, node_height, particle_dh, particle_qd, org, params, b, spacing,
         c_mid[0] - radius * up[0], c_mid[1] - radius * up[1], 0,
     )  # fmt: skip
     nc = wp.vec3(hn_mid[0], hn_mid[1], hn_mid[2])
@@ -437,7 +498,7 @@ def wheel_contact(
         for a in range(3):
             phi = sg * (0.7 + 0.35 * float(a))  # 40, 60 and 80 degrees
             r = _rim(xw, up_n, fwd, radius, phi)
-            if r[2] < _bilinear(heights, spacing, r[0], r[1]) + 0.03:
+            if r[2] < _bilinear(map_height, node_height, params, org, b, r[0], r[1]) + 0.03:
                 if side == 0:
                     near_front = 1
                 else:
@@ -451,14 +512,14 @@ def wheel_contact(
         hn = hn_mid
         if k != mid_k:
             hn, _vz = _surface(
-                heights, particle_dh, particle_qd, org, window, b,
+                map_height, node_height, particle_dh, particle_qd, org, params, b,
                 spacing, p0[0], p0[1], 0,
             )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
         pen0 = (hn[3] - p0[2]) * n[2]
         p = c - radius * wp.normalize(n - wp.dot(n, axis) * axis)
         hn, vs = _surface(
-            heights, particle_dh, particle_qd, org, window, b, spacing,
+            map_height, node_height, particle_dh, particle_qd, org, params, b, spacing,
             p[0], p[1], 2,
         )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
@@ -468,14 +529,14 @@ def wheel_contact(
             # far off and the fixed point jumps; the lowest point is then the deeper one.
             p = p0
             hn, vs = _surface(
-                heights, particle_dh, particle_qd, org, window, b,
+                map_height, node_height, particle_dh, particle_qd, org, params, b,
                 spacing, p[0], p[1], 2,
             )  # fmt: skip
             n = wp.vec3(hn[0], hn[1], hn[2])
             pen = (hn[3] - p[2]) * n[2]
         if pen > 0.0:
             res = _contact(
-                params, heights, particle_mu, org, window, b, w, k, xw, vw, ww, p, n,
+                params, node_mu, org, b, w, k, xw, vw, ww, p, n,
                 pen, vs, contact_state, contact_delta, particle_f_out,
             )  # fmt: skip
             f_sum, t_sum, load, load_grip, load_slide = _add_contact(
@@ -502,7 +563,7 @@ def wheel_contact(
                     phi = sg * (0.52 + 0.24 * float(a))
                     r = _rim(c, up_n, fwd, radius, phi)
                     hr, _vz = _surface(
-                        heights, particle_dh, particle_qd, org, window,
+                        map_height, node_height, particle_dh, particle_qd, org, params,
                         b, spacing, r[0], r[1], 1,
                     )  # fmt: skip
                     g = r[2] - hr[3]
@@ -514,11 +575,11 @@ def wheel_contact(
                     r0 = _rim(c, up_n, fwd, radius, best_phi - step)
                     r2 = _rim(c, up_n, fwd, radius, best_phi + step)
                     h0, _vz = _surface(
-                        heights, particle_dh, particle_qd, org, window,
+                        map_height, node_height, particle_dh, particle_qd, org, params,
                         b, spacing, r0[0], r0[1], 1,
                     )  # fmt: skip
                     h2, _vz = _surface(
-                        heights, particle_dh, particle_qd, org, window,
+                        map_height, node_height, particle_dh, particle_qd, org, params,
                         b, spacing, r2[0], r2[1], 1,
                     )  # fmt: skip
                     g0 = r0[2] - h0[3]
@@ -535,20 +596,20 @@ def wheel_contact(
                     sep = wp.dot(wp.normalize(q2 - c), wp.normalize(p - c))
                     mid = _rim(c, up_n, fwd, radius, 0.5 * phi2)
                     hm, _vz = _surface(
-                        heights, particle_dh, particle_qd, org, window,
+                        map_height, node_height, particle_dh, particle_qd, org, params,
                         b, spacing, mid[0], mid[1], 1,
                     )  # fmt: skip
                     if pen <= 0.0 or (sep < 0.9 and mid[2] > hm[3]):
                         hn2, vs2 = _surface(
-                            heights, particle_dh, particle_qd, org,
-                            window, b, spacing, q2[0], q2[1], 2,
+                            map_height, node_height, particle_dh, particle_qd, org,
+                            params, b, spacing, q2[0], q2[1], 2,
                         )  # fmt: skip
                         n2 = wp.vec3(hn2[0], hn2[1], hn2[2])
                         pen2 = (hn2[3] - q2[2]) * n2[2]
                         if pen2 > 0.0:
                             found = 1
                             res = _contact(
-                                params, heights, particle_mu, org, window, b, w, slot,
+                                params, node_mu, org, b, w, slot,
                                 xw, vw, ww, q2, n2, pen2, vs2, contact_state, contact_delta,
                                 particle_f_out,
                             )  # fmt: skip
@@ -572,7 +633,8 @@ def wheel_contact(
 @wp.kernel
 def sample_surface(
     params: ContactParams,
-    heights: wp.array2d[float],
+    map_height: wp.array2d[float],
+    node_height: wp.array3d[float],
     window_origin: wp.array[wp.vec2i],
     particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
@@ -585,7 +647,7 @@ def sample_surface(
     the fidelity tool). One thread per point."""
     t = wp.tid()
     hn, _vs = _surface(
-        heights, particle_dh, particle_qd, window_origin[rollout], params.window,
+        map_height, node_height, particle_dh, particle_qd, window_origin[rollout], params,
         rollout, params.spacing, xy[t][0], xy[t][1], 1,
     )  # fmt: skip
     surface_out[t] = hn

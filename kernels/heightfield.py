@@ -67,6 +67,14 @@ def height_normal(heights: wp.array2d[float], spacing: float, x: float, y: float
     return wp.vec4(n[0], n[1], n[2], z)
 
 
+@wp.func
+def height_normal_at(
+    heights: wp.array2d[float], spacing: float, origin: wp.vec2, x: float, y: float
+) -> wp.vec4:
+    """``height_normal`` of a grid whose sample (0, 0) lies at ``origin`` (x, y) [m]."""
+    return height_normal(heights, spacing, x - origin[0], y - origin[1])
+
+
 @wp.kernel
 def sample_heights(
     # Model:

@@ -15,7 +15,7 @@ is inside the map and outside the keep-out zones.
 
 import warp as wp
 
-from .heightfield import height_normal
+from .heightfield import height_normal_at
 from .types import AXLE_COUNT, BODY_COUNT, FIRST_AXLE, FIRST_WHEEL, WHEEL_COUNT
 
 wp.set_module_options({"enable_backward": False})
@@ -31,6 +31,7 @@ FOOTPRINT_V = wp.constant(6)
 def wheel_rest_height(
     heights: wp.array2d[float],
     spacing: float,
+    origin: wp.vec2,
     p: wp.vec2,
     axis: wp.vec3,
     radius: float,
@@ -48,13 +49,13 @@ def wheel_rest_height(
     for k in range(slices):
         off = (2.0 * (float(k) + 0.5) / float(slices) - 1.0) * half_width
         c = wp.vec2(p[0] + off * axis[0], p[1] + off * axis[1])
-        hn = height_normal(heights, spacing, c[0], c[1])
+        hn = height_normal_at(heights, spacing, origin, c[0], c[1])
         n = wp.vec3(hn[0], hn[1], hn[2])
         zc = float(0.0)
         for _it in range(3):
             d = wp.normalize(n - wp.dot(n, axis) * axis)
             q = wp.vec2(c[0] - radius * d[0], c[1] - radius * d[1])
-            hn = height_normal(heights, spacing, q[0], q[1])
+            hn = height_normal_at(heights, spacing, origin, q[0], q[1])
             n = wp.vec3(hn[0], hn[1], hn[2])
             # The disc centre sits radius·d_z above its contact point, the slice centre
             # off·axis_z above the wheel centre.
@@ -92,6 +93,11 @@ class PlacementParams:
     """Settings of ``place_configurations``: the grid, the rover's shape and limits."""
 
     spacing: float  # height grid spacing [m]
+    origin: wp.vec2  # (x, y) of the height grid's sample (0, 0) [m]
+    map_size: wp.vec2  # the map spans [0, map_size[0]] x [0, map_size[1]] [m]
+    node_spacing: float  # particle grid spacing [m] (the keep-out raster's nodes)
+    node_count: wp.vec2i  # (nx, ny) nodes of the particle grid
+    keep_origin: wp.vec2i  # particle node (i, j) of the keep-out raster's (0, 0)
     chassis_size: wp.vec3  # chassis box (length, width, height) [m]
     wheel_radius: float  # [m]
     wheel_half_width: float  # half the wheel width [m]
@@ -131,6 +137,7 @@ def place_configurations(
     rolls relative to the chassis [rad], force-angle stability [deg], ground clearance
     [m], largest wheel gap [m], wheels touching, inside the map, keep-out hit."""
     spacing = params.spacing
+    origin = params.origin
     chassis_size = params.chassis_size
     wheel_radius = params.wheel_radius
     wheel_half_width = params.wheel_half_width
@@ -163,10 +170,10 @@ def place_configurations(
             ra = rot * wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), rel[w / 2])
             axis = wp.quat_rotate(ra, wp.vec3(0.0, 1.0, 0.0))
             zg = wheel_rest_height(
-                heights, spacing, p, axis, wheel_radius, wheel_half_width, params.slices
+                heights, spacing, origin, p, axis, wheel_radius, wheel_half_width, params.slices
             )
             # Static sink under the nominal load (contact and soil compliance).
-            nz = height_normal(heights, spacing, p[0], p[1])[2]
+            nz = height_normal_at(heights, spacing, origin, p[0], p[1])[2]
             zw[w] = zg - params.sink_per_newton * params.wheel_load * nz
         # The axle bodies sit below their wheel centres by the wheel joints' static
         # stretch; the chassis above its axles by the suspension's static extension.
@@ -268,15 +275,16 @@ def place_configurations(
                 -0.5 * chassis_size[2],
             )
             pw = x + wp.quat_rotate(rot, local)
-            clear = wp.min(clear, pw[2] - height_normal(heights, spacing, pw[0], pw[1])[3])
+            ground = height_normal_at(heights, spacing, origin, pw[0], pw[1])[3]
+            clear = wp.min(clear, pw[2] - ground)
     clearance_out[n] = clear
     # Map bounds and keep-out zones over the footprint (chassis and wheels), sampled on a
     # FOOTPRINT_U x FOOTPRINT_V grid no coarser than 0.25 m for the default rover (2.1 m x
     # 1.3 m), so that a keep-out wall thinner than the rover cannot pass between samples.
-    ny = heights.shape[0]
-    nx = heights.shape[1]
-    w_map = float(nx - 1) * spacing
-    h_map = float(ny - 1) * spacing
+    w_map = params.map_size[0]
+    h_map = params.map_size[1]
+    nx = params.node_count[0]
+    ny = params.node_count[1]
     inside = int(1)
     hit = int(0)
     half_l = 0.5 * chassis_size[0]
@@ -289,9 +297,11 @@ def place_configurations(
             inside = 0
         if p[1] > h_map - params.map_margin:
             inside = 0
-        i = wp.clamp(int(wp.round(p[0] / spacing)), 0, nx - 1)
-        j = wp.clamp(int(wp.round(p[1] / spacing)), 0, ny - 1)
-        if keep_out_mask[j, i] != 0:
-            hit = 1
+        # The nearest particle node; the raster covers the zones' nodes only.
+        i = wp.clamp(int(wp.round(p[0] / params.node_spacing)), 0, nx - 1) - params.keep_origin[0]
+        j = wp.clamp(int(wp.round(p[1] / params.node_spacing)), 0, ny - 1) - params.keep_origin[1]
+        if i >= 0 and j >= 0 and j < keep_out_mask.shape[0] and i < keep_out_mask.shape[1]:
+            if keep_out_mask[j, i] != 0:
+                hit = 1
     inside_out[n] = inside
     keep_out_hit_out[n] = hit

@@ -30,7 +30,15 @@ TERRAIN_KEYS = {
     "height_datum_m",
 }
 # Keys terrain.json writes beyond DESIGN.md today; a new one must be added here on purpose.
-EXTRA_TERRAIN_KEYS = {"envelope_max_error_m", "sphere_radius_m", "particle_mass_kg"}
+EXTRA_TERRAIN_KEYS = {
+    "envelope_max_error_m",
+    "sphere_radius_m",
+    "particle_mass_kg",
+    "grid_particle_count",
+    "height_model",
+    "heightfield_spacing_m",
+    "tiles",
+}
 
 SLOPE_DEG, SLOPE_DIRECTION_DEG = 8.0, 30.0
 PLANE = f"""\

@@ -14,7 +14,6 @@ then stretches by v_t·dt per step.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -47,6 +46,7 @@ NX = NY = 40
 SPACING = 0.1
 WINDOW = (16, 16)  # corner node (i, j) of the 8 x 8 corridor nodes around the wheel
 CORRIDOR = 8
+NODE_MARGIN = 20  # nodes of the height window around the particle window (2 m)
 PARTICLE_WINDOW = (CORRIDOR + 2, 16)  # their particle window: the halo, rows of 2 blocks
 WHEEL_XY = np.array([2.03, 2.0])  # 3 cm off the node row: the B-spline weights mix taps
 WHEEL_RADIUS = 0.25
@@ -70,6 +70,10 @@ def _contact_params() -> ContactParams:
     params.grip_length = SIM.grip_length
     params.dt = SIM.dt
     params.window = wp.vec2i(*PARTICLE_WINDOW)
+    params.map_size = wp.vec2i(NX, NY)
+    params.height_margin = NODE_MARGIN
+    params.map_spacing = SPACING
+    params.map_origin = wp.vec2(0.0, 0.0)
     return params
 
 
@@ -78,17 +82,27 @@ def _flat_normals() -> np.ndarray:
     return np.tile([0.0, 0.0, 1.0], (NX * NY, 1))
 
 
+class _FlatGrid:
+    """A flat NY x NX grid at z = 0 with μ everywhere: the node data that
+    ``CorridorWindows.tables`` reads (``TerrainModel.window``)."""
+
+    nx, ny, spacing = NX, NY, SPACING
+
+    def window(self, name, i0, j0, wx, wy):
+        ii = np.clip(np.arange(i0, i0 + wx), 0, NX - 1)
+        jj = np.clip(np.arange(j0, j0 + wy), 0, NY - 1)
+        i, j = np.meshgrid(ii, jj)
+        if name == "rest":
+            return np.stack([i * SPACING, j * SPACING, np.zeros_like(i, float)], -1)
+        if name == "g":
+            return np.broadcast_to(np.float32([0.0, 0.0, 1.0]), (wy, wx, 3))
+        return np.full((wy, wx), MU if name == "mu" else 0.0)
+
+
 def _flat_static() -> StaticArrays:
-    """A flat grid at z = 0: rest heights, surface gradients (0, 0, 1), rest positions,
-    μ everywhere; no bodies or connectors."""
-    i, j = np.meshgrid(np.arange(NX), np.arange(NY))
-    rest = np.stack([i * SPACING, j * SPACING, np.zeros_like(i, float)], -1).reshape(-1, 3)
-    f32 = np.float32
+    """The flat map's heights; no bodies or connectors."""
     return StaticArrays(
-        heights=wp.array(np.zeros((NY, NX), f32), dtype=float, device=DEVICE),
-        node_g=wp.array(np.tile(f32([0, 0, 1]), (NX * NY, 1)), dtype=wp.vec3, device=DEVICE),
-        rest_q=wp.array(rest.astype(f32), dtype=wp.vec3, device=DEVICE),
-        particle_mu=wp.array(np.full(NX * NY, MU, f32), dtype=float, device=DEVICE),
+        map_height=wp.array(np.zeros((NY, NX), np.float32), dtype=float, device=DEVICE),
         body_mass=zeros(BODY_COUNT, float, DEVICE),
         body_inertia=zeros(BODY_COUNT, wp.vec3, DEVICE),
         connector_a=zeros(0, wp.int32, DEVICE),
@@ -107,22 +121,21 @@ class OneWheelOnFlatPatch:
         self.static = _flat_static()
         n = CORRIDOR * CORRIDOR
         a = BatchArrays.allocate(
-            BatchShape(1, n, PARTICLE_WINDOW, 1, 1), DEVICE, contact_slots=SLOTS
+            BatchShape(1, n, PARTICLE_WINDOW, 1, 1),
+            DEVICE,
+            contact_slots=SLOTS,
+            node_margin=NODE_MARGIN,
         )
         self.arrays = a
         a.status.rollout_active.fill_(1)
         lj, li = np.divmod(np.arange(n), CORRIDOR)
         gid = (WINDOW[1] + lj) * NX + WINDOW[0] + li
         self.windows = CorridorWindows([gid], NX, PARTICLE_WINDOW)
-        grid = SimpleNamespace(
-            rest_q=self.static.rest_q.numpy().astype(np.float64),
-            nx=NX,
-            ny=NY,
-            node_gradients=lambda: np.tile(np.float32([0.0, 0.0, 1.0]), (NX * NY, 1)),
-        )
-        tables = self.windows.tables(grid)
+        tables = self.windows.tables(_FlatGrid(), NODE_MARGIN)
         self.tables = tables
         a.contacts.window_origin.assign(tables.window_origin)
+        a.contacts.node_height.assign(tables.node_height)
+        a.contacts.node_mu.assign(tables.node_mu)
         a.particles.particle_count.fill_(n)
         a.particles.particle_q[0].assign(tables.particle_rest)
         body_x = np.full((1, BODY_COUNT, 3), 100.0)  # far above the map: no contact
@@ -348,10 +361,7 @@ def _run_free_bodies(gravity: float, dt: float = FREE_DT) -> BatchArrays:
     """``FREE_SECONDS`` of ``vehicle_step`` at ``dt`` on ten unconnected bodies."""
     empty = np.zeros(0, np.int32)
     static = StaticArrays(
-        heights=zeros((2, 2), float, DEVICE),
-        node_g=zeros(4, wp.vec3, DEVICE),
-        rest_q=zeros(1, wp.vec3, DEVICE),
-        particle_mu=zeros(1, float, DEVICE),
+        map_height=zeros((2, 2), float, DEVICE),
         body_mass=wp.array(np.full(BODY_COUNT, 2.0, np.float32), dtype=float, device=DEVICE),
         body_inertia=wp.array(INERTIA.astype(np.float32), dtype=wp.vec3, device=DEVICE),
         connector_a=wp.array(empty, dtype=wp.int32, device=DEVICE),

@@ -36,11 +36,12 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
     def ground(xy: np.ndarray) -> np.ndarray:
         return t.heightfield.height_at(xy[:, 0], xy[:, 1])[0]
 
+    grid = t.display_grid()
     return write_scene_usd(
         out / ("scene.usda" if usda else "scene.usd"),
-        heights=t.heightfield.heights,
-        spacing=t.spacing,
-        mu=t.mu_grid(),
+        heights=grid.heights,
+        spacing=grid.spacing,
+        mu=grid.mu,
         ground=ground,
         friction_patches=s.friction,
         keep_out=s.keep_out,

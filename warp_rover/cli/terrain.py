@@ -10,27 +10,37 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..scene import Scene
-from ..terrain.model import TerrainModel, build_terrain
+from ..terrain.model import FULL_MAP_LIMIT, DisplayGrid, TerrainModel, build_terrain
 
 __all__ = ["run_terrain", "terrain_summary"]
 
 
-def terrain_summary(scene: Scene, model: TerrainModel) -> dict:
-    """The ``terrain.json`` document of DESIGN.md (plus the envelope error), with the
-    terrain's datum keys."""
+def terrain_summary(scene: Scene, model: TerrainModel, grid: DisplayGrid | None = None) -> dict:
+    """The ``terrain.json`` document of DESIGN.md (plus the envelope error, the tile
+    counters and the height model's own resolution), with the terrain's datum keys.
+    ``grid``: the sampled map the ranges come from (default ``model.display_grid()``)."""
     hf = model.heightfield
+    grid = grid if grid is not None else model.display_grid()
     return {
         "scene": scene.name,
-        "particle_count": model.particle_count,
-        "spacing_m": hf.spacing,
-        "origin": list(hf.origin),
-        "size_m": list(hf.size),
-        "height_range_m": [float(hf.heights.min()), float(hf.heights.max())],
+        "particle_count": model.particles_built,
+        "grid_particle_count": model.particle_count,
+        "spacing_m": model.spacing,
+        "origin": list(hf.map_origin),
+        "size_m": list(model.size),
+        "height_model": {
+            "spacing_m": hf.spacing,
+            "shape": list(hf.heights.shape),
+            "origin": [float(v) for v in hf.origin],
+        },
+        "heightfield_spacing_m": grid.spacing,
+        "tiles": model.tiles.stats(),
+        "height_range_m": [float(grid.heights.min()), float(grid.heights.max())],
         "covering_max_error_m": model.covering_max_error_m,
         "envelope_max_error_m": model.envelope_max_error_m,
         "sphere_radius_m": model.sphere_radius,
         "particle_mass_kg": model.particle_mass,
-        "mu_range": [float(model.mu.min()), float(model.mu.max())],
+        "mu_range": [float(grid.mu.min()), float(grid.mu.max())],
         "connector_count": model.connector_count,
         **hf.datum.as_dict(),
     }
@@ -38,10 +48,16 @@ def terrain_summary(scene: Scene, model: TerrainModel) -> dict:
 
 def run_terrain(scene: Scene, out: Path, *, quiet: bool = False) -> int:
     model = build_terrain(scene)
-    summary = terrain_summary(scene, model)
+    # A map small enough is built whole (every particle); a larger one only where the
+    # covering measure sampled it. heightfield.npy: the particle spacing up to
+    # FULL_MAP_LIMIT nodes, else every stride-th node (terrain.json says the spacing).
+    if model.particle_count <= FULL_MAP_LIMIT:
+        model.node_heights()
+    grid = model.display_grid(max_nodes=FULL_MAP_LIMIT)
+    summary = terrain_summary(scene, model, grid)
     # Build everything first, then write both to temporary files and rename them last,
     # so a failure leaves neither behind.
-    heights = model.heightfield.heights.astype(np.float32)
+    heights = grid.heights.astype(np.float32)
     with (
         atomic_path(out / "heightfield.npy") as tmp_npy,
         atomic_path(out / "terrain.json") as tmp_json,
@@ -51,7 +67,8 @@ def run_terrain(scene: Scene, out: Path, *, quiet: bool = False) -> int:
     if not quiet:
         s = summary
         print(
-            f"{scene.name}: {s['particle_count']} particles at {s['spacing_m']} m over "
+            f"{scene.name}: {s['particle_count']} of {s['grid_particle_count']} particles built "
+            f"at {s['spacing_m']} m over "
             f"{s['size_m'][0]:.1f} x {s['size_m'][1]:.1f} m, heights "
             f"{s['height_range_m'][0]:.2f}..{s['height_range_m'][1]:.2f} m, covering error "
             f"{s['covering_max_error_m'] * 100:.2f} cm, mu {s['mu_range'][0]:.2f}.."

@@ -79,6 +79,7 @@ def write_visuals(
         edges: the explored edges, each with ``path`` (n, 2) [m] and ``outcome``.
     """
     t = world.terrain
+    grid = t.display_grid() if (usd and len(traj) >= 1) or plot else None
     if usd and len(traj) >= 1:
         from ..io.usd import write_usd
 
@@ -91,9 +92,9 @@ def write_visuals(
             explored = [(_lift(world, e.path, 0.08), e.outcome) for e in edges if len(e.path) > 1]
         write_usd(
             out / ("trajectory.usda" if usda else "trajectory.usd"),
-            heights=t.heightfield.heights,
-            spacing=t.spacing,
-            mu=t.mu_grid(),
+            heights=grid.heights,
+            spacing=grid.spacing,
+            mu=grid.mu,
             rate_hz=record_rate_hz(world.scene.simulation),
             body_names=list(BODY_NAMES),
             body_shapes=world.vehicle.body_shapes(),
@@ -111,10 +112,10 @@ def write_visuals(
             s = world.scene
             plot_plan(
                 out / "plan.png",
-                heights=t.heightfield.heights,
-                spacing=t.spacing,
-                mu=t.mu_grid(),
-                keep_out_mask=t.keep_out,
+                heights=grid.heights,
+                spacing=grid.spacing,
+                mu=grid.mu,
+                keep_out_mask=grid.keep_out,
                 edges=[(e.path, e.outcome) for e in (edges or [])],
                 executed_xy=traj.body_pose[:, 0, :2] if len(traj) else None,
                 start=s.start,

@@ -8,7 +8,7 @@ import numpy as np
 
 from .schema import Patch
 
-__all__ = ["friction_map", "keep_out_mask", "patch_contains"]
+__all__ = ["friction_map", "keep_out_mask", "patch_bounds", "patch_contains"]
 
 
 def _in_polygon(points: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -57,3 +57,19 @@ def keep_out_mask(patches, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     for p in patches:
         mask |= patch_contains(p, x, y)
     return mask
+
+
+def patch_bounds(patch: Patch) -> tuple[float, float, float, float]:
+    """Axis-aligned bounding box (x0, y0, x1, y1) [m] of ``patch``."""
+    if patch.shape == "circle":
+        cx, cy = patch.center
+        r = patch.radius
+        return (cx - r, cy - r, cx + r, cy + r)
+    if patch.shape == "rectangle":
+        cx, cy = patch.center
+        a = math.radians(patch.angle_deg)
+        hx = 0.5 * (abs(patch.size[0] * math.cos(a)) + abs(patch.size[1] * math.sin(a)))
+        hy = 0.5 * (abs(patch.size[0] * math.sin(a)) + abs(patch.size[1] * math.cos(a)))
+        return (cx - hx, cy - hy, cx + hx, cy + hy)
+    pts = np.asarray(patch.points, dtype=np.float64).reshape(-1, 2)
+    return (*pts.min(axis=0), *pts.max(axis=0))

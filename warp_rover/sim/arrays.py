@@ -82,25 +82,21 @@ class _Group:
 
 @dataclass(frozen=True)
 class StaticArrays:
-    """Model arrays shared by every batch of a scene.
+    """Model arrays shared by every batch of a scene: the map's height model and the
+    vehicle's (the terrain's node data travel with each batch, in its windows:
+    ``ContactArrays``, ``ParticleArrays``).
 
     Attributes:
-        heights: rest heights of the grid nodes [m], (ny, nx).
-        node_g: (−∂h/∂x, −∂h/∂y, 1) at every node, (ny·nx,) vec3: turns a particle
-            displacement into the height change of the displaced surface
-            (``kernels.contact``).
-        rest_q: rest positions of every terrain particle [m], (ny·nx,) vec3.
-        particle_mu: friction coefficient of every particle [-], (ny·nx,).
+        map_height: the map's height model at its own resolution [m] (a DEM's cells, or
+            the particle nodes of a generated map), (rows, cols): the ground past the
+            node windows.
         body_mass: body masses [kg], (BODY_COUNT,).
         body_inertia: principal inertias about the body axes [kg·m²], (BODY_COUNT,) vec3.
         connector_a, connector_b: body indices of each joint point pair, (C,) int32.
         connector_pa, connector_pb: the pair's points in each body's frame [m], (C,) vec3.
     """
 
-    heights: wp.array
-    node_g: wp.array
-    rest_q: wp.array
-    particle_mu: wp.array
+    map_height: wp.array
     body_mass: wp.array
     body_inertia: wp.array
     connector_a: wp.array
@@ -110,13 +106,10 @@ class StaticArrays:
 
     @classmethod
     def from_models(cls, terrain: TerrainModel, vehicle: VehicleModel, device: str) -> StaticArrays:
-        """The arrays of ``terrain`` and ``vehicle`` on ``device``."""
-        hf = terrain.heightfield
+        """The arrays of ``terrain``'s height model and of ``vehicle`` on ``device`` (the
+        particle nodes' data are built on demand, per batch)."""
         return cls(
-            heights=_to_device(hf.heights, float, device),
-            node_g=_to_device(terrain.node_gradients(), wp.vec3, device),
-            rest_q=_to_device(terrain.rest_q, wp.vec3, device),
-            particle_mu=_to_device(terrain.mu, float, device),
+            map_height=_to_device(terrain.heightfield.heights, float, device),
             body_mass=_to_device(vehicle.body_mass, float, device),
             body_inertia=_to_device(vehicle.body_inertia, wp.vec3, device),
             connector_a=_to_device(vehicle.connector_a, wp.int32, device),
@@ -310,19 +303,30 @@ class ContactArrays(_Group):
         contact_delta: elasto-plastic anchor displacement [m], world frame,
             (B, WHEEL_COUNT, K) vec3.
         window_origin: grid cell (i, j) of the particle window's cell (0, 0), (B,) vec2i.
+        node_height: rest heights [m] of the map nodes of each rollout's node window
+            (``sim.windows``: the particle window and a margin around it), (B, rows,
+            cols).
+        node_mu: friction coefficients of the same nodes, (B, rows, cols).
     """
 
     contact_state: wp.array
     contact_delta: wp.array
     window_origin: wp.array
+    node_height: wp.array
+    node_mu: wp.array
 
     @classmethod
-    def allocate(cls, shape: BatchShape, contact_slots: int, device: str) -> ContactArrays:
+    def allocate(
+        cls, shape: BatchShape, contact_slots: int, device: str, node_window: tuple[int, int]
+    ) -> ContactArrays:
         dims = (shape.capacity, WHEEL_COUNT, contact_slots)
+        nodes = (shape.capacity, int(node_window[0]), int(node_window[1]))
         return cls(
             contact_state=zeros(dims, wp.int32, device),
             contact_delta=zeros(dims, wp.vec3, device),
             window_origin=zeros(shape.capacity, wp.vec2i, device),
+            node_height=zeros(nodes, float, device),
+            node_mu=zeros(nodes, float, device),
         )
 
 
@@ -543,16 +547,24 @@ class BatchArrays:
     frames: FrameArrays
 
     @classmethod
-    def allocate(cls, shape: BatchShape, device: str, *, contact_slots: int) -> BatchArrays:
+    def allocate(
+        cls, shape: BatchShape, device: str, *, contact_slots: int, node_margin: int = 0
+    ) -> BatchArrays:
         """Zero-filled arrays for a batch of ``shape`` on ``device``, with
-        ``contact_slots`` friction anchors per wheel (``SLICE_CONTACTS`` × slices)."""
+        ``contact_slots`` friction anchors per wheel (``SLICE_CONTACTS`` × slices) and
+        node windows ``node_margin`` nodes wider than the particle windows on each side."""
         rollouts = shape.capacity
         return cls(
             shape=shape,
             bodies=BodyArrays.allocate(rollouts, device),
             wheels=WheelArrays.allocate(rollouts, device),
             particles=ParticleArrays.allocate(rollouts, shape.window, device),
-            contacts=ContactArrays.allocate(shape, contact_slots, device),
+            contacts=ContactArrays.allocate(
+                shape,
+                contact_slots,
+                device,
+                (shape.window[0] + 2 * node_margin, shape.window[1] + 2 * node_margin),
+            ),
             program=ProgramArrays.allocate(shape, device),
             controller=ControllerArrays.allocate(rollouts, device),
             status=StatusArrays.allocate(rollouts, device),

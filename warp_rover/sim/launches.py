@@ -139,10 +139,12 @@ def contact_params(
     sim: SimulationParams,
     *,
     window: tuple[int, int],
+    node_margin: int,
 ) -> kernels_contact.ContactParams:
     """Settings of ``wheel_contact`` (and ``sample_surface``) on particle windows of
-    ``window`` (wy, wx) cells: the wheel's contact gains (``SimulationParams``, per wheel)
-    shared equally by its ``contact_slices``."""
+    ``window`` (wy, wx) cells inside node windows ``node_margin`` nodes wider on each
+    side: the wheel's contact gains (``SimulationParams``, per wheel) shared equally by
+    its ``contact_slices``."""
     v = vehicle.params
     slices = int(sim.contact_slices)
     params = kernels_contact.ContactParams()
@@ -157,6 +159,11 @@ def contact_params(
     params.tangent_kd = sim.tangential_damping / slices
     params.dt = sim.dt
     params.window = wp.vec2i(int(window[0]), int(window[1]))
+    params.map_size = wp.vec2i(int(terrain.nx), int(terrain.ny))
+    params.height_margin = int(node_margin)
+    hf = terrain.heightfield
+    params.map_spacing = float(hf.spacing)
+    params.map_origin = wp.vec2(float(hf.origin[0]), float(hf.origin[1]))
     return params
 
 
@@ -331,14 +338,15 @@ def launch_contact(
     """``wheel_contact``, one thread per (rollout, wheel), on particle buffer ``cur``:
     updates the friction anchors, adds the reactions to ``particle_f`` and writes the
     wheels' forces, loads and states. The surface comes from ``static`` (rest heights,
-    gradients, rest positions, friction) and the particle windows."""
+    friction: the node windows) and the particle windows."""
     return wp.launch(
         kernels_contact.wheel_contact,
         dim=(status.rollout_active.shape[0], WHEEL_COUNT),
         inputs=[
             params,
-            static.heights,
-            static.particle_mu,
+            static.map_height,
+            contacts.node_height,
+            contacts.node_mu,
             status.rollout_active,
             contacts.window_origin,
             bodies.body_x,
@@ -541,7 +549,8 @@ def launch_sample_surface(
         dim=xy.shape[0],
         inputs=[
             params,
-            static.heights,
+            static.map_height,
+            contacts.node_height,
             contacts.window_origin,
             particles.particle_dh,
             particles.particle_qd[cur],

@@ -49,6 +49,8 @@ class PackedBatch:
     contact_state: np.ndarray
     contact_delta: np.ndarray
     window_origin: np.ndarray
+    node_height: np.ndarray
+    node_mu: np.ndarray
     # bodies and wheels
     body_x: np.ndarray
     body_quat: np.ndarray
@@ -74,7 +76,11 @@ class PackedBatch:
 
 
 def pack_specs(
-    specs: list[RolloutSpec], terrain: TerrainModel, shape: BatchShape, contact_slots: int
+    specs: list[RolloutSpec],
+    terrain: TerrainModel,
+    shape: BatchShape,
+    contact_slots: int,
+    node_margin: int | None = None,
 ) -> PackedBatch:
     """Host arrays of ``specs`` for a batch of ``shape`` (which must fit them) with
     ``contact_slots`` friction anchors per wheel. A spec's state whose contact arrays do
@@ -83,7 +89,7 @@ def pack_specs(
     corridors = [np.asarray(s.corridor, dtype=np.int64) for s in specs]
     padding = [np.zeros(0, np.int64)] * (rollouts - len(specs))
     windows = CorridorWindows(corridors + padding, terrain.nx, shape.window)
-    tables = windows.tables(terrain)
+    tables = windows.tables(terrain, node_margin)
     soil = _Soil(windows, q=tables.particle_rest.copy(), qd=np.zeros_like(tables.particle_rest))
     slots = (rollouts, WHEEL_COUNT, contact_slots)
     contact_state = np.full(slots, ContactState.NONE, np.int32)
@@ -106,6 +112,8 @@ def pack_specs(
         contact_state=contact_state,
         contact_delta=contact_delta,
         window_origin=tables.window_origin,
+        node_height=tables.node_height,
+        node_mu=tables.node_mu,
         body_x=np.zeros((rollouts, BODY_COUNT, 3), _F32),
         body_quat=np.tile(np.array([0, 0, 0, 1], _F32), (rollouts, BODY_COUNT, 1)),
         body_v=np.zeros((rollouts, BODY_COUNT, 3), _F32),
@@ -212,6 +220,8 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     contacts.contact_state.assign(packed.contact_state)
     contacts.contact_delta.assign(packed.contact_delta)
     contacts.window_origin.assign(packed.window_origin)
+    contacts.node_height.assign(packed.node_height)
+    contacts.node_mu.assign(packed.node_mu)
 
     bodies, wheels = arrays.bodies, arrays.wheels
     bodies.body_x.assign(packed.body_x)
@@ -264,7 +274,7 @@ def unpack_results(
     windows: CorridorWindows,
     rollout_count: int,
     steps: int,
-    rest_q: np.ndarray,
+    rest_at,
     *,
     soil_radius: float = END_STATE_SOIL_RADIUS,
 ) -> list[RolloutResult]:
@@ -275,8 +285,9 @@ def unpack_results(
         windows: where the loaded corridors' particles sit in the windows.
         rollout_count: rollouts loaded (the rest of the batch is padding).
         steps: steps the batch ran.
-        rest_q: rest positions of the whole map [m], (ny·nx, 3): a corridor particle
-            that left its rest position goes into the end state.
+        rest_at: rest positions [m] (n, 3) of global particle ids (n,)
+            (``TerrainModel.rest_q_at``): a corridor particle that left its rest position
+            goes into the end state.
         soil_radius: only particles this close to a wheel centre (horizontally) [m].
     """
     status = arrays.status.numpy()
@@ -284,7 +295,7 @@ def unpack_results(
     metrics = arrays.metrics.numpy()
     start = arrays.program.program_start.numpy()
     frames = arrays.frames.numpy()
-    ends = _EndStates(arrays, windows, controller, rest_q, steps, soil_radius)
+    ends = _EndStates(arrays, windows, controller, rest_at, steps, soil_radius)
     results = []
     for b in range(rollout_count):
         outcome = int(status.rollout_status[b])
@@ -334,7 +345,7 @@ class _EndStates:
         arrays: BatchArrays,
         windows: CorridorWindows,
         controller: ControllerArrays,
-        rest_q: np.ndarray,
+        rest_at,
         steps: int,
         soil_radius: float,
     ):
@@ -349,7 +360,7 @@ class _EndStates:
         # finished: into buffer (finish step) & 1, where sim_step = finish step + 1.
         self.done_at = np.maximum(controller.sim_step - 1, 0)
         self.steps = steps
-        self.rest_q = rest_q
+        self.rest_at = rest_at
         self.soil_radius = soil_radius
 
     def particle_count(self, b: int) -> int:
@@ -368,7 +379,7 @@ class _EndStates:
         near = np.zeros(c, dtype=bool)
         for w in range(WHEEL_COUNT):
             near |= np.sum((xy - wheels[w]) ** 2, axis=1) < self.soil_radius**2
-        moved = near & (np.linalg.norm(q - self.rest_q[gid], axis=1) > 1e-6)
+        moved = near & (np.linalg.norm(q - self.rest_at(gid), axis=1) > 1e-6)
         return VehicleState(
             body_x=bodies.body_x[b].astype(np.float64),
             body_quat=bodies.body_quat[b].astype(np.float64),

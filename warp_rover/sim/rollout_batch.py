@@ -50,7 +50,7 @@ from .packing import pack_specs, unpack_results, write_batch
 from .threads import replay, run_threads
 from .types import RolloutResult, RolloutSpec
 from .types import wake_radius as default_wake_radius
-from .windows import CorridorWindows
+from .windows import CorridorWindows, node_margin
 
 __all__ = ["RolloutBatch", "StepLaunches", "StepParams"]
 
@@ -137,8 +137,12 @@ class RolloutBatch:
             static = StaticArrays.from_models(terrain, vehicle, device)
         self.wake_radius = wake_radius
         self.static = static
+        self.node_margin = node_margin(terrain.spacing)
         self.arrays = BatchArrays.allocate(
-            shape, device, contact_slots=SLICE_CONTACTS * int(sim.contact_slices)
+            shape,
+            device,
+            contact_slots=SLICE_CONTACTS * int(sim.contact_slices),
+            node_margin=self.node_margin,
         )
         gains = gains if gains is not None else TrackingGains()
         self.params = StepParams(
@@ -151,7 +155,9 @@ class RolloutBatch:
                 margin=active_margin,
                 period=active_period,
             ),
-            contact=contact_params(terrain, vehicle, sim, window=shape.window),
+            contact=contact_params(
+                terrain, vehicle, sim, window=shape.window, node_margin=self.node_margin
+            ),
             terrain=terrain_params(
                 terrain, dt=sim.dt, wake_radius=wake_radius, window=shape.window, device=device
             ),
@@ -206,7 +212,7 @@ class RolloutBatch:
     def load(self, specs: list[RolloutSpec]) -> None:
         """Write the rollouts' initial states, corridors and programs to the device."""
         slots = self.arrays.contacts.contact_state.shape[2]
-        packed = pack_specs(specs, self.terrain, self.shape, slots)
+        packed = pack_specs(specs, self.terrain, self.shape, slots, self.node_margin)
         write_batch(self.arrays, packed)
         self.windows = packed.windows
         self.rollout_count = len(specs)
@@ -263,5 +269,5 @@ class RolloutBatch:
     def results(self) -> list[RolloutResult]:
         """Results of the rollouts of the last :meth:`load`, after :meth:`run`."""
         return unpack_results(
-            self.arrays, self.windows, self.rollout_count, self.steps, self.terrain.rest_q
+            self.arrays, self.windows, self.rollout_count, self.steps, self.terrain.rest_q_at
         )

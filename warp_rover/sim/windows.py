@@ -30,6 +30,23 @@ HALO = 1
 """Cells of rest ground around a corridor's bounding box in its window: every corridor
 particle's 8 neighbours are then in the window."""
 
+NODE_MARGIN_M = 2.0
+"""Ground [m] that a rollout's node windows (rest heights, friction; ``kernels.contact``)
+cover beyond its particle window. A tracked rollout fails once it drifts d_max from its
+path, and its corridor already reaches d_max + 0.1 m past the wheels, so its wheels stay
+far inside; the margin is for the motion of a failing or untracked rollout, which past it
+rolls on the window's edge heights."""
+
+
+def node_margin(spacing: float) -> int:
+    """Nodes of ``NODE_MARGIN_M`` at ``spacing`` [m]."""
+    return int(np.ceil(NODE_MARGIN_M / float(spacing) - 1e-9))
+
+
+def node_window(window: tuple[int, int], margin: int) -> tuple[int, int]:
+    """(rows, cols) of the node windows around particle windows of ``window`` (wy, wx)."""
+    return (int(window[0]) + 2 * margin, int(window[1]) + 2 * margin)
+
 
 def displaced_height(q: np.ndarray, rest: np.ndarray, g: np.ndarray) -> np.ndarray:
     """g · (q − rest) per cell, float32, with the kernels' operation order (so the host's
@@ -85,6 +102,10 @@ class WindowTables:
         particle_corridor: 1.0 for the corridor's cells, (B, NB, LANES) float32.
         particle_count: corridor sizes, (B,) int32.
         window_origin: grid cell (i, j) of each window's cell (0, 0), (B, 2) int32.
+        node_height: rest heights [m] of the nodes of each node window (the particle
+            window and ``margin`` nodes around it; past the map's edge the edge node's
+            value), (B, rows, cols) float32.
+        node_mu: friction coefficients of the same nodes, (B, rows, cols) float32.
     """
 
     particle_rest: np.ndarray
@@ -93,6 +114,8 @@ class WindowTables:
     particle_corridor: np.ndarray
     particle_count: np.ndarray
     window_origin: np.ndarray
+    node_height: np.ndarray
+    node_mu: np.ndarray
 
 
 class CorridorWindows:
@@ -163,33 +186,43 @@ class CorridorWindows:
         out[:, 1:-1] = grid_values.reshape(c, -1, LANES)
         return out
 
-    def tables(self, terrain: TerrainModel) -> WindowTables:
-        """The window tables of every rollout on ``terrain``'s map."""
+    def tables(self, terrain: TerrainModel, margin: int | None = None) -> WindowTables:
+        """The window tables of every rollout on ``terrain``'s map, with node windows of
+        ``margin`` nodes around the particle windows (default :func:`node_margin`). The
+        node data come from the terrain's tiles (built on demand)."""
+        margin = node_margin(terrain.spacing) if margin is None else int(margin)
         B, NB = self.rollouts, self.blocks
+        wy, wx = self.window
+        hy, hx = node_window(self.window, margin)
         nx, ny = terrain.nx, terrain.ny
-        node_g = terrain.node_gradients()
         rest = np.zeros((B, 3, NB, LANES), np.float32)
         grad = np.zeros((B, 3, NB, LANES), np.float32)
         rest_length = np.full((B, 8, NB, LANES), -1.0, np.float32)
         corridor = np.zeros((B, NB, LANES), np.float32)
+        node_height = np.zeros((B, hy, hx), np.float32)
+        node_mu = np.zeros((B, hy, hx), np.float32)
         di, dj = neighbor_offsets()
         for b, ids in enumerate(self.gid):
+            if not len(ids):
+                continue  # a padding row: inactive, never read
+            ox, oy = (int(v) for v in self.origin[b])
+            node_height[b] = terrain.window("z", ox - margin, oy - margin, hx, hy)
+            node_mu[b] = terrain.window("mu", ox - margin, oy - margin, hx, hy)
             gi, gj = self.grid(b)
             on_map = (gi >= 0) & (gi < nx) & (gj >= 0) & (gj < ny)
-            cells = np.where(on_map, gj * nx + gi, 0)
-            grid_rest = np.where(on_map[..., None], terrain.rest_q[cells], 0.0)
+            grid_rest = np.where(on_map[..., None], terrain.window("rest", ox, oy, wx, wy), 0.0)
             rest[b] = self.blocks_of(np.moveaxis(grid_rest, -1, 0).astype(np.float32))
-            grid_g = np.where(on_map[..., None], node_g[cells], 0.0)
+            grid_g = np.where(on_map[..., None], terrain.window("g", ox, oy, wx, wy), 0.0)
             grad[b] = self.blocks_of(np.moveaxis(grid_g, -1, 0).astype(np.float32))
-            if not len(ids):
-                continue
             corridor[b, self.block[b], self.lane[b]] = 1.0
-            # Rest lengths as the float64 model gives them (terrain.model.rest_lengths).
+            # Rest lengths as the float64 model gives them (terrain.model.rest_lengths):
+            # every neighbour of a corridor particle lies in its window (the halo).
             i, j = ids % nx, ids // nx
+            li, lj = i - ox, j - oy
             ni, nj = i[:, None] + di[None, :], j[:, None] + dj[None, :]
             inside = (ni >= 0) & (ni < nx) & (nj >= 0) & (nj < ny)
-            other = np.clip(nj, 0, ny - 1) * nx + np.clip(ni, 0, nx - 1)
-            length = np.linalg.norm(terrain.rest_q[other] - terrain.rest_q[ids][:, None], axis=-1)
+            other = grid_rest[lj[:, None] + dj[None, :], li[:, None] + di[None, :]]
+            length = np.linalg.norm(other - grid_rest[lj, li][:, None], axis=-1)
             self.scatter(rest_length, b, np.where(inside, length, -1.0).astype(np.float32))
         return WindowTables(
             particle_rest=rest,
@@ -198,4 +231,6 @@ class CorridorWindows:
             particle_corridor=corridor,
             particle_count=np.array([len(g) for g in self.gid], np.int32),
             window_origin=self.origin.astype(np.int32),
+            node_height=node_height,
+            node_mu=node_mu,
         )

@@ -32,6 +32,9 @@ class HeightField:
         friction: friction coefficient the source itself gives at each sample (a USD
             mesh's ``friction`` primvar), shape (ny, nx); None: the scene's
             ``default_mu``. The scene's ``[[friction]]`` patches are painted over it.
+        extent: (width, height) [m] of the map, which spans [0, width] x [0, height];
+            None: the grid's own extent from ``origin``. A DEM's grid reaches past its
+            crop (the interpolant's taps), so it sets the crop's extent here.
     """
 
     heights: np.ndarray
@@ -39,6 +42,7 @@ class HeightField:
     origin: tuple[float, float] = (0.0, 0.0)
     datum: HeightDatum = field(default_factory=HeightDatum)
     friction: np.ndarray | None = None
+    extent: tuple[float, float] | None = None
 
     def __post_init__(self):
         self.heights = np.ascontiguousarray(self.heights, dtype=np.float64)
@@ -58,9 +62,51 @@ class HeightField:
 
     @property
     def size(self) -> tuple[float, float]:
-        """Extent (width along x, height along y) [m]."""
+        """Extent of the map (width along x, height along y) [m]."""
+        if self.extent is not None:
+            return (float(self.extent[0]), float(self.extent[1]))
         ny, nx = self.heights.shape
         return ((nx - 1) * self.spacing, (ny - 1) * self.spacing)
+
+    @property
+    def map_origin(self) -> tuple[float, float]:
+        """(x, y) [m] of the map's south-west corner."""
+        return (0.0, 0.0) if self.extent is not None else tuple(self.origin)
+
+    def aligned(self, spacing: float) -> bool:
+        """Whether the grid's samples are the nodes of a particle grid of ``spacing`` [m]
+        from (0, 0): then a node's height is its sample, exactly."""
+        return self.spacing == spacing and tuple(self.origin) == (0.0, 0.0)
+
+    def node_heights(self, i: np.ndarray, j: np.ndarray, spacing: float) -> np.ndarray:
+        """Heights [m] at the nodes (i, j) of a particle grid of ``spacing`` [m] from
+        (0, 0): columns ``i`` (nx,), rows ``j`` (ny,), an array (ny, nx). The samples
+        themselves on an aligned grid, else the interpolant at the nodes."""
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        if self.aligned(spacing):
+            ny, nx = self.heights.shape
+            return self.heights[np.ix_(np.clip(j, 0, ny - 1), np.clip(i, 0, nx - 1))]
+        x, y = np.meshgrid(i * spacing, j * spacing)
+        return self.height_at(x, y)[0]
+
+    def friction_at(self, x, y) -> np.ndarray:
+        """The source's own friction at (x, y) [m], nearest sample (None when the source
+        gives none)."""
+        if self.friction is None:
+            return None
+        ny, nx = self.friction.shape
+        i = np.clip(np.rint((np.asarray(x) - self.origin[0]) / self.spacing), 0, nx - 1)
+        j = np.clip(np.rint((np.asarray(y) - self.origin[1]) / self.spacing), 0, ny - 1)
+        return self.friction[j.astype(np.int64), i.astype(np.int64)]
+
+    def sample_grid(self, spacing: float) -> np.ndarray:
+        """Heights [m] on a grid of ``spacing`` [m] over the map from its south-west
+        corner (row j at y = j·spacing), (ny, nx): for plots and export."""
+        from .surface import grid_shape
+
+        ny, nx = grid_shape(self.size, spacing)
+        return self.node_heights(np.arange(nx), np.arange(ny), spacing)
 
     def node_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """Coordinates of every grid node, two arrays of shape (ny, nx) [m]."""
@@ -72,8 +118,9 @@ class HeightField:
     def contains(self, x, y, margin: float = 0.0) -> np.ndarray:
         """True where (x, y) lies inside the map, at least ``margin`` [m] from its edge."""
         w, h = self.size
-        x = np.asarray(x) - self.origin[0]
-        y = np.asarray(y) - self.origin[1]
+        ox, oy = self.map_origin
+        x = np.asarray(x) - ox
+        y = np.asarray(y) - oy
         return (x >= margin) & (x <= w - margin) & (y >= margin) & (y <= h - margin)
 
     def height_at(self, x, y) -> tuple[np.ndarray, np.ndarray]:

@@ -16,11 +16,20 @@ import numpy as np
 
 from ..kernels.types import NEIGHBOR_AT_REST, NEIGHBOR_NONE, NEIGHBOR_OFFSETS
 from ..scene import Scene
-from ..scene.shapes import friction_map, keep_out_mask
+from ..scene.shapes import friction_map, keep_out_mask, patch_bounds
 from .heightfield import HeightField
-from .surface import build_heightfield
+from .surface import build_heightfield, grid_shape
+from .tiles import TileCache, TileData
 
-__all__ = ["TerrainModel", "build_terrain", "covering_error", "neighbor_offsets"]
+__all__ = [
+    "DISPLAY_NODES",
+    "FULL_MAP_LIMIT",
+    "DisplayGrid",
+    "TerrainModel",
+    "build_terrain",
+    "covering_error",
+    "neighbor_offsets",
+]
 
 # The kernels' neighbour order (kernels.types.NEIGHBOR_DI / NEIGHBOR_DJ).
 _DI = np.array([di for di, _ in NEIGHBOR_OFFSETS], dtype=np.int64)
@@ -32,72 +41,252 @@ def neighbor_offsets() -> tuple[np.ndarray, np.ndarray]:
     return _DI.copy(), _DJ.copy()
 
 
-@dataclass
-class TerrainModel:
-    """Static terrain data, built once per scene.
+FULL_MAP_LIMIT = 20_000_000
+"""Largest particle grid [nodes] whose whole-map arrays (``TerrainModel.rest_q`` and the
+like) may be built at once; a larger map is only ever touched tile by tile."""
+
+TILE_CACHE_BYTES = 1 << 30
+"""Default memory bound of the particle tiles [bytes] (``terrain.tiles.TileCache``)."""
+
+
+DISPLAY_NODES = 1_000_000
+"""Most nodes of ``TerrainModel.display_grid`` by default (a 100 x 100 m map at 0.1 m)."""
+
+
+@dataclass(frozen=True)
+class DisplayGrid:
+    """The map on a regular grid for plots and export (``TerrainModel.display_grid``).
 
     Attributes:
-        heightfield: the surface.
+        heights: surface heights [m], (ny, nx), row j at y = j·spacing.
+        spacing: grid spacing [m] (``stride`` particle spacings).
+        stride: particle nodes per grid step.
+        mu: friction coefficients, (ny, nx).
+        keep_out: True inside a keep-out zone, (ny, nx).
+    """
+
+    heights: np.ndarray
+    spacing: float
+    stride: int
+    mu: np.ndarray
+    keep_out: np.ndarray
+
+
+@dataclass
+class TerrainModel:
+    """Static terrain data of a scene: the height model and the particle grid's settings.
+
+    The particle grid (one node every ``spacing`` over the map) is virtual: its node data
+    (rest positions, gradients, friction, keep-out) are built on demand, tile by tile,
+    by ``tiles`` (:class:`~.tiles.TileCache`). The whole-map arrays (``rest_q``, ``mu``,
+    ``keep_out``, ``node_gradients()``, ``mu_grid()``) are for small maps (tests, tools):
+    they build every tile and refuse maps of more than ``FULL_MAP_LIMIT`` nodes.
+
+    Attributes:
+        heightfield: the map's height model (at the source's own resolution).
+        grid_shape: (ny, nx) nodes of the particle grid.
+        particle_spacing: node spacing [m].
         sphere_radius: particle shell radius r [m].
         particle_mass: mass of every particle [kg] (ρ · spacing² · depth).
-        rest_q: particle rest positions [m], shape (ny·nx, 3), id = j·nx + i.
-        mu: friction coefficient of each particle, shape (ny·nx,).
-        keep_out: True where a grid node lies in a keep-out zone, shape (ny, nx).
         anchor_ke, anchor_kd, neighbor_ke, neighbor_kd: connector gains [N/m], [N·s/m].
+        friction_base: μ where no patch lies (a number, the scene's ``default_mu``) when
+            the source gives none.
+        friction_patches, keep_out_zones: the scene's patches and zones.
         covering_max_error_m: covering tolerance ε measured on the surface [m].
         envelope_max_error_m: distance from the surface to the sphere union [m].
+        tiles: the node data cache (built in ``__post_init__``).
     """
 
     heightfield: HeightField
+    grid_shape: tuple[int, int]
+    particle_spacing: float
     sphere_radius: float
     particle_mass: float
-    rest_q: np.ndarray
-    mu: np.ndarray
-    keep_out: np.ndarray
     anchor_ke: float
     anchor_kd: float
     neighbor_ke: float
     neighbor_kd: float
+    friction_base: float = 0.8
+    friction_patches: tuple = ()
+    keep_out_zones: tuple = ()
     covering_max_error_m: float = float("nan")
     envelope_max_error_m: float = float("nan")
-    _node_g: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+    tile_cache_bytes: int = TILE_CACHE_BYTES
+    tiles: TileCache = field(init=False, repr=False, compare=False)
+    _full: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
-    def node_gradients(self) -> np.ndarray:
-        """(−∂h/∂x, −∂h/∂y, 1) at every node of the map, (ny·nx, 3) float32: turns a
-        particle's displacement into the height change of the displaced surface
-        (``kernels.contact``). Computed on the first call (a bicubic over the whole
-        map, tens of milliseconds) and kept: every batch's window tables read it."""
-        if self._node_g is None:
-            normals = self.heightfield.node_normals().reshape(-1, 3)
-            self._node_g = (normals / normals[:, 2:3]).astype(np.float32)
-        return self._node_g
+    def __post_init__(self):
+        self.grid_shape = (int(self.grid_shape[0]), int(self.grid_shape[1]))
+        self.tiles = TileCache(self.grid_shape, self._build_tile, self.tile_cache_bytes)
+
+    # -- the particle grid ------------------------------------------------------------
 
     @property
     def nx(self) -> int:
-        return self.heightfield.shape[1]
+        return self.grid_shape[1]
 
     @property
     def ny(self) -> int:
-        return self.heightfield.shape[0]
+        return self.grid_shape[0]
 
     @property
     def spacing(self) -> float:
-        return self.heightfield.spacing
+        return self.particle_spacing
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Extent of the map (width along x, height along y) [m]."""
+        return ((self.nx - 1) * self.spacing, (self.ny - 1) * self.spacing)
 
     @property
     def particle_count(self) -> int:
+        """Nodes of the whole particle grid (built or not)."""
         return self.nx * self.ny
 
     @property
+    def particles_built(self) -> int:
+        """Nodes whose particle data have been built so far."""
+        return self.tiles.particles_built
+
+    @property
     def connector_count(self) -> int:
-        """Neighbour connectors (each counted once) plus one anchor per particle."""
+        """Neighbour connectors (each counted once) plus one anchor per particle, over the
+        whole grid."""
         nx, ny = self.nx, self.ny
         axis = (nx - 1) * ny + nx * (ny - 1)
         diagonal = 2 * (nx - 1) * (ny - 1)
         return axis + diagonal + nx * ny
 
+    def node_xy(self, i, j) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) [m] of the nodes (i, j)."""
+        s = self.spacing
+        return np.asarray(i) * s, np.asarray(j) * s
+
+    def _build_tile(self, i: np.ndarray, j: np.ndarray) -> TileData:
+        """Node data of the tile at columns ``i`` and rows ``j``: elementwise functions of
+        the nodes' coordinates (as a whole-map build evaluates them)."""
+        hf = self.heightfield
+        s = self.spacing
+        x, y = np.meshgrid(i * s, j * s)
+        z = hf.node_heights(i, j, s)
+        _, n = hf.height_at(x, y)
+        rest = np.stack([x, y, z], axis=-1) - self.sphere_radius * n
+        g = (n / n[..., 2:3]).astype(np.float32)
+        base = hf.friction_at(x, y) if hf.friction is not None else self.friction_base
+        mu = friction_map(base, self.friction_patches, x, y)
+        keep = keep_out_mask(self.keep_out_zones, x, y)
+        return TileData(z=z, rest=rest, g=g, mu=mu, keep=keep)
+
+    def _ij(self, gids) -> tuple[np.ndarray, np.ndarray]:
+        gids = np.asarray(gids, dtype=np.int64)
+        return gids % self.nx, gids // self.nx
+
+    def rest_q_at(self, gids) -> np.ndarray:
+        """Rest positions [m] of the particles ``gids`` (global ids j·nx + i), (…, 3)."""
+        i, j = self._ij(gids)
+        return self.tiles.gather("rest", i, j)
+
+    def node_g_at(self, gids) -> np.ndarray:
+        """(−∂h/∂x, −∂h/∂y, 1) of the nodes ``gids``, (…, 3) float32."""
+        i, j = self._ij(gids)
+        return self.tiles.gather("g", i, j)
+
+    def mu_at(self, gids) -> np.ndarray:
+        """Friction coefficients of the nodes ``gids``."""
+        i, j = self._ij(gids)
+        return self.tiles.gather("mu", i, j)
+
+    def keep_out_at(self, gids) -> np.ndarray:
+        """True for the nodes ``gids`` inside a keep-out zone."""
+        i, j = self._ij(gids)
+        return self.tiles.gather("keep", i, j)
+
+    def window(self, name: str, i0: int, j0: int, wx: int, wy: int) -> np.ndarray:
+        """Node field ``name`` (a :data:`~.tiles.FIELDS` entry) over the wy × wx nodes from
+        (i0, j0), (wy, wx[, 3]); nodes past the map's edge take the nearest edge node's
+        value (the clamped indices of the kernels' height reads)."""
+        ii = np.clip(np.arange(i0, i0 + wx), 0, self.nx - 1)
+        jj = np.clip(np.arange(j0, j0 + wy), 0, self.ny - 1)
+        return self.tiles.gather_grid(name, ii, jj)
+
+    def keep_out_raster(self) -> tuple[np.ndarray, tuple[int, int]]:
+        """The keep-out mask over the nodes of the zones' bounding box only (the rest of
+        the map is free): (mask (rows, cols) bool, node (i, j) of its (0, 0)). A map
+        without zones gives one free node."""
+        if not self.keep_out_zones:
+            return np.zeros((1, 1), bool), (0, 0)
+        boxes = np.array([patch_bounds(z) for z in self.keep_out_zones])
+        s = self.spacing
+        i0 = int(np.clip(np.floor(boxes[:, 0].min() / s), 0, self.nx - 1))
+        j0 = int(np.clip(np.floor(boxes[:, 1].min() / s), 0, self.ny - 1))
+        i1 = int(np.clip(np.ceil(boxes[:, 2].max() / s), 0, self.nx - 1))
+        j1 = int(np.clip(np.ceil(boxes[:, 3].max() / s), 0, self.ny - 1))
+        x, y = np.meshgrid(np.arange(i0, i1 + 1) * s, np.arange(j0, j1 + 1) * s)
+        return keep_out_mask(self.keep_out_zones, x, y), (i0, j0)
+
+    def display_grid(self, max_nodes: int = DISPLAY_NODES) -> DisplayGrid:
+        """The map sampled for plots and export: every ``stride``-th particle node, the
+        smallest stride that keeps at most ``max_nodes`` nodes (1 on maps up to that
+        size: the particle nodes themselves). Evaluated directly from the height model
+        and the scene's patches (no particle is built)."""
+        stride = 1
+        while (-(-self.nx // stride)) * (-(-self.ny // stride)) > max_nodes:
+            stride += 1
+        ii = np.arange(0, self.nx, stride)
+        jj = np.arange(0, self.ny, stride)
+        spacing = self.spacing * stride
+        hf = self.heightfield
+        if stride == 1:
+            z = hf.node_heights(ii, jj, self.spacing)
+        else:
+            x, y = np.meshgrid(ii * self.spacing, jj * self.spacing)
+            z = hf.height_at(x, y)[0]
+        x, y = np.meshgrid(ii * self.spacing, jj * self.spacing)
+        base = hf.friction_at(x, y) if hf.friction is not None else self.friction_base
+        mu = friction_map(base, self.friction_patches, x, y)
+        keep = keep_out_mask(self.keep_out_zones, x, y)
+        return DisplayGrid(heights=z, spacing=spacing, stride=stride, mu=mu, keep_out=keep)
+
+    # -- whole-map arrays (small maps) ------------------------------------------------
+
+    def _whole(self, name: str) -> np.ndarray:
+        if name not in self._full:
+            if self.particle_count > FULL_MAP_LIMIT:
+                raise MemoryError(
+                    f"the whole particle grid ({self.ny} x {self.nx} nodes) is built only "
+                    f"for maps of at most {FULL_MAP_LIMIT:,} nodes; this map is built on "
+                    f"demand, tile by tile"
+                )
+            self._full[name] = self.window(name, 0, 0, self.nx, self.ny)
+        return self._full[name]
+
+    @property
+    def rest_q(self) -> np.ndarray:
+        """Rest positions of every particle [m], (ny·nx, 3), id = j·nx + i (small maps)."""
+        return self._whole("rest").reshape(-1, 3)
+
+    @property
+    def mu(self) -> np.ndarray:
+        """Friction coefficient of every particle, (ny·nx,) (small maps)."""
+        return self._whole("mu").reshape(-1)
+
+    @property
+    def keep_out(self) -> np.ndarray:
+        """True where a node lies in a keep-out zone, (ny, nx) (small maps)."""
+        return self._whole("keep")
+
+    def node_gradients(self) -> np.ndarray:
+        """(−∂h/∂x, −∂h/∂y, 1) at every node, (ny·nx, 3) float32 (small maps)."""
+        return self._whole("g").reshape(-1, 3)
+
+    def node_heights(self) -> np.ndarray:
+        """Surface height at every node [m], (ny, nx) (small maps)."""
+        return self._whole("z")
+
     def mu_grid(self) -> np.ndarray:
         return self.mu.reshape(self.ny, self.nx)
+
+    # -- corridors --------------------------------------------------------------------
 
     def corridor(self, xy: np.ndarray, radius: float | np.ndarray) -> np.ndarray:
         """Global ids of the particles within ``radius`` [m] of any point of ``xy`` (M, 2).
@@ -177,13 +366,13 @@ def rest_lengths(model: TerrainModel, gids: np.ndarray, neighbors: np.ndarray) -
     j = gids // model.nx
     ni = np.clip(i[:, None] + _DI[None, :], 0, model.nx - 1)
     nj = np.clip(j[:, None] + _DJ[None, :], 0, model.ny - 1)
-    d = model.rest_q[nj * model.nx + ni] - model.rest_q[gids][:, None, :]
+    d = model.rest_q_at(nj * model.nx + ni) - model.rest_q_at(gids)[:, None, :]
     out = np.linalg.norm(d, axis=-1)
     return np.where(neighbors == NEIGHBOR_NONE, 0.0, out)
 
 
 def covering_error(
-    hf: HeightField, radius: float, rest_q: np.ndarray, *, samples: int = 60000, seed: int = 0
+    model: TerrainModel, *, samples: int = 60000, seed: int = 0, max_tiles: int = 64
 ) -> tuple[float, float]:
     """Covering tolerance of the sphere model, measured on sampled surface points [m].
 
@@ -194,24 +383,47 @@ def covering_error(
         union of spheres (what a wheel feels): (min_i |p - c_i|) - r for a point outside
         every sphere, at least max_i (r - |p - c_i|) for a point inside one; it is large
         where a concave feature is sharper than the sphere radius.
-    Points are drawn uniformly over the map (seeded), plus the centre of every cell of a
+    Points are drawn uniformly (seeded) over the map, or, on a map of more than
+    ``max_tiles`` tiles, over 16 tiles drawn at random (so the measure never
+    builds the particles of a whole large map), plus the centre of every cell of a
     sub-grid, where the gap between neighbouring spheres is largest on flat ground.
     """
+    from .tiles import TILE
+
     rng = np.random.default_rng(seed)
-    w, h = hf.size
-    s = hf.spacing
-    x = rng.uniform(0.0, w, samples)
-    y = rng.uniform(0.0, h, samples)
-    stride = max(1, int(np.sqrt(hf.shape[0] * hf.shape[1] / max(samples, 1))))
-    cx, cy = np.meshgrid(
-        (np.arange(0, hf.shape[1] - 1, stride) + 0.5) * s,
-        (np.arange(0, hf.shape[0] - 1, stride) + 0.5) * s,
-    )
-    x = np.concatenate([x, cx.ravel()])
-    y = np.concatenate([y, cy.ravel()])
+    hf = model.heightfield
+    s = model.spacing
+    nx, ny = model.nx, model.ny
+    tiles = model.tiles
+    if tiles.tiles_x * tiles.tiles_y <= max_tiles:
+        boxes = [(0.0, 0.0, (nx - 1) * s, (ny - 1) * s)]
+    else:
+        picks = rng.choice(tiles.tiles_x * tiles.tiles_y, size=min(16, max_tiles), replace=False)
+        boxes = []
+        for k in np.sort(picks):
+            ti, tj = int(k % tiles.tiles_x), int(k // tiles.tiles_x)
+            i1 = min((ti + 1) * TILE, nx - 1)
+            j1 = min((tj + 1) * TILE, ny - 1)
+            boxes.append((ti * TILE * s, tj * TILE * s, i1 * s, j1 * s))
+    per_box = max(1, samples // len(boxes))
+    xs, ys = [], []
+    for x0, y0, x1, y1 in boxes:
+        xs.append(rng.uniform(x0, x1, per_box))
+        ys.append(rng.uniform(y0, y1, per_box))
+        cells_x = max(1, int(round((x1 - x0) / s)))
+        cells_y = max(1, int(round((y1 - y0) / s)))
+        stride = max(1, int(np.sqrt((cells_x + 1) * (cells_y + 1) / per_box)))
+        cx, cy = np.meshgrid(
+            x0 + (np.arange(0, cells_x, stride) + 0.5) * s,
+            y0 + (np.arange(0, cells_y, stride) + 0.5) * s,
+        )
+        xs.append(cx.ravel())
+        ys.append(cy.ravel())
+    x = np.concatenate(xs)
+    y = np.concatenate(ys)
     z, _ = hf.height_at(x, y)
     p = np.stack([x, y, z], axis=-1)
-    nx, ny = hf.shape[1], hf.shape[0]
+    radius = model.sphere_radius
     i0 = np.floor(x / s).astype(np.int64)
     j0 = np.floor(y / s).astype(np.int64)
     reach = int(np.ceil(radius / s)) + 1
@@ -222,7 +434,7 @@ def covering_error(
         for di in range(-reach, reach + 2):
             ii = np.clip(i0 + di, 0, nx - 1)
             jj = np.clip(j0 + dj, 0, ny - 1)
-            d = np.linalg.norm(p - rest_q[jj * nx + ii], axis=-1)
+            d = np.linalg.norm(p - model.rest_q_at(jj * nx + ii), axis=-1)
             dmin = np.minimum(dmin, d)
             on_one = np.minimum(on_one, np.abs(d - radius))
             depth = np.maximum(depth, radius - d)
@@ -230,35 +442,35 @@ def covering_error(
     return float(on_one.max()), float(envelope.max())
 
 
-def build_terrain(scene: Scene, hf: HeightField | None = None, *, device: str = "cpu"):
-    """Build the static :class:`TerrainModel` of a scene."""
+def build_terrain(
+    scene: Scene,
+    hf: HeightField | None = None,
+    *,
+    device: str = "cpu",
+    tile_cache_bytes: int | None = None,
+):
+    """Build the :class:`TerrainModel` of a scene: its height model, and the settings of
+    its particle grid (whose particles are built on demand)."""
     t = scene.terrain
     hf = hf if hf is not None else build_heightfield(scene, device=device)
     soil = t.soil
     r = soil.sphere_radius or 2.5 * t.spacing
-    x, y = hf.node_xy()
-    z = hf.heights
-    n = hf.node_normals()
-    surface = np.stack([x, y, z], axis=-1)
-    rest_q = (surface - r * n).reshape(-1, 3)
-    # The source's own friction (a USD mesh's primvar) replaces default_mu; the scene's
-    # patches are painted over either (later entries win).
-    base = hf.friction if hf.friction is not None else t.default_mu
-    mu = friction_map(base, scene.friction, x, y).ravel()
-    keep = keep_out_mask(scene.keep_out, x, y)
     model = TerrainModel(
         heightfield=hf,
+        grid_shape=grid_shape(hf.size, t.spacing),
+        particle_spacing=float(t.spacing),
         sphere_radius=r,
         particle_mass=soil.density * t.spacing**2 * soil.depth,
-        rest_q=rest_q,
-        mu=mu,
-        keep_out=keep,
         anchor_ke=soil.anchor_stiffness,
         anchor_kd=soil.anchor_damping,
         neighbor_ke=soil.neighbor_stiffness,
         neighbor_kd=soil.neighbor_damping,
+        friction_base=float(t.default_mu),
+        friction_patches=tuple(scene.friction),
+        keep_out_zones=tuple(scene.keep_out),
+        tile_cache_bytes=TILE_CACHE_BYTES if tile_cache_bytes is None else int(tile_cache_bytes),
     )
-    cov, env = covering_error(hf, r, rest_q, seed=t.seed)
+    cov, env = covering_error(model, seed=t.seed)
     model.covering_max_error_m = cov
     model.envelope_max_error_m = env
     return model

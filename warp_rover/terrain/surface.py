@@ -125,6 +125,10 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
         z = _plane(scene, x, y) if t.source == "plane" else _procedural(scene, x, y)
     elif t.source == "dem":
+        if not t.features:
+            # The DEM at its own resolution: nodes of the particle grid are interpolated
+            # on demand (``TerrainModel``), never resampled over the whole crop.
+            return _dem_native(scene)
         z, datum = _dem(scene)
         ny, nx = z.shape
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
@@ -150,13 +154,11 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
     return HeightField(z, s, datum=datum, friction=friction)
 
 
-def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
-    """The DEM crop's heights (shifted when ``relative``) and its datum."""
-    from .sources.dem import dem_extent, read_dem, resample_dem
-    from .sources.georef import crop_origin, read_georeference
+def _read_scene_dem(scene: Scene):
+    from .sources.dem import read_dem
 
     d = scene.terrain.dem
-    grid, cell = read_dem(
+    return read_dem(
         d.path,
         cell_size=d.cell_size or None,
         height_scale=d.height_scale or None,
@@ -164,6 +166,46 @@ def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
         scene_file=scene.file,
         key="terrain.dem",
     )
+
+
+def _dem_native(scene: Scene) -> HeightField:
+    """The DEM crop's height model at the DEM's resolution (shifted when ``relative``
+    so that the lowest DEM sample inside the crop is at z = 0)."""
+    from .sources.dem import dem_extent, dem_surface
+    from .sources.georef import crop_origin, read_georeference
+
+    d = scene.terrain.dem
+    grid, cell = _read_scene_dem(scene)
+    crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
+    heights, origin, extent = dem_surface(
+        grid, cell, crop, scene_file=scene.file, key="terrain.dem.crop"
+    )
+    shift = 0.0
+    if d.relative:
+        # The lowest sample inside the crop (the ghost border and the margin excluded).
+        xs = origin[0] + np.arange(heights.shape[1]) * cell
+        ys = origin[1] + np.arange(heights.shape[0]) * cell
+        cols = (xs >= -1e-9) & (xs <= extent[0] + 1e-9)
+        rows = (ys >= -1e-9) & (ys <= extent[1] + 1e-9)
+        inside = heights[np.ix_(rows, cols)]
+        shift = float(inside.min()) if inside.size else float(heights.min())
+        heights = heights - shift
+    geo = read_georeference(d.path, grid.shape[0], scene_file=scene.file, key="terrain.dem")
+    datum = HeightDatum(
+        height_datum_m=shift,
+        source_origin_m=crop_origin(geo, cell, crop),
+        source_crs=geo.crs if geo is not None else None,
+    )
+    return HeightField(heights, cell, origin=origin, datum=datum, extent=extent)
+
+
+def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
+    """The DEM crop's heights (shifted when ``relative``) and its datum."""
+    from .sources.dem import dem_extent, resample_dem
+    from .sources.georef import crop_origin, read_georeference
+
+    d = scene.terrain.dem
+    grid, cell = _read_scene_dem(scene)
     crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
     z = resample_dem(
         grid, cell, crop, scene.terrain.spacing, scene_file=scene.file, key="terrain.dem.crop"

@@ -112,14 +112,27 @@ class Placer:
     ):
         sim = sim if sim is not None else SimulationParams()
         self.device = device
+        # The map's height model at its own resolution (a DEM's cells), and the keep-out
+        # zones rastered on the particle nodes of their bounding box.
         hf = terrain.heightfield
         self.heights = wp.array(hf.heights.astype(np.float32), dtype=float, device=device)
-        self.keep = wp.array(terrain.keep_out.astype(np.int32), dtype=wp.int32, device=device)
+        keep, keep_origin = terrain.keep_out_raster()
+        self.keep = wp.array(keep.astype(np.int32), dtype=wp.int32, device=device)
         self.mass = wp.array(vehicle.body_mass.astype(np.float32), dtype=float, device=device)
         self.offset = wp.array(vehicle.body_offset.astype(np.float32), dtype=wp.vec3, device=device)
         p = vehicle.params
         self.params = kp.PlacementParams()
         self.params.spacing = float(hf.spacing)
+        self.params.origin = wp.vec2(float(hf.origin[0]), float(hf.origin[1]))
+        # The particle grid's extent, as float32 products (nodes - 1) x spacing.
+        f32 = np.float32
+        self.params.map_size = wp.vec2(
+            float(f32(terrain.nx - 1) * f32(terrain.spacing)),
+            float(f32(terrain.ny - 1) * f32(terrain.spacing)),
+        )
+        self.params.node_spacing = float(terrain.spacing)
+        self.params.node_count = wp.vec2i(int(terrain.nx), int(terrain.ny))
+        self.params.keep_origin = wp.vec2i(int(keep_origin[0]), int(keep_origin[1]))
         self.params.chassis_size = wp.vec3(*p.chassis_size)
         self.params.wheel_radius = float(p.wheel_radius)
         self.params.wheel_half_width = 0.5 * float(p.wheel_width)

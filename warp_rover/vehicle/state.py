@@ -117,7 +117,7 @@ def grip_preload(
         tan = st / n[2]
         i = int(np.clip(round(p[0] / terrain.spacing), 0, terrain.nx - 1))
         j = int(np.clip(round(p[1] / terrain.spacing), 0, terrain.ny - 1))
-        mu = float(terrain.mu[j * terrain.nx + i])
+        mu = float(terrain.mu_at(j * terrain.nx + i))
         fn, kt = _slice_gains(vehicle, sim, n[2])
         ratio = min(tan, mu)
         state[w, :slices] = ContactState.GRIP if tan <= mu else ContactState.SLIDE
@@ -192,6 +192,6 @@ def rest_state(
         st.contact_state, st.contact_delta = grip_preload(terrain, vehicle, st.body_x, sim)
         gids, u = soil_preload(terrain, vehicle, st.body_x, st.contact_delta, sim)
         st.particle_gid = gids
-        st.particle_q = terrain.rest_q[gids] + u
+        st.particle_q = terrain.rest_q_at(gids) + u
         st.particle_qd = np.zeros_like(u)
     return st

@@ -27,7 +27,7 @@ from ...errors import SceneError
 from ..interp import bicubic
 from .georef import read_sidecar
 
-__all__ = ["dem_extent", "read_dem", "resample_dem", "sample_count"]
+__all__ = ["dem_extent", "dem_surface", "read_dem", "resample_dem", "sample_count"]
 
 _SPACING_KEY = "terrain.spacing"
 # Pillow modes of 16-bit (or wider) single-channel images; 8-bit and colour images are
@@ -279,6 +279,68 @@ def _ghost_padded(grid_south_up: np.ndarray) -> np.ndarray:
     return g
 
 
+def _check_crop(grid, cell, crop, scene_file, key) -> tuple[float, float, float, float]:
+    """The crop (x0, y0, width, height) [m] as floats, or SceneError when it is not four
+    finite numbers with a positive size inside the DEM's extent (1 µm of slack)."""
+    try:
+        x0, y0, width, height = (float(v) for v in crop)
+    except (TypeError, ValueError):
+        raise SceneError(scene_file, key, "[x0, y0, width, height] in metres", got=crop) from None
+    if not all(math.isfinite(v) for v in (x0, y0, width, height)) or width <= 0 or height <= 0:
+        raise SceneError(
+            scene_file, key, "finite [x0, y0, width, height] with width, height > 0 [m]", crop
+        )
+    dem_w, dem_h = dem_extent(grid, cell)
+    slack = 1e-6
+    if x0 < -slack or y0 < -slack or x0 + width > dem_w + slack or y0 + height > dem_h + slack:
+        raise SceneError(
+            scene_file,
+            key,
+            f"a crop inside the DEM extent x in [0, {dem_w:g}] m, y in [0, {dem_h:g}] m",
+            got=list(crop),
+        )
+    return x0, y0, width, height
+
+
+# DEM cells kept around a crop: the Catmull-Rom taps of a point on the crop's edge reach
+# one cell past its cell, and one more keeps the clamped edge out of reach.
+_CROP_MARGIN_CELLS = 2
+
+
+def dem_surface(
+    grid_north_up: np.ndarray,
+    cell: float,
+    crop: tuple[float, float, float, float],
+    *,
+    scene_file: str = "",
+    key: str = "terrain.dem.crop",
+) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
+    """The part of a north-up DEM that a crop's height model needs, at the DEM's own
+    resolution: the crop's cells and two more around it, south-up, with the ghost border
+    of :func:`_ghost_padded` where the crop reaches the DEM's edge.
+
+    Returns:
+        (heights, origin, extent): heights [m] (rows, cols) float64, row j at
+        y = origin_y + j·cell; origin (x, y) [m] of sample (0, 0) in the crop's frame
+        (its south-west corner at (0, 0)); extent (width, height) [m] of the crop. The
+        interpolant of these samples equals, at every point of the crop, the one
+        :func:`resample_dem` evaluates over the whole DEM.
+    """
+    grid = np.asarray(grid_north_up, dtype=np.float64)
+    cell = _positive(cell, scene_file, key, "a positive DEM cell size [m]")
+    x0, y0, width, height = _check_crop(grid, cell, crop, scene_file, key)
+    padded = _ghost_padded(grid[::-1])  # padded sample (j, i) at ((i - 1)·cell, (j - 1)·cell)
+    rows, cols = padded.shape
+    m = _CROP_MARGIN_CELLS
+    i0 = max(0, int(math.floor(x0 / cell)) + 1 - m)
+    j0 = max(0, int(math.floor(y0 / cell)) + 1 - m)
+    i1 = min(cols, int(math.ceil((x0 + width) / cell)) + 1 + m + 1)
+    j1 = min(rows, int(math.ceil((y0 + height) / cell)) + 1 + m + 1)
+    sub = np.ascontiguousarray(padded[j0:j1, i0:i1])
+    origin = ((i0 - 1) * cell - x0, (j0 - 1) * cell - y0)
+    return sub, origin, (width, height)
+
+
 def resample_dem(
     grid_north_up: np.ndarray,
     cell: float,
@@ -310,23 +372,8 @@ def resample_dem(
     grid = np.asarray(grid_north_up, dtype=np.float64)
     cell = _positive(cell, scene_file, key, "a positive DEM cell size [m]")
     spacing = _positive(spacing, scene_file, _SPACING_KEY, "a positive spacing [m]")
-    try:
-        x0, y0, width, height = (float(v) for v in crop)
-    except (TypeError, ValueError):
-        raise SceneError(scene_file, key, "[x0, y0, width, height] in metres", got=crop) from None
-    if not all(math.isfinite(v) for v in (x0, y0, width, height)) or width <= 0 or height <= 0:
-        raise SceneError(
-            scene_file, key, "finite [x0, y0, width, height] with width, height > 0 [m]", crop
-        )
+    x0, y0, width, height = _check_crop(grid, cell, crop, scene_file, key)
     dem_w, dem_h = dem_extent(grid, cell)
-    slack = 1e-6
-    if x0 < -slack or y0 < -slack or x0 + width > dem_w + slack or y0 + height > dem_h + slack:
-        raise SceneError(
-            scene_file,
-            key,
-            f"a crop inside the DEM extent x in [0, {dem_w:g}] m, y in [0, {dem_h:g}] m",
-            got=list(crop),
-        )
 
     nx = sample_count(width, spacing)
     ny = sample_count(height, spacing)
