@@ -97,9 +97,12 @@ def test_dem_datum_in_terrain_json(tmp_path, capsys):
 
     absolute = tmp_path / "abs.toml"
     absolute.write_text(scene_text("dem.tif", relative=False), encoding="utf-8")
-    hf = build_heightfield(load_scene(absolute))
+    scene = load_scene(absolute)
+    hf = build_heightfield(scene)
     assert hf.datum.height_datum_m == 0.0
-    assert hf.heights.min() == pytest.approx(lowest, abs=1e-4)  # float32 file
+    # The crop's nodes (the height model's own grid reaches two DEM cells past the crop).
+    crop = hf.sample_grid(scene.terrain.spacing)
+    assert crop.min() == pytest.approx(lowest, abs=1e-4)  # float32 file
     assert hf.datum.source_crs == "EPSG:32610"
 
 
@@ -135,7 +138,8 @@ def test_forest_floor_datum():
     """The bundled forest-floor scene (BC lidar, EPSG:3157 sidecar) reports its crop's
     corner 580 m east and 205 m north of the DEM's south-west sample, and the crop's
     lowest elevation as its datum (55.7..87.2 m in the sidecar's stats)."""
-    hf = build_heightfield(load_scene("forest-floor"))
+    scene = load_scene("forest-floor")
+    hf = build_heightfield(scene)
     meta = json.loads((SHARED / "earth_bc_als_dtm_1m.json").read_text())
     ul = meta["origin"]["upper_left_xy_m"]
     rows = meta["array"]["shape"][0]
@@ -143,4 +147,9 @@ def test_forest_floor_datum():
     assert hf.datum.source_origin_m == pytest.approx(
         (ul[0] + 0.5 + 580.0, ul[1] - rows + 0.5 + 205.0)
     )
-    assert 55.7 <= hf.datum.height_datum_m <= 87.3 and hf.heights.min() == 0.0
+    assert 55.7 <= hf.datum.height_datum_m <= 87.3
+    # The lowest DEM sample inside the crop is z = 0 (1 m cells, the crop on whole metres:
+    # every DEM sample of the crop is a particle node; Catmull-Rom may dip a little below
+    # between samples).
+    crop = hf.sample_grid(scene.terrain.spacing)
+    assert crop[::10, ::10].min() == pytest.approx(0.0, abs=1e-9) and crop.min() > -0.05

@@ -264,7 +264,8 @@ def test_dem_scene_paths_and_crop(tmp_path):
     assert s.terrain.dem.path == dem.resolve()
     assert s.terrain.dem.crop == (2.0, 1.0, 8.0, 6.0)
     hf = build_heightfield(s)
-    assert hf.shape == (25, 33)
+    # 8 x 6 m at 0.25 m: 33 x 25 particle nodes, over the DEM's own 1 m cells.
+    assert hf.size == (8.0, 6.0) and hf.sample_grid(0.25).shape == (25, 33)
 
 
 def test_inactive_source_table_is_kept_but_checked(tmp_path):

@@ -130,14 +130,24 @@ class TileCache:
             if key not in self._ever:
                 self._ever.add(key)
                 self.particles_built += len(i) * len(j)
-            for old in list(self._tiles):
-                if self._bytes <= self.max_bytes:
-                    break
-                if old == key or old in pinned:
-                    continue
-                self._bytes -= self._tiles.pop(old).nbytes
             self.peak_bytes = max(self.peak_bytes, self._bytes)
+            self._trim(pinned | {key})
         return data
+
+    def _trim(self, keep) -> None:
+        """Evict the least recently used tiles not in ``keep`` until the resident tiles
+        fit the bound (caller holds the lock)."""
+        for old in list(self._tiles):
+            if self._bytes <= self.max_bytes:
+                break
+            if old in keep:
+                continue
+            self._bytes -= self._tiles.pop(old).nbytes
+
+    def _release(self) -> None:
+        """After a gather: its tiles need not stay past the bound."""
+        with self._lock:
+            self._trim(frozenset())
 
     def gather_grid(self, field: str, ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
         """``field`` at the nodes of the outer product of row indices ``jj`` (wy,) and
@@ -156,6 +166,7 @@ class TileCache:
             sj = np.nonzero(tj_all == tj)[0]
             si = np.nonzero(ti_all == ti)[0]
             out[np.ix_(sj, si)] = data[np.ix_(jj[sj] - tj * TILE, ii[si] - ti * TILE)]
+        self._release()
         return out
 
     def gather(self, field: str, i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -178,6 +189,7 @@ class TileCache:
                 out = np.empty((len(i), *data.shape[2:]), data.dtype)
             sel = order[a:b]
             out[sel] = data[j[sel] - tj * TILE, i[sel] - ti * TILE]
+        self._release()
         if out is None:  # no node asked
             out = np.empty((0, 3) if field in ("rest", "g") else (0,), _dtype(field))
         return out.reshape(shape + out.shape[1:])
