@@ -118,11 +118,22 @@ def _bs_dw(t: float, k: int) -> float:
 
 
 @wp.func
-def _cell(v: float, spacing: float, n: int) -> wp.vec2:
-    """(first cell index, fraction) of coordinate v [m] on an n-node axis (clamped)."""
-    g = wp.clamp(v / spacing, 0.0, float(n - 1))
-    i0 = wp.min(int(wp.floor(g)), wp.max(n - 2, 0))
-    return wp.vec2(float(i0), g - float(i0))
+def _cell(v: float, spacing: float, offset: int, n: int) -> wp.vec2:
+    """(first cell index, fraction) on an n-node axis of coordinate v [m] in a rollout's
+    frame, whose origin is node ``offset`` of the axis (clamped to the map). The index
+    is found in the frame and offset as an integer, so a node 3 km from the map's
+    corner costs no float32 precision."""
+    g = v / spacing
+    il = int(wp.floor(g))
+    t = g - float(il)
+    i = il + offset
+    if i < 0:
+        i = 0
+        t = 0.0
+    if i > n - 2:
+        i = wp.max(n - 2, 0)
+        t = 1.0
+    return wp.vec2(float(i), t)
 
 
 @wp.func
@@ -188,6 +199,23 @@ def _node_value(
 
 
 @wp.func
+def _map_surface(
+    map_height: wp.array2d[float],
+    params: ContactParams,
+    org: wp.vec2i,
+    frame_z: float,
+    x: float,
+    y: float,
+) -> wp.vec4:
+    """(unit normal, height [m]) of the map's height model at (x, y) of a rollout's
+    frame (origin: node ``org`` at height ``frame_z``), for points past its node window."""
+    gx = x + float(org[0]) * params.spacing
+    gy = y + float(org[1]) * params.spacing
+    hn = height_normal_at(map_height, params.map_spacing, params.map_origin, gx, gy)
+    return wp.vec4(hn[0], hn[1], hn[2], hn[3] - frame_z)
+
+
+@wp.func
 def _in_node_window(
     values: wp.array3d[float], params: ContactParams, org: wp.vec2i, i0: int, j0: int, k: int
 ) -> int:
@@ -223,6 +251,7 @@ def _surface(
     particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     org: wp.vec2i,
+    frame_z: float,
     params: ContactParams,
     b: int,
     spacing: float,
@@ -241,14 +270,12 @@ def _surface(
     nx = params.map_size[0]
     ny = params.map_size[1]
     window = params.window
-    cx = _cell(x, spacing, nx)
-    cy = _cell(y, spacing, ny)
+    cx = _cell(x, spacing, org[0], nx)
+    cy = _cell(y, spacing, org[1], ny)
     i0 = int(cx[0])
     j0 = int(cy[0])
     if _in_node_window(heights, params, org, i0, j0, 2) == 0:
-        return height_normal_at(map_height, params.map_spacing, params.map_origin, x, y), wp.vec3(
-            0.0
-        )
+        return _map_surface(map_height, params, org, frame_z, x, y), wp.vec3(0.0)
     wxc, dwxc, wxb, dwxb = _weights4(cx[1])
     wyc, dwyc, wyb, dwyb = _weights4(cy[1])
     h = float(0.0)
@@ -282,6 +309,7 @@ def _bilinear(
     heights: wp.array3d[float],
     params: ContactParams,
     org: wp.vec2i,
+    frame_z: float,
     b: int,
     x: float,
     y: float,
@@ -290,12 +318,12 @@ def _bilinear(
     map's height model past the node window (as ``_surface``)."""
     nx = params.map_size[0]
     ny = params.map_size[1]
-    cx = _cell(x, params.spacing, nx)
-    cy = _cell(y, params.spacing, ny)
+    cx = _cell(x, params.spacing, org[0], nx)
+    cy = _cell(y, params.spacing, org[1], ny)
     i0 = int(cx[0])
     j0 = int(cy[0])
     if _in_node_window(heights, params, org, i0 + 1, j0 + 1, 0) == 0:
-        return height_normal_at(map_height, params.map_spacing, params.map_origin, x, y)[3]
+        return _map_surface(map_height, params, org, frame_z, x, y)[3]
     i1 = wp.min(i0 + 1, nx - 1)
     j1 = wp.min(j0 + 1, ny - 1)
     a = _node_value(heights, params, org, b, i0, j0) * (1.0 - cx[1])
@@ -361,9 +389,10 @@ def _contact(
     fn = wp.max(params.contact_ke * pen - params.contact_kd * vn, 0.0)
     vt = vrel - vn * n
     inv_s = 1.0 / params.spacing
-    mu = _node_value(
-        node_mu, params, org, b, int(wp.round(p[0] * inv_s)), int(wp.round(p[1] * inv_s))
-    )
+    # The nearest node: found in the rollout's frame, offset to the map's indices.
+    mi = int(wp.round(p[0] * inv_s)) + org[0]
+    mj = int(wp.round(p[1] * inv_s)) + org[1]
+    mu = _node_value(node_mu, params, org, b, mi, mj)
     state = contact_state[b, w, k]
     delta = contact_delta[b, w, k]
     if state == ContactState.NONE:
@@ -392,8 +421,8 @@ def _contact(
     contact_delta[b, w, k] = delta
     f = fn * n + ft
     # Reaction on the corridor nodes (static nodes absorb their share).
-    cx = _cell(p[0], params.spacing, nx)
-    cy = _cell(p[1], params.spacing, ny)
+    cx = _cell(p[0], params.spacing, org[0], nx)
+    cy = _cell(p[1], params.spacing, org[1], ny)
     i0 = int(cx[0])
     j0 = int(cy[0])
     wx = wp.vec4(_bs_w(cx[1], 0), _bs_w(cx[1], 1), _bs_w(cx[1], 2), _bs_w(cx[1], 3))
@@ -426,6 +455,7 @@ def wheel_contact(
     node_mu: wp.array3d[float],
     rollout_active: wp.array[wp.int32],
     window_origin: wp.array[wp.vec2i],
+    frame_z: wp.array[float],
     # State in:
     body_x: wp.array2d[wp.vec3],
     body_quat: wp.array2d[wp.quat],
@@ -468,6 +498,7 @@ def wheel_contact(
     vw = body_v[b, iw]
     ww = body_w[b, iw]
     org = window_origin[b]
+    fz = frame_z[b]
     axis = wp.quat_rotate(qw, wp.vec3(0.0, 1.0, 0.0))
     up = wp.normalize(wp.vec3(0.0, 0.0, 1.0) - axis[2] * axis)
     f_sum = wp.vec3(0.0)
@@ -483,7 +514,7 @@ def wheel_contact(
         xw + ((2.0 * (float(mid_k) + 0.5) / float(slices) - 1.0) * params.wheel_half_width) * axis
     )
     hn_mid, _vz = _surface(
-        map_height, node_height, particle_dh, particle_qd, org, params, b, spacing,
+        map_height, node_height, particle_dh, particle_qd, org, fz, params, b, spacing,
         c_mid[0] - radius * up[0], c_mid[1] - radius * up[1], 0,
     )  # fmt: skip
     nc = wp.vec3(hn_mid[0], hn_mid[1], hn_mid[2])
@@ -498,7 +529,7 @@ def wheel_contact(
         for a in range(3):
             phi = sg * (0.7 + 0.35 * float(a))  # 40, 60 and 80 degrees
             r = _rim(xw, up_n, fwd, radius, phi)
-            if r[2] < _bilinear(map_height, node_height, params, org, b, r[0], r[1]) + 0.03:
+            if r[2] < _bilinear(map_height, node_height, params, org, fz, b, r[0], r[1]) + 0.03:
                 if side == 0:
                     near_front = 1
                 else:
@@ -512,14 +543,14 @@ def wheel_contact(
         hn = hn_mid
         if k != mid_k:
             hn, _vz = _surface(
-                map_height, node_height, particle_dh, particle_qd, org, params, b,
+                map_height, node_height, particle_dh, particle_qd, org, fz, params, b,
                 spacing, p0[0], p0[1], 0,
             )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
         pen0 = (hn[3] - p0[2]) * n[2]
         p = c - radius * wp.normalize(n - wp.dot(n, axis) * axis)
         hn, vs = _surface(
-            map_height, node_height, particle_dh, particle_qd, org, params, b, spacing,
+            map_height, node_height, particle_dh, particle_qd, org, fz, params, b, spacing,
             p[0], p[1], 2,
         )  # fmt: skip
         n = wp.vec3(hn[0], hn[1], hn[2])
@@ -529,7 +560,7 @@ def wheel_contact(
             # far off and the fixed point jumps; the lowest point is then the deeper one.
             p = p0
             hn, vs = _surface(
-                map_height, node_height, particle_dh, particle_qd, org, params, b,
+                map_height, node_height, particle_dh, particle_qd, org, fz, params, b,
                 spacing, p[0], p[1], 2,
             )  # fmt: skip
             n = wp.vec3(hn[0], hn[1], hn[2])
@@ -563,7 +594,7 @@ def wheel_contact(
                     phi = sg * (0.52 + 0.24 * float(a))
                     r = _rim(c, up_n, fwd, radius, phi)
                     hr, _vz = _surface(
-                        map_height, node_height, particle_dh, particle_qd, org, params,
+                        map_height, node_height, particle_dh, particle_qd, org, fz, params,
                         b, spacing, r[0], r[1], 1,
                     )  # fmt: skip
                     g = r[2] - hr[3]
@@ -575,11 +606,11 @@ def wheel_contact(
                     r0 = _rim(c, up_n, fwd, radius, best_phi - step)
                     r2 = _rim(c, up_n, fwd, radius, best_phi + step)
                     h0, _vz = _surface(
-                        map_height, node_height, particle_dh, particle_qd, org, params,
+                        map_height, node_height, particle_dh, particle_qd, org, fz, params,
                         b, spacing, r0[0], r0[1], 1,
                     )  # fmt: skip
                     h2, _vz = _surface(
-                        map_height, node_height, particle_dh, particle_qd, org, params,
+                        map_height, node_height, particle_dh, particle_qd, org, fz, params,
                         b, spacing, r2[0], r2[1], 1,
                     )  # fmt: skip
                     g0 = r0[2] - h0[3]
@@ -596,13 +627,13 @@ def wheel_contact(
                     sep = wp.dot(wp.normalize(q2 - c), wp.normalize(p - c))
                     mid = _rim(c, up_n, fwd, radius, 0.5 * phi2)
                     hm, _vz = _surface(
-                        map_height, node_height, particle_dh, particle_qd, org, params,
+                        map_height, node_height, particle_dh, particle_qd, org, fz, params,
                         b, spacing, mid[0], mid[1], 1,
                     )  # fmt: skip
                     if pen <= 0.0 or (sep < 0.9 and mid[2] > hm[3]):
                         hn2, vs2 = _surface(
                             map_height, node_height, particle_dh, particle_qd, org,
-                            params, b, spacing, q2[0], q2[1], 2,
+                            fz, params, b, spacing, q2[0], q2[1], 2,
                         )  # fmt: skip
                         n2 = wp.vec3(hn2[0], hn2[1], hn2[2])
                         pen2 = (hn2[3] - q2[2]) * n2[2]
@@ -636,6 +667,7 @@ def sample_surface(
     map_height: wp.array2d[float],
     node_height: wp.array3d[float],
     window_origin: wp.array[wp.vec2i],
+    frame_z: wp.array[float],
     particle_dh: wp.array2d[vec8],
     particle_qd: wp.array3d[vec8],
     rollout: int,
@@ -647,7 +679,8 @@ def sample_surface(
     the fidelity tool). One thread per point."""
     t = wp.tid()
     hn, _vs = _surface(
-        map_height, node_height, particle_dh, particle_qd, window_origin[rollout], params,
+        map_height, node_height, particle_dh, particle_qd, window_origin[rollout],
+        frame_z[rollout], params,
         rollout, params.spacing, xy[t][0], xy[t][1], 1,
     )  # fmt: skip
     surface_out[t] = hn

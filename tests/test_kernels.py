@@ -139,7 +139,8 @@ class OneWheelOnFlatPatch:
         a.particles.particle_count.fill_(n)
         a.particles.particle_q[0].assign(tables.particle_rest)
         body_x = np.full((1, BODY_COUNT, 3), 100.0)  # far above the map: no contact
-        body_x[0, FIRST_WHEEL] = (*WHEEL_XY, WHEEL_RADIUS - PENETRATION)
+        # Positions on the device are in the rollout's frame (its window's corner).
+        body_x[0, FIRST_WHEEL] = (*(WHEEL_XY - tables.frame[0, :2]), WHEEL_RADIUS - PENETRATION)
         a.bodies.body_x.assign(body_x.astype(np.float32))
         a.bodies.body_quat.assign(np.tile(np.float32([0, 0, 0, 1]), (1, BODY_COUNT, 1)))
         self.set_velocity(wheel_velocity)
@@ -309,8 +310,9 @@ def test_surface_at_rest_is_the_heightfield_and_follows_the_particles():
     c = OneWheelOnFlatPatch(ContactState.NONE, (0.0, 0.0, 0.0))
     a = c.arrays
     # On node (20, 20), half a spacing along x, two spacings along x, anywhere.
-    pts = np.array([[2.0, 2.0], [2.05, 2.0], [2.2, 2.0], [1.63, 1.77]], np.float32)
-    xy = wp.array(pts, dtype=wp.vec2, device=DEVICE)
+    pts = np.array([[2.0, 2.0], [2.05, 2.0], [2.2, 2.0], [1.63, 1.77]])
+    local = (pts - c.tables.frame[0, :2]).astype(np.float32)  # in the rollout's frame
+    xy = wp.array(local, dtype=wp.vec2, device=DEVICE)
 
     def sample():
         out = launch_sample_surface(c.params, c.static, a.particles, a.contacts, xy, rollout=0)

@@ -193,7 +193,8 @@ def body_energy(world: World, rb: RolloutBatch, z_ref: np.ndarray) -> float:
     bodies in ``rb``, heights measured from ``z_ref`` [m], (10,)."""
     v = world.vehicle
     bodies = rb.arrays.bodies
-    x = bodies.body_x.numpy()[0].astype(np.float64)
+    # Positions on the device are in the rollout's frame (``sim.windows``).
+    x = bodies.body_x.numpy()[0].astype(np.float64) + rb.windows.frame[0]
     q = bodies.body_quat.numpy()[0].astype(np.float64)
     vel = bodies.body_v.numpy()[0].astype(np.float64)
     om = bodies.body_w.numpy()[0].astype(np.float64)

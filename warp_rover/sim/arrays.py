@@ -307,6 +307,8 @@ class ContactArrays(_Group):
             (``sim.windows``: the particle window and a margin around it), (B, rows,
             cols).
         node_mu: friction coefficients of the same nodes, (B, rows, cols).
+        frame_z: height [m] of each rollout's frame origin (``sim.windows``), (B,): the
+            node heights are relative to it.
     """
 
     contact_state: wp.array
@@ -314,6 +316,7 @@ class ContactArrays(_Group):
     window_origin: wp.array
     node_height: wp.array
     node_mu: wp.array
+    frame_z: wp.array
 
     @classmethod
     def allocate(
@@ -327,6 +330,7 @@ class ContactArrays(_Group):
             window_origin=zeros(shape.capacity, wp.vec2i, device),
             node_height=zeros(nodes, float, device),
             node_mu=zeros(nodes, float, device),
+            frame_z=zeros(shape.capacity, float, device),
         )
 
 

@@ -349,6 +349,7 @@ def launch_contact(
             contacts.node_mu,
             status.rollout_active,
             contacts.window_origin,
+            contacts.frame_z,
             bodies.body_x,
             bodies.body_quat,
             bodies.body_v,
@@ -540,7 +541,8 @@ def launch_sample_surface(
     rollout: int,
     cur: int = 0,
 ) -> wp.array:
-    """The contact surface of ``rollout`` at the points ``xy`` ((N,) vec2 [m]) with its
+    """The contact surface of ``rollout`` at the points ``xy`` ((N,) vec2 [m], in the
+    rollout's frame: relative to its window's corner, ``sim.windows``) with its
     particles' latest displaced heights (``particle_dh``; ``cur`` the buffer of their
     velocities): (unit normal, height [m]) as ``wheel_contact`` sees it, (N,) vec4."""
     surface = wp.empty(xy.shape[0], dtype=wp.vec4, device=xy.device)
@@ -552,6 +554,7 @@ def launch_sample_surface(
             static.map_height,
             contacts.node_height,
             contacts.window_origin,
+            contacts.frame_z,
             particles.particle_dh,
             particles.particle_qd[cur],
             rollout,

@@ -51,6 +51,7 @@ class PackedBatch:
     window_origin: np.ndarray
     node_height: np.ndarray
     node_mu: np.ndarray
+    frame_z: np.ndarray
     # bodies and wheels
     body_x: np.ndarray
     body_quat: np.ndarray
@@ -114,6 +115,7 @@ def pack_specs(
         window_origin=tables.window_origin,
         node_height=tables.node_height,
         node_mu=tables.node_mu,
+        frame_z=tables.frame[:, 2].astype(_F32),
         body_x=np.zeros((rollouts, BODY_COUNT, 3), _F32),
         body_quat=np.tile(np.array([0, 0, 0, 1], _F32), (rollouts, BODY_COUNT, 1)),
         body_v=np.zeros((rollouts, BODY_COUNT, 3), _F32),
@@ -135,7 +137,7 @@ def pack_specs(
         rollout_active=np.zeros(rollouts, np.int32),
     )
     for b, spec in enumerate(specs):
-        _pack_rollout(packed, b, spec)
+        _pack_rollout(packed, b, spec, tables.frame[b])
     return packed
 
 
@@ -158,7 +160,8 @@ class _Soil:
         pos = np.clip(np.searchsorted(ids, state.particle_gid), 0, max(m - 1, 0))
         ok = ids[pos] == state.particle_gid if m else np.zeros(0, bool)
         blocks, lanes = self.windows.block[b][pos[ok]], self.windows.lane[b][pos[ok]]
-        self.q[b][:, blocks, lanes] = state.particle_q[ok].T
+        # Into the rollout's frame (in float64, then stored as float32).
+        self.q[b][:, blocks, lanes] = (state.particle_q[ok] - self.windows.frame[b]).T
         self.qd[b][:, blocks, lanes] = state.particle_qd[ok].T
 
 
@@ -173,10 +176,11 @@ def _reference_speed(spec: RolloutSpec) -> float:
     return max(min(state.speed_ref, abs(forward) + 0.1), abs(forward))
 
 
-def _pack_rollout(packed: PackedBatch, b: int, spec: RolloutSpec) -> None:
-    """Rollout b's bodies, controller and program."""
+def _pack_rollout(packed: PackedBatch, b: int, spec: RolloutSpec, frame: np.ndarray) -> None:
+    """Rollout b's bodies, controller and program, positions in its ``frame`` (the origin
+    (x, y, z) [m] of ``sim.windows``)."""
     state = spec.state
-    packed.body_x[b] = state.body_x
+    packed.body_x[b] = state.body_x - frame
     packed.body_quat[b] = state.body_quat
     packed.body_v[b] = state.body_v
     packed.body_w[b] = state.body_w
@@ -190,7 +194,7 @@ def _pack_rollout(packed: PackedBatch, b: int, spec: RolloutSpec) -> None:
     if spec.mode == Mode.TORQUE.label:
         packed.wheel_target[b] = spec.torque
     for k, (pose, curvature, length, direction) in enumerate(spec.segments):
-        packed.seg_start[b, k] = pose
+        packed.seg_start[b, k] = (pose[0] - frame[0], pose[1] - frame[1], pose[2])
         packed.seg_shape[b, k] = (curvature, length, direction)
     packed.seg_count[b] = len(spec.segments)
     packed.time_limit[b] = spec.settle + spec.duration
@@ -222,6 +226,7 @@ def write_batch(arrays: BatchArrays, packed: PackedBatch) -> None:
     contacts.window_origin.assign(packed.window_origin)
     contacts.node_height.assign(packed.node_height)
     contacts.node_mu.assign(packed.node_mu)
+    contacts.frame_z.assign(packed.frame_z)
 
     bodies, wheels = arrays.bodies, arrays.wheels
     bodies.body_x.assign(packed.body_x)
@@ -312,7 +317,7 @@ def unpack_results(
                 ),
                 energy=float(metrics.rollout_work[b]),
                 end_state=ends.state(b, outcome),
-                trajectory=_trajectory(frames, b),
+                trajectory=_trajectory(frames, b, windows.frame[b]),
                 particle_count=ends.particle_count(b),
                 steps=steps,
             )
@@ -320,13 +325,15 @@ def unpack_results(
     return results
 
 
-def _trajectory(frames: FrameArrays, b: int) -> Trajectory:
-    """Rollout b's recorded frames, from a host copy of the frame arrays."""
+def _trajectory(frames: FrameArrays, b: int, frame: np.ndarray) -> Trajectory:
+    """Rollout b's recorded frames, from a host copy of the frame arrays, positions moved
+    from the rollout's ``frame`` back onto the map."""
     k = int(frames.frame_count[b])
-    pose = np.concatenate([frames.frame_body_x[b, :k], frames.frame_body_quat[b, :k]], axis=-1)
+    x = frames.frame_body_x[b, :k].astype(np.float64) + frame
+    pose = np.concatenate([x, frames.frame_body_quat[b, :k].astype(np.float64)], axis=-1)
     return Trajectory(
         t=frames.frame_time[b, :k].astype(np.float64),
-        body_pose=pose.astype(np.float64),
+        body_pose=pose,
         velocity=frames.frame_velocity[b, :k].astype(np.float64),
         wheel_contact=frames.frame_wheel_state[b, :k].copy(),
         wheel_slip=frames.frame_wheel_slip[b, :k].astype(np.float64),
@@ -371,17 +378,19 @@ class _EndStates:
         bodies, contacts = self.bodies, self.contacts
         c = self.particle_count(b)
         buffer = int(self.done_at[b]) & 1 if outcome != Outcome.RUNNING else self.steps & 1
-        q = self.windows.gather(self.particle_q[buffer], b)
+        frame = self.windows.frame[b]
+        q = self.windows.gather(self.particle_q[buffer], b).astype(np.float64) + frame
         qd = self.windows.gather(self.particle_qd[buffer], b)
         gid = self.windows.gid[b]
-        wheels = bodies.body_x[b, FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2].astype(np.float64)
-        xy = q[:, :2].astype(np.float64)
+        body_x = bodies.body_x[b].astype(np.float64) + frame
+        wheels = body_x[FIRST_WHEEL : FIRST_WHEEL + WHEEL_COUNT, :2]
+        xy = q[:, :2]
         near = np.zeros(c, dtype=bool)
         for w in range(WHEEL_COUNT):
             near |= np.sum((xy - wheels[w]) ** 2, axis=1) < self.soil_radius**2
         moved = near & (np.linalg.norm(q - self.rest_at(gid), axis=1) > 1e-6)
         return VehicleState(
-            body_x=bodies.body_x[b].astype(np.float64),
+            body_x=body_x,
             body_quat=bodies.body_quat[b].astype(np.float64),
             body_v=bodies.body_v[b].astype(np.float64),
             body_w=bodies.body_w[b].astype(np.float64),

@@ -20,6 +20,7 @@ import time
 from concurrent.futures import Executor
 from typing import NamedTuple
 
+import numpy as np
 import warp as wp
 
 from ..kernels.bodies import BodyParams
@@ -263,6 +264,7 @@ class RolloutBatch:
         (global ids (n,) int64, positions [m] (n, 3), velocities [m/s] (n, 3), float32)."""
         p = self.arrays.particles
         q = self.windows.gather(p.particle_q[buffer].numpy(), b)
+        q = (q.astype(np.float64) + self.windows.frame[b]).astype(np.float32)  # onto the map
         qd = self.windows.gather(p.particle_qd[buffer].numpy(), b)
         return self.windows.gid[b], q, qd
 

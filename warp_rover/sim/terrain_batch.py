@@ -46,7 +46,7 @@ class _Slice:
         dt, wake_radius, active = settings
         window = window_for(corridors, model.nx)
         self.windows = CorridorWindows(corridors, model.nx, window)
-        tables = self.windows.tables(model)
+        tables = self.windows.tables(model, local=False)
         rollouts = len(corridors)
         self.particles = ParticleArrays.allocate(rollouts, window, device)
         p = self.particles

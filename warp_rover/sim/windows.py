@@ -106,6 +106,10 @@ class WindowTables:
             window and ``margin`` nodes around it; past the map's edge the edge node's
             value), (B, rows, cols) float32.
         node_mu: friction coefficients of the same nodes, (B, rows, cols) float32.
+        frame: origin (x, y, z) [m] of each rollout's frame, (B, 3) float64: its window's
+            cell (0, 0) at the rest height there. Every position a batch holds (bodies,
+            particles, segments, node heights) is relative to it, so float32 keeps its
+            precision anywhere on a kilometre-scale map.
     """
 
     particle_rest: np.ndarray
@@ -116,6 +120,7 @@ class WindowTables:
     window_origin: np.ndarray
     node_height: np.ndarray
     node_mu: np.ndarray
+    frame: np.ndarray
 
 
 class CorridorWindows:
@@ -141,6 +146,7 @@ class CorridorWindows:
         wy, wx = self.window
         self.gid = [np.asarray(c, dtype=np.int64) for c in corridors]
         self.origin = np.zeros((len(self.gid), 2), np.int64)
+        self.frame = np.zeros((len(self.gid), 3))  # set by tables()
         self.block, self.lane = [], []
         for b, ids in enumerate(self.gid):
             i, j = ids % grid_nx, ids // grid_nx
@@ -186,10 +192,14 @@ class CorridorWindows:
         out[:, 1:-1] = grid_values.reshape(c, -1, LANES)
         return out
 
-    def tables(self, terrain: TerrainModel, margin: int | None = None) -> WindowTables:
+    def tables(
+        self, terrain: TerrainModel, margin: int | None = None, *, local: bool = True
+    ) -> WindowTables:
         """The window tables of every rollout on ``terrain``'s map, with node windows of
         ``margin`` nodes around the particle windows (default :func:`node_margin`). The
-        node data come from the terrain's tiles (built on demand)."""
+        node data come from the terrain's tiles (built on demand). ``local``: positions
+        in each rollout's frame (the simulator); False: on the map (frame 0, the
+        terrain-only driver, which reads no map data in its kernels)."""
         margin = node_margin(terrain.spacing) if margin is None else int(margin)
         B, NB = self.rollouts, self.blocks
         wy, wx = self.window
@@ -201,17 +211,23 @@ class CorridorWindows:
         corridor = np.zeros((B, NB, LANES), np.float32)
         node_height = np.zeros((B, hy, hx), np.float32)
         node_mu = np.zeros((B, hy, hx), np.float32)
+        frame = np.zeros((B, 3))
+        s = terrain.spacing
         di, dj = neighbor_offsets()
         for b, ids in enumerate(self.gid):
             if not len(ids):
                 continue  # a padding row: inactive, never read
             ox, oy = (int(v) for v in self.origin[b])
-            node_height[b] = terrain.window("z", ox - margin, oy - margin, hx, hy)
+            z = terrain.window("z", ox - margin, oy - margin, hx, hy)
+            if local:
+                frame[b] = (ox * s, oy * s, z[margin, margin])
+            node_height[b] = z - frame[b, 2]
             node_mu[b] = terrain.window("mu", ox - margin, oy - margin, hx, hy)
             gi, gj = self.grid(b)
             on_map = (gi >= 0) & (gi < nx) & (gj >= 0) & (gj < ny)
             grid_rest = np.where(on_map[..., None], terrain.window("rest", ox, oy, wx, wy), 0.0)
-            rest[b] = self.blocks_of(np.moveaxis(grid_rest, -1, 0).astype(np.float32))
+            local_rest = np.where(on_map[..., None], grid_rest - frame[b], 0.0)
+            rest[b] = self.blocks_of(np.moveaxis(local_rest, -1, 0).astype(np.float32))
             grid_g = np.where(on_map[..., None], terrain.window("g", ox, oy, wx, wy), 0.0)
             grad[b] = self.blocks_of(np.moveaxis(grid_g, -1, 0).astype(np.float32))
             corridor[b, self.block[b], self.lane[b]] = 1.0
@@ -224,6 +240,7 @@ class CorridorWindows:
             other = grid_rest[lj[:, None] + dj[None, :], li[:, None] + di[None, :]]
             length = np.linalg.norm(other - grid_rest[lj, li][:, None], axis=-1)
             self.scatter(rest_length, b, np.where(inside, length, -1.0).astype(np.float32))
+        self.frame = frame
         return WindowTables(
             particle_rest=rest,
             particle_g=grad,
@@ -233,4 +250,5 @@ class CorridorWindows:
             window_origin=self.origin.astype(np.int32),
             node_height=node_height,
             node_mu=node_mu,
+            frame=frame,
         )
