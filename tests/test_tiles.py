@@ -170,3 +170,37 @@ pose = [20.0, 10.0, 0.0]
     expected = resample_dem(grid, cell, crop, 0.1)
     assert nodes.shape == expected.shape
     assert np.abs(nodes - expected).max() < 1e-9
+
+
+def test_a_drive_far_from_the_corner_is_the_drive_near_it(tmp_path):
+    """Every rollout runs in its own frame (its window's corner), so float32 keeps its
+    precision anywhere on a kilometre-scale map: the same 3 s drive up a 5° plane (a
+    4 km x 200 m DEM at 10 m cells) from x = 20 m and from x = 3,900 m, z = 342 m, moves
+    the chassis by the same vector within 0.1 mm, with the same mean slip to 1e-4
+    (before frames: 4.78 against 4.87 m and slip 0.074 against 0.115 at 3.9 km)."""
+    from warp_rover.sim.types import RolloutSpec
+    from warp_rover.world import build_world
+
+    x = np.arange(401) * 10.0
+    np.save(tmp_path / "plane.npy", np.tile(np.tan(np.radians(5.0)) * x, (21, 1)))
+    (tmp_path / "plane.json").write_text(json.dumps({"cell_size_m": 10.0}))
+    (tmp_path / "far.toml").write_text(
+        'name = "far"\n[terrain]\nsource = "dem"\nspacing = 0.1\ndefault_mu = 0.8\n[terrain.dem]\n'
+        'path = "plane.npy"\nrelative = false\n[start]\npose = [20.0, 100.0, 0.0]\n'
+        "[goal]\npose = [30.0, 100.0, 0.0]\n"
+    )
+    world = build_world(load_scene(tmp_path / "far.toml"))
+    assert world.terrain.particle_count > 4e7 and world.terrain.particles_built < 2e6
+    specs = []
+    for x0 in (20.0, 3900.0):
+        state = world.rest_state((x0, 100.0, 0.0))
+        corridor = world.drive_corridor((x0, 100.0, 0.0), 0.8, 0.0, 3.0)
+        specs.append((state, RolloutSpec(state=state, mode="drive", drive=(0.8, 0.0, 3.0),
+                                         duration=3.0, corridor=corridor)))  # fmt: skip
+    (s0, near), (s1, far) = [(s, world.simulator.run([spec])[0]) for s, spec in specs]
+    assert near.outcome == far.outcome == "ok"
+    move_near = near.trajectory.body_pose[-1, 0, :3] - s0.body_x[0]
+    move_far = far.trajectory.body_pose[-1, 0, :3] - s1.body_x[0]
+    assert np.linalg.norm(move_near) > 1.5
+    np.testing.assert_allclose(move_far, move_near, atol=1e-4)
+    assert far.mean_slip == pytest.approx(near.mean_slip, abs=1e-4)
