@@ -424,8 +424,9 @@ def test_write_json_refuses_bad_values_atomically(tmp_path, data):
 
 
 def test_terrain_write_failure_leaves_no_half_file(tmp_path, capsys, monkeypatch):
-    """If writing terrain.json fails during `warp-rover terrain`, the error propagates (not
-    an input error) and nothing is left in --out: neither output, no temporary file."""
+    """If writing terrain.json fails during `warp-rover terrain` (a bug, not bad input),
+    the exit code is 3 with one stderr line naming the error, and --out holds only the
+    traceback in error.log: neither output, no temporary file."""
     import types
 
     def failing_dumps(*args, **kw):
@@ -433,6 +434,9 @@ def test_terrain_write_failure_leaves_no_half_file(tmp_path, capsys, monkeypatch
 
     monkeypatch.setattr(warp_rover.cli.terrain, "json", types.SimpleNamespace(dumps=failing_dumps))
     out = tmp_path / "out"
-    with pytest.raises(TypeError):
-        main(["terrain", str(write(tmp_path, PLANE)), "--out", str(out), "--quiet"])
-    assert not out.exists() or not list(out.iterdir()), list(out.iterdir())
+    rc = main(["terrain", str(write(tmp_path, PLANE)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 3
+    assert len(err) == 1 and "internal error: TypeError: simulated failure" in err[0], err
+    assert sorted(p.name for p in out.iterdir()) == ["error.log"]
+    assert "Traceback" in (out / "error.log").read_text()

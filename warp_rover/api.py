@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import InputError
+from .errors import InputError, echo
 from .scene import Scene, load_scene, parse_scene
 
 if TYPE_CHECKING:
@@ -93,12 +93,24 @@ def build_world(
 
 
 def _pose(value: Any, what: str) -> Pose:
+    from .scene.reader import COORDINATE_LIMIT_M, HEADING_LIMIT_DEG
+
     try:
-        x, y, h = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: expected (x [m], y [m], heading [deg]), got {value!r}") from None
+        items = list(value)
+        if len(items) != 3 or any(isinstance(v, bool) for v in items):
+            raise TypeError
+        x, y, h = (float(v) for v in items)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(
+            f"{what}: expected (x [m], y [m], heading [deg]), got {echo(value)}"
+        ) from None
     if not all(math.isfinite(v) for v in (x, y, h)):
-        raise InputError(f"{what}: expected finite numbers, got {value!r}")
+        raise InputError(f"{what}: expected finite numbers, got {echo(value)}")
+    if max(abs(x), abs(y)) > COORDINATE_LIMIT_M or abs(h) > HEADING_LIMIT_DEG:
+        raise InputError(
+            f"{what}: expected |x|, |y| <= {COORDINATE_LIMIT_M:g} m and |heading| <= "
+            f"{HEADING_LIMIT_DEG:g} deg, got {echo(value)}"
+        )
     return (x, y, h)
 
 
@@ -114,16 +126,18 @@ def with_query(
     scene's ``planner.max_wall_s``). The models are shared, not copied.
 
     Raises:
-        InputError: a pose that is not 3 finite numbers, or a start outside the map.
+        InputError: a pose that is not 3 finite numbers, a start whose footprint leaves
+            the map, or a goal outside it.
     """
     scene = world.scene
     kw: dict[str, Any] = {}
     if start is not None:
         x, y, h = _pose(start, "start")
-        world.require_on_map("start", (x, y))
+        world.require_on_map("start", (x, y, math.radians(h)), footprint=True)
         kw["start"] = (x, y, math.radians(h))
     if goal is not None:
         x, y, h = _pose(goal, "goal")
+        world.require_on_map("goal", (x, y, math.radians(h)))
         kw["goal"] = (x, y, math.radians(h))
     if wall_budget_s is not None:
         if not (isinstance(wall_budget_s, (int, float)) and 0 < wall_budget_s < math.inf):
@@ -230,7 +244,7 @@ def _queries(queries) -> list[tuple[str, Pose, Pose]]:
         if isinstance(q, dict):
             unknown = set(q) - {"name", "start", "goal"}
             if unknown or "start" not in q or "goal" not in q:
-                raise InputError(f"queries[{i}]: expected {{name, start, goal}}, got {q!r}")
+                raise InputError(f"queries[{i}]: expected {{name, start, goal}}, got {echo(q)}")
             n, s, g = str(q.get("name", f"q{i}")), q["start"], q["goal"]
         elif len(q) == 2:
             n, (s, g) = f"q{i}", q

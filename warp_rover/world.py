@@ -8,7 +8,6 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp, load_kernels
-from .errors import InputError
 from .kernels.types import Mode
 from .scene import Scene, load_scene
 from .sim.simulator import Simulator
@@ -123,16 +122,18 @@ class World:
             poses.append(np.stack([x, y, th], axis=-1))
         return self.footprint_corridor(np.concatenate(poses), margin)
 
-    def require_on_map(self, key: str, pose) -> None:
+    def require_on_map(self, key: str, pose, *, footprint: bool = False) -> None:
         """Raise :class:`InputError` naming the scene file and ``key`` unless the (x, y)
-        [m] of ``pose`` lies on the map (a start or goal off the map is bad input)."""
+        [m] of ``pose`` lies on the map (a start or goal off the map is bad input); with
+        ``footprint`` (a start: ``pose`` = (x, y, θ [rad])), unless the rover's whole
+        footprint also lies inside it (:mod:`warp_rover.scene.footprint`)."""
+        from .scene.footprint import require_on_map
+
         hf = self.terrain.heightfield
-        if not hf.contains(pose[0], pose[1]):
-            w, h = hf.size
-            raise InputError(
-                f"{self.scene.file}: {key}: expected a pose inside the map "
-                f"(0 <= x <= {w:g}, 0 <= y <= {h:g}), got [{pose[0]:g}, {pose[1]:g}]"
-            )
+        vehicle = self.scene.vehicle if footprint else None
+        require_on_map(
+            self.scene.file, key, pose, hf.size, vehicle=vehicle, origin=tuple(hf.origin)
+        )
 
     def settled_state(self, pose, *, seconds: float | None = None) -> VehicleState:
         """The rover at rest at ``pose``, relaxed for ``seconds`` (default

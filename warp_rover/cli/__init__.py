@@ -1,4 +1,13 @@
-"""The ``warp-rover`` command line. Exit codes: 0 success, 1 no plan, 2 bad input."""
+"""The ``warp-rover`` command line.
+
+Exit codes (:mod:`warp_rover.cli.faults`): 0 success, 1 no plan, 2 bad input, 3 an
+internal error (a bug: one line, the traceback in ``--out/error.log``), 130 interrupted
+by SIGINT, 143 terminated by SIGTERM (temporary files removed in both cases).
+
+Every command validates its ``--out``, its program and its scene (the memory estimate and
+the poses included, where the scene file gives the map's extent) before it loads a
+kernel or writes a byte.
+"""
 
 from __future__ import annotations
 
@@ -7,35 +16,56 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from .faults import (
+    EXIT_BAD_INPUT,
+    check_out_dir,
+    handle_faults,
+)
 
 __all__ = ["build_parser", "main"]
 
 
-def _cmd_terrain(args) -> int:
+def _load(args, *, start: bool = True, goal: bool = True):
+    """The validated scene of ``args``: ``--seed`` applied, its memory estimate within
+    the limit, and its start (and, with ``goal``, its goal) on the map when the scene
+    file gives the map's extent. Imports no Warp."""
     from ..scene import load_scene
-    from .terrain import run_terrain
-
-    scene = load_scene(args.scene)
-    return run_terrain(scene, Path(args.out), quiet=args.quiet)
-
-
-def _world(args, *, goal: bool = True):
-    """The scene's world, its start (and, with ``goal``, its goal) checked to lie on the
-    map: off the map is bad input (exit 2), not a search without a plan."""
-    from ..scene import load_scene
-    from ..world import World
+    from ..scene.budget import check_memory, declared_extent
+    from ..scene.footprint import require_on_map
 
     scene = load_scene(args.scene)
     if getattr(args, "seed", None) is not None:
         import dataclasses
 
-        if args.seed < 0:
-            raise InputError(f"--seed: expected a non-negative integer, got {args.seed}")
+        if not 0 <= args.seed < 2**63:
+            raise InputError(f"--seed: expected an integer in [0, 2^63), got {args.seed}")
         scene = dataclasses.replace(
             scene, terrain=dataclasses.replace(scene.terrain, seed=args.seed)
         )
+    check_memory(scene)
+    extent = declared_extent(scene)
+    if extent is not None and start:
+        require_on_map(scene.file, "start.pose", scene.start, extent, vehicle=scene.vehicle)
+    if extent is not None and goal:
+        require_on_map(scene.file, "goal.pose", scene.goal, extent)
+    return scene
+
+
+def _cmd_terrain(args) -> int:
+    from .terrain import run_terrain
+
+    check_out_dir(args.out)
+    scene = _load(args, start=False, goal=False)  # a terrain has no start
+    return run_terrain(scene, Path(args.out), quiet=args.quiet)
+
+
+def _world(args, scene, *, goal: bool = True):
+    """The scene's world, its start (and, with ``goal``, its goal) checked to lie on the
+    map: off the map is bad input (exit 2), not a search without a plan."""
+    from ..world import World
+
     world = World(scene, device=args.device)
-    world.require_on_map("start.pose", scene.start)
+    world.require_on_map("start.pose", scene.start, footprint=True)
     if goal:
         world.require_on_map("goal.pose", scene.goal)
     return world
@@ -48,13 +78,17 @@ def _check_device(args):
 
 
 def _cmd_simulate(args) -> int:
-    from .simulate import parse_program, run_simulate
+    from .program import parse_program
 
+    check_out_dir(args.out)
     program = parse_program(args.program)
     if args.duration is not None and not (0 < args.duration <= 3600):
         raise InputError(f"--duration: expected 0 < S <= 3600, got {args.duration}")
+    scene = _load(args, goal=False)  # a program drives from the start only
     _check_device(args)
-    world = _world(args, goal=False)  # a program drives from the start only
+    from .simulate import run_simulate
+
+    world = _world(args, scene, goal=False)
     return run_simulate(
         world,
         program,
@@ -68,10 +102,12 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_plan(args) -> int:
+    check_out_dir(args.out)
+    scene = _load(args)
+    _check_device(args)
     from .plan import run_plan
 
-    _check_device(args)
-    world = _world(args)
+    world = _world(args, scene)
     return run_plan(
         world,
         Path(args.out),
@@ -84,15 +120,18 @@ def _cmd_plan(args) -> int:
 
 
 def _cmd_scene(args) -> int:
+    check_out_dir(args.out)
+    scene = _load(args)
+    _check_device(args)
     from .scene import run_scene
 
-    _check_device(args)
-    return run_scene(_world(args), Path(args.out), usda=args.usda, quiet=args.quiet)
+    return run_scene(_world(args, scene), Path(args.out), usda=args.usda, quiet=args.quiet)
 
 
 def _cmd_batch(args) -> int:
     from ..batch import run_from_args
 
+    check_out_dir(args.out)
     return run_from_args(args)
 
 
@@ -117,6 +156,7 @@ def _cmd_bench(args) -> int:
         from ..bench.suite import format_suite_table, run_suite
 
         out = Path(args.out or "out/suite.json")
+        check_out_dir(str(out.parent), flag="--out (its folder)")
         report = run_suite(args.suite, args.seed or 0, out=out, log=log)
         print(format_suite_table(report))
         if not args.quiet:
@@ -125,6 +165,7 @@ def _cmd_bench(args) -> int:
     from ..bench import format_table, run_bench
 
     args.out = args.out or "out/bench.json"
+    check_out_dir(str(Path(args.out).parent), flag="--out (its folder)")
     report = run_bench(args.quick, Path(args.out), args.scenes, log=log)
     print(format_table(report))
     if not args.quiet:
@@ -136,9 +177,25 @@ def build_parser() -> argparse.ArgumentParser:
     """The parser of ``warp-rover`` and its subcommands; building it imports no Warp."""
     p = argparse.ArgumentParser(
         prog="warp-rover",
-        description="Physics-in-the-loop motion planning for a six-wheeled off-road rover.",
+        description="Physics-in-the-loop motion planning for a six-wheeled off-road rover. "
+        "Exit codes: 0 success, 1 no plan, 2 bad input, 3 internal error, 130 SIGINT, "
+        "143 SIGTERM.",
     )
+    p.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     sub = p.add_subparsers(dest="command", required=True)
+    _add_parser = sub.add_parser
+
+    def add_parser(*a, **kw):  # every subcommand takes --debug too, after its name
+        sp = _add_parser(*a, **kw)
+        sp.add_argument(
+            "--debug",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="print the traceback of an internal error",
+        )
+        return sp
+
+    sub.add_parser = add_parser
 
     t = sub.add_parser("terrain", help="build the terrain model, print and write its summary")
     t.add_argument("scene", help="scene file or bundled scene name")
@@ -229,12 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:  # argparse: bad usage is bad input
-        return 2 if e.code not in (0, None) else 0
-    try:
-        return int(args.func(args))
-    except InputError as e:
-        print(f"warp-rover: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT if e.code not in (0, None) else 0
+    return handle_faults(lambda: int(args.func(args)), args)
 
 
 if __name__ == "__main__":  # pragma: no cover

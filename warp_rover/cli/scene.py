@@ -28,7 +28,7 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
 
     s = world.scene
     t = world.terrain
-    world.require_on_map("start.pose", s.start)
+    world.require_on_map("start.pose", s.start, footprint=True)
     world.require_on_map("goal.pose", s.goal)
     settled = world.settled_state(s.start)
     pose = np.concatenate([settled.body_x, settled.body_quat], axis=1)

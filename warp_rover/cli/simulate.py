@@ -7,10 +7,8 @@ atomically, so a failed run leaves no half-written output.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,77 +22,13 @@ from ..planning.rollout import edge_spec
 from ..planning.segments import Edge, Segment, sample_segments, segment_end
 from ..planning.successors import dubins_segments
 from ..sim.types import RolloutSpec, record_rate_hz
+from .program import Program, parse_program
 from .visuals import write_simulation_plot, write_visuals
 
 if TYPE_CHECKING:
     from ..world import World
 
 __all__ = ["Program", "parse_program", "run_simulate"]
-
-
-@dataclass
-class Program:
-    """A control program of ``simulate``, as parsed from ``--program``.
-
-    Attributes:
-        kind: "hold", "drive" or "path".
-        text: the ``--program`` text, echoed in trajectory.json.
-        drive: (speed [m/s], yaw rate [rad/s], seconds [s]) of a ``drive``.
-        waypoints: (x [m], y [m], heading [rad]) of a ``path``, start excluded.
-    """
-
-    kind: str
-    text: str
-    drive: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    waypoints: list | None = None
-
-
-def parse_program(text: str) -> Program:
-    """``hold``, ``drive:V,OMEGA,SECONDS`` or ``path:FILE`` (JSON [[x, y, heading_deg], ...]
-    or {"waypoints": [...]})."""
-    if text == "hold":
-        return Program("hold", text)
-    if text.startswith("drive:"):
-        parts = text[6:].split(",")
-        try:
-            v, om, sec = (float(x) for x in parts)
-        except ValueError:
-            raise InputError(
-                f"--program: expected drive:V,OMEGA,SECONDS (three numbers), got {text!r}"
-            ) from None
-        if (
-            not all(math.isfinite(x) for x in (v, om, sec))
-            or sec <= 0
-            or abs(v) > 10
-            or abs(om) > 5
-        ):
-            raise InputError(
-                f"--program: expected |V| <= 10 m/s, |OMEGA| <= 5 rad/s, SECONDS > 0, got {text!r}"
-            )
-        return Program("drive", text, drive=(v, om, sec))
-    if text.startswith("path:"):
-        f = Path(text[5:])
-        try:
-            data = json.loads(f.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise InputError(
-                f"{f}: expected a readable JSON list of [x, y, heading_deg]: {e}"
-            ) from None
-        pts = data.get("waypoints") if isinstance(data, dict) else data
-        ok = (
-            isinstance(pts, list)
-            and pts
-            and all(
-                isinstance(p, list)
-                and len(p) == 3
-                and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p)
-                for p in pts
-            )
-        )
-        if not ok:
-            raise InputError(f"{f}: waypoints: expected a non-empty list of [x, y, heading_deg]")
-        return Program("path", text, waypoints=[(p[0], p[1], math.radians(p[2])) for p in pts])
-    raise InputError(f"--program: expected hold, drive:V,OMEGA,SECONDS or path:FILE, got {text!r}")
 
 
 def _path_segments(world: World, start_pose, waypoints) -> list[Segment]:

@@ -1,17 +1,87 @@
-"""Atomic output files: write to a temporary file beside the target, then rename."""
+"""Atomic output files: write to a temporary file beside the target, then rename.
+
+Every temporary file that :func:`atomic_path` creates is tracked until it is renamed or
+removed, so a signal handler can remove those still open (:func:`remove_temporaries`:
+the CLI calls it on SIGINT and SIGTERM), and :func:`remove_stale_temporaries` removes the
+ones a killed process left in a folder (batch resume). Their names are
+``.<target>.<8 random characters><target's suffix>``, as ``tempfile.mkstemp`` makes them.
+"""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import re
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "json_safe", "write_json", "write_npy"]
+__all__ = [
+    "atomic_path",
+    "is_temporary",
+    "json_safe",
+    "live_temporaries",
+    "remove_stale_temporaries",
+    "remove_temporaries",
+    "write_json",
+    "write_npy",
+]
+
+# Temporary files created and not yet renamed or removed, by this process.
+_LIVE: set[str] = set()
+_LIVE_LOCK = threading.Lock()
+_TEMP_NAME = re.compile(r"\.(?P<target>.+)\.[a-z0-9_]{8}(?P<suffix>\.[^.]*)?")
+
+
+def live_temporaries() -> list[Path]:
+    """This process's temporary files that are not yet renamed or removed."""
+    with _LIVE_LOCK:
+        return [Path(p) for p in sorted(_LIVE)]
+
+
+def remove_temporaries() -> int:
+    """Remove this process's live temporary files (a signal arrived mid-write); return
+    how many were removed."""
+    with _LIVE_LOCK:
+        paths = sorted(_LIVE)
+        _LIVE.clear()
+    removed = 0
+    for p in paths:
+        try:
+            os.unlink(p)
+            removed += 1
+        except OSError:
+            pass
+    return removed
+
+
+def is_temporary(name: str) -> bool:
+    """Whether a file name is that of an :func:`atomic_path` temporary file."""
+    m = _TEMP_NAME.fullmatch(name)
+    if m is None:
+        return False
+    suffix = m.group("suffix") or ""
+    return m.group("target").endswith(suffix) or suffix == ""
+
+
+def remove_stale_temporaries(folder: str | Path, *, recursive: bool = True) -> list[Path]:
+    """Remove the temporary files a killed writer left in ``folder`` (and its
+    sub-folders); return their paths. Only call it on a folder no other process is
+    writing to."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    found = folder.rglob(".*") if recursive else folder.glob(".*")
+    removed = []
+    for p in found:
+        if p.is_file() and is_temporary(p.name):
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
 
 
 @contextmanager
@@ -23,11 +93,13 @@ def atomic_path(path: str | Path, suffix: str | None = None):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.",
-        suffix=suffix if suffix is not None else path.suffix,
-        dir=path.parent,
-    )
+    with _LIVE_LOCK:  # a signal between mkstemp and add would leave it untracked
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{path.name}.",
+            suffix=suffix if suffix is not None else path.suffix,
+            dir=path.parent,
+        )
+        _LIVE.add(tmp)
     os.close(fd)
     try:
         yield Path(tmp)
@@ -39,6 +111,9 @@ def atomic_path(path: str | Path, suffix: str | None = None):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    finally:
+        with _LIVE_LOCK:
+            _LIVE.discard(tmp)
 
 
 def _default(o):

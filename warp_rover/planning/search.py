@@ -574,6 +574,11 @@ class Planner:
             end_pose = validation.end_state.pose
             goal_err = goal_error(end_pose, self.goal)
             validated = validation.outcome == Outcome.OK.label and at_goal(end_pose, self.goal)
+        elif goal_node is not None and not segments:
+            # The settled start already lies in the goal tolerance: the plan is empty and
+            # its continuous run is the settled start itself.
+            goal_err = goal_error(start_state.pose, self.goal)
+            validated = at_goal(start_state.pose, self.goal)
         t_val = time.perf_counter() - t_val
         w = s.stats.wall_s
         w.total = wall + t_val

@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..errors import SceneError
+from ..errors import SceneError, echo
 from ..params import PlannerParams, SimulationParams, SoilParams, preset_vehicle
 from .schema import (
     DEM_KEYS,
@@ -40,7 +40,34 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["bundled_scene_names", "load_scene", "parse_scene"]
+__all__ = [
+    "COORDINATE_LIMIT_M",
+    "HEADING_LIMIT_DEG",
+    "MAX_FEATURES",
+    "MAX_PATCHES",
+    "MAX_POLYGON_POINTS",
+    "MAX_ROCKS",
+    "bundled_scene_names",
+    "load_scene",
+    "parse_scene",
+]
+
+#: Largest |coordinate|, extent or radius [m] a scene may give (10,000 km: more than a
+#: planet's radius). Past it the grids and the geometry overflow float64 arithmetic.
+COORDINATE_LIMIT_M = 1e7
+#: Largest |heading| [deg] of a pose (ten turns: a heading is an angle, not a count).
+HEADING_LIMIT_DEG = 3600.0
+#: Most procedural rocks; each is a bump of its own, added in a window around it.
+MAX_ROCKS = 10_000
+#: Most procedural ditches; each spans much of the map, so each costs a full-map pass.
+MAX_DITCHES = 100
+#: Most [[terrain.features]], [[friction]] patches and [[keep_out]] zones (each a
+#: full-map pass when the terrain is built).
+MAX_FEATURES = MAX_PATCHES = 1_000
+#: Most vertices of a polygon patch.
+MAX_POLYGON_POINTS = 10_000
+#: Largest scene file [bytes]; a scene is a page of TOML, its data live in other files.
+MAX_SCENE_BYTES = 4 << 20
 
 
 class _Reader:
@@ -80,10 +107,21 @@ class _Reader:
     def _check_number(self, k, v, lo, hi, lo_open=False):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.err(k, "a number", v)
-        v = float(v)
-        if not math.isfinite(v):
-            raise self.err(k, "a finite number", v)
-        rng = f"in [{lo}, {hi}]" if hi is not None else f"{'>' if lo_open else '>='} {lo}"
+        try:
+            f = float(v)
+        except OverflowError:  # an integer past float range
+            raise self.err(k, "a finite number", v) from None
+        if not math.isfinite(f):
+            raise self.err(k, "a finite number", f)
+        v = f
+        if hi is None:
+            rng = f"{'>' if lo_open else '>='} {lo}"
+        elif lo is None:
+            rng = f"<= {hi:g}"
+        elif lo_open:
+            rng = f"> {lo:g} and <= {hi:g}"
+        else:
+            rng = f"in [{lo}, {hi}]"
         if lo is not None and (v < lo or (lo_open and v == lo)):
             raise self.err(k, f"a number {rng}", v)
         if hi is not None and v > hi:
@@ -126,28 +164,56 @@ class _Reader:
 
     def points(self, k):
         v = self.raw(k, required=True)
-        if not isinstance(v, list) or len(v) < 3:
-            raise self.err(k, "a list of at least 3 [x, y] points", v)
+        if not isinstance(v, list) or not 3 <= len(v) <= MAX_POLYGON_POINTS:
+            raise self.err(
+                k,
+                f"a list of at least 3 [x, y] points (at most {MAX_POLYGON_POINTS})",
+                f"{_length(v)} items",
+            )
         out = []
+        c = COORDINATE_LIMIT_M
         for p in v:
             if not isinstance(p, list) or len(p) != 2:
                 raise self.err(k, "[x, y] points", p)
-            out.append(tuple(self._check_number(k, x, None, None) for x in p))
+            out.append(tuple(self._check_number(k, x, -c, c) for x in p))
         return tuple(out)
+
+    def xy(self, k, default=..., *, required=False):
+        """An (x, y) [m] point, each coordinate within the coordinate limit."""
+        c = COORDINATE_LIMIT_M
+        return self.vector(k, 2, default, lo=-c, hi=c, required=required)
+
+    def extent(self, k, n=2, default=..., *, required=False):
+        """``n`` lengths [m] > 0, each within the coordinate limit."""
+        return self.vector(
+            k, n, default, lo=0.0, hi=COORDINATE_LIMIT_M, lo_open=True, required=required
+        )
+
+    def length(self, k, default=..., *, required=False):
+        """A length [m] > 0 within the coordinate limit."""
+        return self.number(
+            k, default, lo=0.0, hi=COORDINATE_LIMIT_M, lo_open=True, required=required
+        )
 
     def sub(self, k) -> _Reader:
         return _Reader(self.file, self.raw(k, {}), self.key(k))
 
-    def tables(self, k) -> list[_Reader]:
+    def tables(self, k, limit: int) -> list[_Reader]:
         v = self.raw(k, [])
         if not isinstance(v, list):
             raise self.err(k, "an array of tables ([[...]])", v)
+        if len(v) > limit:
+            raise self.err(k, f"at most {limit} tables", f"{len(v)} tables")
         return [_Reader(self.file, t, f"{self.key(k)}[{i}]") for i, t in enumerate(v)]
 
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
             raise self.err(unknown[0], "no such key (unknown key)", None)
+
+
+def _length(v) -> int | str:
+    return len(v) if isinstance(v, (list, dict, str)) else type(v).__name__
 
 
 def _read_params(r: _Reader, base):
@@ -165,7 +231,9 @@ def _read_params(r: _Reader, base):
         elif isinstance(default, float):
             kw[f.name] = r.number(f.name, lo=lo, hi=hi)
         elif isinstance(default, tuple):
-            kw[f.name] = r.vector(f.name, len(default), lo=0.0, lo_open=True)
+            # Tuples are sizes [m]; none has a range of its own, and none is past 100 m.
+            top = hi if hi is not None else 100.0
+            kw[f.name] = r.vector(f.name, len(default), lo=0.0, hi=top, lo_open=True)
         elif isinstance(default, str):
             kw[f.name] = r.string(f.name, choices=f.metadata.get("choices"))
         else:  # pragma: no cover - all params are numbers, bools, strings or tuples
@@ -178,12 +246,12 @@ def _read_patch(r: _Reader, *, friction: bool) -> Patch:
     shape = r.string("shape", required=True, choices=SHAPES)
     kw: dict[str, Any] = {"shape": shape}
     if shape == "circle":
-        kw["center"] = r.vector("center", 2, required=True)
-        kw["radius"] = r.number("radius", required=True, lo=0.0, lo_open=True)
+        kw["center"] = r.xy("center", required=True)
+        kw["radius"] = r.length("radius", required=True)
     elif shape == "rectangle":
-        kw["center"] = r.vector("center", 2, required=True)
-        kw["size"] = r.vector("size", 2, required=True, lo=0.0, lo_open=True)
-        kw["angle_deg"] = r.number("angle_deg", 0.0)
+        kw["center"] = r.xy("center", required=True)
+        kw["size"] = r.extent("size", required=True)
+        kw["angle_deg"] = r.number("angle_deg", 0.0, lo=-HEADING_LIMIT_DEG, hi=HEADING_LIMIT_DEG)
     else:
         kw["points"] = r.points("points")
     if friction:
@@ -196,29 +264,36 @@ def _read_feature(r: _Reader) -> Feature:
     kind = r.string("kind", required=True, choices=FEATURE_KINDS)
     kw: dict[str, Any] = {"kind": kind}
     if kind == "bump":
-        kw["center"] = r.vector("center", 2, required=True)
-        kw["radius"] = r.number("radius", required=True, lo=0.0, lo_open=True)
+        kw["center"] = r.xy("center", required=True)
+        kw["radius"] = r.length("radius", required=True)
         kw["height"] = r.number("height", required=True, lo=-50.0, hi=50.0)
     elif kind == "ditch":
-        kw["start"] = r.vector("start", 2, required=True)
-        kw["end"] = r.vector("end", 2, required=True)
-        kw["width"] = r.number("width", required=True, lo=0.0, lo_open=True)
+        kw["start"] = r.xy("start", required=True)
+        kw["end"] = r.xy("end", required=True)
+        kw["width"] = r.length("width", required=True)
         kw["depth"] = r.number("depth", required=True, lo=0.0, hi=50.0)
     else:
-        kw["center"] = r.vector("center", 2, required=True)
-        kw["size"] = r.vector("size", 2, required=True, lo=0.0, lo_open=True)
+        kw["center"] = r.xy("center", required=True)
+        kw["size"] = r.extent("size", required=True)
         kw["height"] = r.number("height", required=True, lo=-50.0, hi=50.0)
-        kw["angle_deg"] = r.number("angle_deg", 0.0)
-        kw["edge"] = r.number("edge", 0.05, lo=0.0, lo_open=True)
+        kw["angle_deg"] = r.number("angle_deg", 0.0, lo=-HEADING_LIMIT_DEG, hi=HEADING_LIMIT_DEG)
+        kw["edge"] = r.number("edge", 0.05, lo=1e-3, hi=COORDINATE_LIMIT_M)
     r.done()
     return Feature(**kw)
 
 
 def _resolve(base_dir: Path, r: _Reader, key: str) -> Path:
-    p = Path(r.string(key, required=True))
-    if not p.is_absolute():
-        p = (base_dir / p).resolve()
-    if not p.is_file():
+    text = r.string(key, required=True)
+    if not text or "\x00" in text:
+        raise r.err(key, "a file path (not empty, no NUL character)", text)
+    try:
+        p = Path(text)
+        if not p.is_absolute():
+            p = (base_dir / p).resolve()
+        ok = p.is_file()
+    except (OSError, ValueError) as e:  # a name too long, a loop of links
+        raise r.err(key, "an existing readable file", f"{text} ({e.__class__.__name__})") from None
+    if not ok:
         raise r.err(key, "an existing readable file", str(p))
     return p
 
@@ -227,7 +302,7 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
     source = r.string("source", required=True, choices=SOURCES)
     spacing = r.number("spacing", 0.1, lo=0.02, hi=2.0)
     needs_size = source in ("plane", "procedural")
-    size = r.vector("size", 2, ... if needs_size else (0.0, 0.0), lo=0.0, lo_open=True)
+    size = r.extent("size", 2, ... if needs_size else (0.0, 0.0))
     if needs_size and not r.has("size"):
         raise r.err("size", "[width, height] in metres (required for this source)")
     if needs_size and min(size) < 4 * spacing:
@@ -236,19 +311,22 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
     default_mu = r.number("default_mu", 0.8, lo=0.0, hi=3.0)
 
     pr = r.sub("procedural")
+    direction_limit = {"lo": -HEADING_LIMIT_DEG, "hi": HEADING_LIMIT_DEG}
     procedural = ProceduralSpec(
         hill_amplitude=pr.number("hill_amplitude", 1.0, lo=0.0, hi=1e3),
-        hill_wavelength=pr.number("hill_wavelength", 12.0, lo=0.0, lo_open=True),
+        # A wavelength far below the spacing is aliased noise, and one of 1e-300 m makes
+        # the wave number infinite: at least a millimetre.
+        hill_wavelength=pr.number("hill_wavelength", 12.0, lo=1e-3, hi=COORDINATE_LIMIT_M),
         octaves=pr.integer("octaves", 3, lo=1, hi=10),
         persistence=pr.number("persistence", 0.4, lo=0.0, hi=1.0),
-        rocks=pr.integer("rocks", 0, lo=0, hi=100000),
-        rock_radius=pr.vector("rock_radius", 2, (0.3, 0.6), lo=0.0, lo_open=True),
-        rock_height=pr.vector("rock_height", 2, (0.05, 0.18), lo=0.0),
-        ditches=pr.integer("ditches", 0, lo=0, hi=1000),
-        ditch_width=pr.number("ditch_width", 1.2, lo=0.0, lo_open=True),
-        ditch_depth=pr.number("ditch_depth", 0.3, lo=0.0),
+        rocks=pr.integer("rocks", 0, lo=0, hi=MAX_ROCKS),
+        rock_radius=pr.vector("rock_radius", 2, (0.3, 0.6), lo=0.0, hi=1e3, lo_open=True),
+        rock_height=pr.vector("rock_height", 2, (0.05, 0.18), lo=0.0, hi=50.0),
+        ditches=pr.integer("ditches", 0, lo=0, hi=MAX_DITCHES),
+        ditch_width=pr.length("ditch_width", 1.2),
+        ditch_depth=pr.number("ditch_depth", 0.3, lo=0.0, hi=50.0),
         slope_deg=pr.number("slope_deg", 0.0, lo=0.0, hi=75.0),
-        slope_direction_deg=pr.number("slope_direction_deg", 0.0),
+        slope_direction_deg=pr.number("slope_direction_deg", 0.0, **direction_limit),
     )
     pr.done()
     for k in ("rock_radius", "rock_height"):
@@ -258,7 +336,7 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
     pl = r.sub("plane")
     plane = PlaneSpec(
         slope_deg=pl.number("slope_deg", 0.0, lo=0.0, hi=75.0),
-        slope_direction_deg=pl.number("slope_direction_deg", 0.0),
+        slope_direction_deg=pl.number("slope_direction_deg", 0.0, **direction_limit),
     )
     pl.done()
 
@@ -268,10 +346,10 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
         if source == "dem":
             dem = DemSpec(
                 path=_resolve(base_dir, dr, "path"),
-                cell_size=dr.number("cell_size", 0.0, lo=0.0, lo_open=True),
-                crop=dr.vector("crop", 4, None),
-                height_scale=dr.number("height_scale", 0.0, lo=0.0, lo_open=True),
-                height_offset=dr.number("height_offset", 0.0),
+                cell_size=dr.number("cell_size", 0.0, lo=0.0, hi=1e5, lo_open=True),
+                crop=dr.vector("crop", 4, None, lo=-COORDINATE_LIMIT_M, hi=COORDINATE_LIMIT_M),
+                height_scale=dr.number("height_scale", 0.0, lo=0.0, hi=1e6, lo_open=True),
+                height_offset=dr.number("height_offset", 0.0, lo=-1e6, hi=1e6),
                 relative=dr.boolean("relative", True),
             )
             if dem.crop is not None and (dem.crop[2] <= 0 or dem.crop[3] <= 0):
@@ -300,11 +378,25 @@ def _read_terrain(r: _Reader, base_dir: Path) -> TerrainSpec:
             ur.used.update(k for k in ur.table if k in USD_KEYS)
         ur.done()
     soil = _read_params(r.sub("soil"), SoilParams())
-    features = tuple(_read_feature(f) for f in r.tables("features"))
+    features = tuple(_read_feature(f) for f in r.tables("features", MAX_FEATURES))
     r.done()
     return TerrainSpec(
         source, size, spacing, seed, default_mu, procedural, plane, dem, mesh, soil, features, usd
     )
+
+
+def _pose(r: _Reader) -> tuple[float, float, float]:
+    """``pose`` = [x m, y m, heading deg]: finite, |x|, |y| within the coordinate limit and
+    |heading| within :data:`HEADING_LIMIT_DEG`."""
+    x, y, heading = r.vector("pose", 3, required=True)
+    if max(abs(x), abs(y)) > COORDINATE_LIMIT_M or abs(heading) > HEADING_LIMIT_DEG:
+        raise r.err(
+            "pose",
+            f"[x, y, heading_deg] with |x|, |y| <= {COORDINATE_LIMIT_M:g} m and "
+            f"|heading| <= {HEADING_LIMIT_DEG:g} deg",
+            [x, y, heading],
+        )
+    return x, y, heading
 
 
 def parse_scene(data: dict, file: str, base_dir: Path, sha256: str = "") -> Scene:
@@ -315,15 +407,17 @@ def parse_scene(data: dict, file: str, base_dir: Path, sha256: str = "") -> Scen
         raise r.err("name", "a non-empty string", name)
     description = r.string("description", "")
     terrain = _read_terrain(r.sub("terrain"), base_dir)
-    friction = tuple(_read_patch(p, friction=True) for p in r.tables("friction"))
-    keep_out = tuple(_read_patch(p, friction=False) for p in r.tables("keep_out"))
+    friction = tuple(_read_patch(p, friction=True) for p in r.tables("friction", MAX_PATCHES))
+    keep_out = tuple(_read_patch(p, friction=False) for p in r.tables("keep_out", MAX_PATCHES))
 
     sr = r.sub("start")
-    start = sr.vector("pose", 3, required=True)
+    start = _pose(sr)
     sr.done()
     gr = r.sub("goal")
-    goal = gr.vector("pose", 3, required=True)
+    goal = _pose(gr)
     tol = gr.vector("tolerance", 2, (0.6, 20.0), lo=0.0, lo_open=True)
+    if tol[0] > COORDINATE_LIMIT_M or tol[1] > 360.0:
+        raise gr.err("tolerance", "[position m, heading deg] with heading <= 360", list(tol))
     gr.done()
 
     vr = r.sub("vehicle")
@@ -373,8 +467,11 @@ def bundled_scene_names() -> list[str]:
 
 def _locate(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
-    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
-        return p
+    try:
+        if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+            return p
+    except (OSError, ValueError) as e:  # a name too long, a NUL character
+        raise SceneError(echo(str(path_or_name)), "", "a scene file path", str(e)) from None
     candidate = resources.files("warp_rover.scenes") / f"{p.name}.toml"
     if candidate.is_file():
         return Path(str(candidate))
@@ -388,12 +485,20 @@ def load_scene(path_or_name: str | Path) -> Scene:
     """Load and validate a scene from a TOML path or a bundled scene name."""
     path = _locate(path_or_name)
     try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise SceneError(str(path), "", "a readable scene file", e.strerror) from None
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SCENE_BYTES + 1)
+    except (OSError, ValueError) as e:  # ValueError: a NUL in the path
+        why = e.strerror if isinstance(e, OSError) else str(e)
+        raise SceneError(str(path), "", "a readable scene file", why) from None
+    if len(raw) > MAX_SCENE_BYTES:
+        raise SceneError(str(path), "", f"a scene file of at most {MAX_SCENE_BYTES >> 20} MiB")
     try:
         data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+    except RecursionError:
+        raise SceneError(
+            str(path), "", "TOML with arrays and tables nested a few levels deep"
+        ) from None
+    except (ValueError, UnicodeDecodeError) as e:  # TOMLDecodeError, an int of 5,000 digits
         raise SceneError(str(path), "", "valid TOML", str(e)) from None
     sha = hashlib.sha256(raw).hexdigest()
     return parse_scene(data, str(path), path.resolve().parent, sha)

@@ -13,7 +13,9 @@ import math
 
 import numpy as np
 
+from ..errors import SceneError
 from ..scene import Feature, Scene
+from ..scene.budget import check_memory
 from .datum import HeightDatum
 from .heightfield import HeightField
 
@@ -60,11 +62,18 @@ def _procedural(scene: Scene, x, y):
         amp *= pr.persistence
         lam *= 0.5
     w, h = float(x.max()), float(y.max())
+    # A rock is zero beyond its radius: add it over its window of the grid only, so
+    # thousands of rocks cost thousands of small windows, not thousands of map passes
+    # (the same sums, bit for bit).
+    step = float(x[0, 1] - x[0, 0]) if x.shape[1] > 1 else 1.0
     for _ in range(pr.rocks):
         c = (rng.uniform(0, w), rng.uniform(0, h))
         rad = rng.uniform(*pr.rock_radius)
         hgt = rng.uniform(*pr.rock_height)
-        z += _bump(x, y, c, rad, hgt)
+        i0, i1 = max(int((c[0] - rad) / step) - 1, 0), int((c[0] + rad) / step) + 2
+        j0, j1 = max(int((c[1] - rad) / step) - 1, 0), int((c[1] + rad) / step) + 2
+        win = (slice(j0, j1), slice(i0, i1))
+        z[win] += _bump(x[win], y[win], c, rad, hgt)
     for _ in range(pr.ditches):
         c = np.array([rng.uniform(0, w), rng.uniform(0, h)])
         a = rng.uniform(0, math.pi)
@@ -118,6 +127,11 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
     """
     t = scene.terrain
     s = t.spacing
+    check_memory(scene)  # before any grid: a map too large for memory is bad input
+
+    def budget(extent):  # the extent of a source that only its file knows
+        return check_memory(scene, extent)
+
     datum = HeightDatum()
     friction = None
     if t.source in ("plane", "procedural"):
@@ -125,14 +139,20 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
         z = _plane(scene, x, y) if t.source == "plane" else _procedural(scene, x, y)
     elif t.source == "dem":
-        z, datum = _dem(scene)
+        z, datum = _dem(scene, budget)
         ny, nx = z.shape
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
     elif t.source == "usd":
         from .sources.usd import usd_heightfield
 
         z, friction, _, corner = usd_heightfield(
-            t.usd.path, s, prim=t.usd.prim, scene_file=scene.file, key="terrain.usd", device=device
+            t.usd.path,
+            s,
+            prim=t.usd.prim,
+            scene_file=scene.file,
+            key="terrain.usd",
+            device=device,
+            budget=budget,
         )
         datum = HeightDatum(source_origin_m=corner)
         ny, nx = z.shape
@@ -141,16 +161,20 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
         from .sources.mesh import mesh_heightfield
 
         z, _, corner = mesh_heightfield(
-            t.mesh.path, s, scene_file=scene.file, key="terrain.mesh", device=device
+            t.mesh.path, s, scene_file=scene.file, key="terrain.mesh", device=device, budget=budget
         )
         datum = HeightDatum(source_origin_m=corner)
         ny, nx = z.shape
         x, y = np.meshgrid(np.arange(nx) * s, np.arange(ny) * s)
     z = apply_features(t.features, x, y, np.asarray(z, dtype=np.float64))
+    if not np.isfinite(z).all():  # every input is finite and bounded; this is the last guard
+        raise SceneError(
+            scene.file, "terrain", "parameters whose heights are finite numbers", "NaN or inf"
+        )
     return HeightField(z, s, datum=datum, friction=friction)
 
 
-def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
+def _dem(scene: Scene, budget) -> tuple[np.ndarray, HeightDatum]:
     """The DEM crop's heights (shifted when ``relative``) and its datum."""
     from .sources.dem import dem_extent, read_dem, resample_dem
     from .sources.georef import crop_origin, read_georeference
@@ -165,6 +189,7 @@ def _dem(scene: Scene) -> tuple[np.ndarray, HeightDatum]:
         key="terrain.dem",
     )
     crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
+    budget((crop[2], crop[3]))
     z = resample_dem(
         grid, cell, crop, scene.terrain.spacing, scene_file=scene.file, key="terrain.dem.crop"
     )

@@ -27,9 +27,11 @@ from ...errors import SceneError
 from ..interp import bicubic
 from .georef import read_sidecar
 
-__all__ = ["dem_extent", "read_dem", "resample_dem", "sample_count"]
+__all__ = ["MAX_HEIGHT_M", "dem_extent", "read_dem", "resample_dem", "sample_count"]
 
 _SPACING_KEY = "terrain.spacing"
+#: Largest |height| [m] of a DEM sample (Olympus Mons rises 22 km).
+MAX_HEIGHT_M = 1e6
 # Pillow modes of 16-bit (or wider) single-channel images; 8-bit and colour images are
 # refused because a height quantised to 256 levels, or packed in RGB, is almost never
 # what the scene's author meant.
@@ -90,11 +92,18 @@ def _sidecar_cell_size(path: Path, scene_file: str, key: str) -> float | None:
 
 def _read_npy(path: Path, scene_file: str, key: str) -> np.ndarray:
     try:
-        return np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+        # EOFError: an empty file; ValueError: not an .npy, or one holding objects.
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
         raise SceneError(
             scene_file, f"{key}.path", f"a readable .npy array in {path}", str(exc)
         ) from None
+    if not isinstance(arr, np.ndarray):  # a zip file is read as an .npz archive
+        arr.close()
+        raise SceneError(
+            scene_file, f"{key}.path", f"one array in an .npy file {path}", "an .npz archive"
+        )
+    return arr
 
 
 def _read_tiff(path: Path, scene_file: str, key: str) -> tuple[np.ndarray, float | None]:
@@ -233,7 +242,7 @@ def read_dem(
                 f'"cell_size_m"), so the scene must give cell_size',
             )
 
-    if raw.dtype.kind not in "biuf":
+    if raw.dtype.kind not in "iuf":  # booleans and complex numbers are no heights
         raise SceneError(where, f"{key}.path", f"a numeric DEM array in {path}", str(raw.dtype))
     if raw.ndim != 2 or min(raw.shape) < 2:
         raise SceneError(
@@ -260,7 +269,19 @@ def read_dem(
     if not math.isfinite(offset):
         raise SceneError(where, f"{key}.height_offset", "a finite height [m]", height_offset)
     if scale != 1.0 or offset != 0.0:
-        grid = grid * scale + offset
+        with np.errstate(over="ignore", invalid="ignore"):
+            grid = grid * scale + offset
+    # Heights past a million metres are a unit or scale mistake, and their products (the
+    # bicubic, normals) overflow: refuse them here, naming the file.
+    top = float(np.max(np.abs(grid)))
+    if not top <= MAX_HEIGHT_M:
+        raise SceneError(
+            where,
+            f"{key}.path",
+            f"DEM heights within ±{MAX_HEIGHT_M:g} m after height_scale and height_offset "
+            f"in {path}",
+            f"{top:.3g} m",
+        )
     return grid, cell
 
 
@@ -330,6 +351,13 @@ def resample_dem(
 
     nx = sample_count(width, spacing)
     ny = sample_count(height, spacing)
+    if min(nx, ny) < 2:
+        raise SceneError(
+            scene_file,
+            key,
+            f"a crop (or a DEM) at least one particle spacing ({spacing:g} m) wide and high",
+            got=[x0, y0, width, height],
+        )
     # Grid coordinates in the south-up DEM (+1 for the ghost border); clipped so the
     # 1 µm of slack never reads past the ghost nodes.
     gx = np.clip((x0 + spacing * np.arange(nx)) / cell, 0.0, dem_w / cell) + 1.0

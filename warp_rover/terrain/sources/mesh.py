@@ -10,6 +10,7 @@ folds over itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,10 @@ from ...errors import SceneError
 from ...kernels import raycast
 from .dem import sample_count
 
-__all__ = ["MAX_MISS_FRACTION", "fill_misses", "mesh_heightfield", "sample_mesh"]
+__all__ = ["MAX_EXTENT_M", "MAX_MISS_FRACTION", "fill_misses", "mesh_heightfield", "sample_mesh"]
+
+MAX_EXTENT_M = 1e7
+"""Largest extent [m] of a mesh on any axis, as the scene's coordinate limit."""
 
 MAX_MISS_FRACTION = 0.005
 """Largest fraction of rays that may miss the mesh before it is refused (holes, a ragged
@@ -100,12 +104,13 @@ def mesh_heightfield(
     scene_file: str = "",
     key: str = "terrain.mesh",
     device: str = "cpu",
+    budget: Callable[[tuple[float, float]], object] | None = None,
 ) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
     """Sample a terrain mesh file's top surface as a south-up heightfield.
 
     Args:
         path: OBJ, PLY, STL or GLB file, coordinates in metres, +z up.
-        spacing, size, device: as for :func:`sample_mesh`.
+        spacing, size, device, budget: as for :func:`sample_mesh`.
         scene_file: scene file named in errors (the mesh's own path when empty).
         key: dotted key of the mesh table; errors name ``{key}.path``.
 
@@ -129,6 +134,7 @@ def mesh_heightfield(
         key=key,
         label=str(path),
         device=device,
+        budget=budget,
     )
 
 
@@ -152,6 +158,7 @@ def sample_mesh(
     key: str = "terrain.mesh",
     label: str = "the mesh",
     device: str = "cpu",
+    budget: Callable[[tuple[float, float]], object] | None = None,
 ) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
     """Sample the top surface of a triangle mesh as a south-up heightfield, by ray casts.
 
@@ -165,6 +172,9 @@ def sample_mesh(
         key: dotted key of the source's table; errors name ``{key}.path``.
         label: how errors name the mesh (its file).
         device: Warp device for the BVH and the ray casts ("cpu", "cuda:0", ...).
+        budget: called with the sampled (width, height) [m] before any grid is
+            allocated; it raises to refuse a map too large for memory
+            (:func:`warp_rover.scene.budget.check_memory`).
 
     Returns:
         (heights, (width, height), (x_min, y_min)):
@@ -186,10 +196,19 @@ def sample_mesh(
     faces = np.asarray(faces, dtype=np.int64)
     lo = vertices.min(axis=0)
     hi = vertices.max(axis=0)
-    box_w, box_h = float(hi[0] - lo[0]), float(hi[1] - lo[1])
-    if box_w <= 0.0 or box_h <= 0.0:
+    with np.errstate(over="ignore"):
+        box_w, box_h = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+        relief = float(hi[2] - lo[2])
+    if not (box_w > 0.0 and box_h > 0.0):
         raise SceneError(
             where, f"{key}.path", f"a mesh with a 2-D XY extent in {label}", got=(box_w, box_h)
+        )
+    if max(box_w, box_h, relief) > MAX_EXTENT_M:
+        raise SceneError(
+            where,
+            f"{key}.path",
+            f"a mesh within {MAX_EXTENT_M:g} m on each axis (metres, +z up) in {label}",
+            got=[box_w, box_h, relief],
         )
     if size is None:
         width, height = box_w, box_h
@@ -208,12 +227,20 @@ def sample_mesh(
             )
     nx = sample_count(width, spacing)
     ny = sample_count(height, spacing)
+    if min(nx, ny) < 2:
+        raise SceneError(
+            where,
+            f"{key}.path",
+            f"a mesh at least one particle spacing ({spacing:g} m) wide and deep in {label}",
+            got=[width, height],
+        )
+    if budget is not None:
+        budget((width, height))
 
     # Warp meshes are float32: move the box's south-west corner and lowest point to the
     # origin in float64 first, or georeferenced coordinates (x ~ 5e6 m) would lose
     # everything below 0.5 m.
     local = (vertices - lo).astype(np.float32)
-    relief = float(hi[2] - lo[2])
     margin = 1.0 + 0.01 * relief
     z_top = relief + margin
     inset = 1e-5 * max(box_w, box_h)

@@ -238,6 +238,7 @@ def usd_heightfield(
     scene_file: str = "",
     key: str = "terrain.usd",
     device: str = "cpu",
+    budget=None,
 ) -> tuple[np.ndarray, np.ndarray | None, tuple[float, float], tuple[float, float]]:
     """Sample a USD terrain mesh as a south-up heightfield, with its friction.
 
@@ -247,6 +248,7 @@ def usd_heightfield(
         nodes (None without a ``friction`` primvar; nodes no triangle covers take their
         nearest covered neighbours' values); the sampled extent [m]; and the mesh's
         south-west corner (x_min, y_min) [m] in the stage's frame (metres, Z up).
+        ``budget`` is that of :func:`~warp_rover.terrain.sources.mesh.sample_mesh`.
 
     Raises:
         SceneError: see :func:`read_usd_mesh`, and a mesh that does not cover its XY box
@@ -263,6 +265,7 @@ def usd_heightfield(
         key=key,
         label=f"{name} in {path}",
         device=device,
+        budget=budget,
     )
     mu = None
     if friction is not None:

@@ -1,0 +1,220 @@
+"""Memory a scene needs, estimated before anything is allocated, and the refusal past a
+limit.
+
+:func:`estimate_memory` is a pure function of the :class:`~warp_rover.scene.Scene` (its
+terrain source, extent and particle spacing; the extent of a DEM without a crop, of a
+mesh or of a USD stage is only known once the file is read, so the sources pass it as
+``extent``). It counts bytes per grid node of each part the terrain build and the world
+hold at their peak, plus a fixed runtime share. The figures per node were measured: the
+peak RSS of building a :class:`~warp_rover.world.World` on a procedural map grows by
+526 B per node between 0.25 M and 2.25 M nodes at 0.1 m (this project's CPU machine), of
+which the parts below account for 528 B.
+
+:func:`memory_limit` is half of the machine's physical memory (``os.sysconf``), or the
+``WARP_ROVER_MEMORY_LIMIT`` environment variable (bytes, or a number with a unit: ``8GiB``,
+``500MB``). A scene past it is refused with :class:`~warp_rover.errors.SceneError` (exit 2)
+that gives the estimate and what to change: a crop, or a coarser spacing.
+
+Issue 16 (km-scale DEMs) builds particles on demand; its estimate will count the
+corridor budget instead of the whole map. Everything about the estimate lives here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+
+from ..errors import InputError, SceneError
+from .schema import Scene
+
+__all__ = [
+    "ENV_LIMIT",
+    "MemoryEstimate",
+    "check_memory",
+    "declared_extent",
+    "estimate_memory",
+    "format_bytes",
+    "memory_limit",
+]
+
+#: Environment variable that overrides :func:`memory_limit` (bytes, or with a unit).
+ENV_LIMIT = "WARP_ROVER_MEMORY_LIMIT"
+#: Share of the physical memory a scene may use by default.
+DEFAULT_FRACTION = 0.5
+
+# Bytes per grid node at the peak of each part (float64 unless noted), measured as the
+# module docstring says.
+_PER_NODE = {
+    # heights, node coordinates (x, y) and the source's temporaries (wave sums, features)
+    "heightfield": 8 + 16 + 32,
+    # the bicubic normals over the whole map: a (4 x 4) tap array per node, derivatives
+    # and normals, alive together
+    "normals": 16 * 8 + 3 * 8 + 24 + 24 + 8,
+    # rest positions and the surface they are stacked from, friction and keep-out maps
+    "particles": 24 + 24 + 8 + 1 + 16,
+    # the simulator's node gradients (float32) and their float64 normals, the placer's
+    # and the contact's float32 copies of the heights, friction and rest positions
+    "simulator": 12 + 24 + 4 + 4 + 4 + 4 + 12 + 64,
+    # plotting and USD export: the hillshade and the terrain mesh (float32 points, faces)
+    "outputs": 12 + 24 + 32,
+}
+#: Python, NumPy, Warp and its loaded kernels, Dask's client [bytes].
+RUNTIME_BYTES = 256 << 20
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as ``1.5 GiB``."""
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024.0
+    return f"{n:.1f} PiB"  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Estimated peak memory of building and planning on a scene.
+
+    Attributes:
+        scene_file: the scene file, named by the refusal.
+        extent: (width, height) [m] of the map.
+        spacing: particle spacing [m].
+        nodes: grid nodes (particles) of the map; a float, so absurd extents stay finite
+            or infinite instead of overflowing.
+        parts: bytes of each part: those of :data:`_PER_NODE`, ``raster`` (a DEM read
+            whole) and ``runtime``.
+    """
+
+    scene_file: str
+    extent: tuple[float, float]
+    spacing: float
+    nodes: float
+    parts: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def total(self) -> float:
+        """Bytes in all [B]."""
+        return float(sum(self.parts.values()))
+
+    def describe(self) -> str:
+        """The estimate and its three largest parts, on one line."""
+        big = sorted(self.parts.items(), key=lambda kv: -kv[1])[:3]
+        return (
+            f"about {format_bytes(self.total)} for {self.nodes:.3g} particles at "
+            f"{self.spacing:g} m over {self.extent[0]:.4g} m x {self.extent[1]:.4g} m ("
+            + ", ".join(f"{k} {format_bytes(v)}" for k, v in big)
+            + ")"
+        )
+
+    def check(self, limit: float | None = None) -> MemoryEstimate:
+        """Return self when the estimate fits in ``limit`` bytes (default
+        :func:`memory_limit`), else raise :class:`SceneError` naming ``terrain``, the
+        estimate and what to change.
+
+        Raises:
+            SceneError: the scene does not fit.
+        """
+        limit = memory_limit() if limit is None else float(limit)
+        if self.total <= limit:
+            return self
+        per_node = sum(v for k, v in self.parts.items() if k in _PER_NODE) / max(self.nodes, 1)
+        room = limit - self.parts.get("runtime", 0.0) - self.parts.get("raster", 0.0)
+        hint = "crop the terrain to a smaller area"
+        if room > 0 and per_node > 0 and math.isfinite(self.nodes):
+            spacing = self.spacing * math.sqrt(self.nodes * per_node / room) * 1.01
+            if spacing <= 2.0:
+                hint += f", or set terrain.spacing to at least {spacing:.3g} m"
+        raise SceneError(
+            self.scene_file,
+            "terrain",
+            f"a terrain that fits in {format_bytes(limit)} ({ENV_LIMIT} or half the RAM); "
+            f"it needs {self.describe()}: {hint}",
+        )
+
+
+def declared_extent(scene: Scene) -> tuple[float, float] | None:
+    """The map's (width, height) [m] when the scene file says it (a plane, procedural
+    hills, a DEM's crop); None when only the source's file knows it."""
+    t = scene.terrain
+    if t.source in ("plane", "procedural"):
+        return (float(t.size[0]), float(t.size[1]))
+    if t.source == "dem" and t.dem is not None and t.dem.crop is not None:
+        return (float(t.dem.crop[2]), float(t.dem.crop[3]))
+    return None
+
+
+def _raster_bytes(scene: Scene) -> float:
+    """A DEM is read whole, as float64, then flipped and padded: three copies."""
+    t = scene.terrain
+    if t.source != "dem" or t.dem is None:
+        return 0.0
+    try:
+        size = os.path.getsize(t.dem.path)
+    except OSError:
+        return 0.0
+    # A float32 file doubles as float64; a 16-bit PNG compresses, so count it four-fold.
+    return 3.0 * size * (4.0 if t.dem.path.suffix.lower() == ".png" else 2.0)
+
+
+def estimate_memory(scene: Scene, extent: tuple[float, float] | None = None) -> MemoryEstimate:
+    """Estimate the peak memory [bytes] of building ``scene``'s terrain and world and
+    planning on it, part by part.
+
+    Args:
+        extent: (width, height) [m] of the map; default :func:`declared_extent`.
+
+    Raises:
+        ValueError: no ``extent`` and the scene does not declare one.
+    """
+    ext = extent if extent is not None else declared_extent(scene)
+    if ext is None:
+        raise ValueError(f"{scene.file}: the map's extent is in the {scene.terrain.source} file")
+    s = float(scene.terrain.spacing)
+    with_inf = [max(float(e), 0.0) for e in ext]
+    nodes = (math.floor(with_inf[0] / s) + 1.0) * (math.floor(with_inf[1] / s) + 1.0)
+    parts = {k: per * nodes for k, per in _PER_NODE.items()}
+    parts["raster"] = _raster_bytes(scene)
+    parts["runtime"] = float(RUNTIME_BYTES)
+    return MemoryEstimate(scene.file, (with_inf[0], with_inf[1]), s, nodes, parts)
+
+
+def check_memory(scene: Scene, extent: tuple[float, float] | None = None) -> MemoryEstimate:
+    """:func:`estimate_memory` then :meth:`MemoryEstimate.check` against
+    :func:`memory_limit`; a scene without a declared extent and no ``extent`` passes
+    (its source checks it once read)."""
+    if extent is None and declared_extent(scene) is None:
+        return MemoryEstimate(scene.file, (0.0, 0.0), scene.terrain.spacing, 0.0, {})
+    return estimate_memory(scene, extent).check()
+
+
+_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 1 << 10, "m": 1e6, "mb": 1e6}
+_UNITS.update({"mib": 1 << 20, "g": 1e9, "gb": 1e9, "gib": 1 << 30, "t": 1e12, "tb": 1e12})
+_UNITS["tib"] = 1 << 40
+_SIZE = re.compile(r"\s*([0-9]+(?:\.[0-9]*)?(?:[eE][0-9]+)?)\s*([A-Za-z]*)\s*")
+
+
+def memory_limit() -> float:
+    """Bytes a scene may use: ``WARP_ROVER_MEMORY_LIMIT`` when set, else half of the
+    physical memory (``os.sysconf``; 8 GiB where the machine does not say).
+
+    Raises:
+        InputError: a malformed ``WARP_ROVER_MEMORY_LIMIT``.
+    """
+    text = os.environ.get(ENV_LIMIT)
+    if text:
+        m = _SIZE.fullmatch(text)
+        unit = m.group(2).lower() if m else ""
+        if m is None or unit not in _UNITS or not math.isfinite(float(m.group(1))):
+            raise InputError(
+                f"{ENV_LIMIT}: expected a size in bytes like 8GiB or 500MB, got {text[:50]!r}"
+            )
+        return float(m.group(1)) * _UNITS[unit]
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        total = 16 << 30
+    return DEFAULT_FRACTION * float(total)
