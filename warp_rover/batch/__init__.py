@@ -37,7 +37,7 @@ from ..errors import InputError
 from .job import JobOptions
 from .progress import Progress
 from .queries import CSV_COLUMNS, BatchJob, prepare_batch, read_queries
-from .summary import BatchResult, resumed_row, write_summary
+from .summary import INVALID, BatchResult, resumed_row, row, write_summary
 
 __all__ = [
     "CSV_COLUMNS",
@@ -129,16 +129,34 @@ def run_jobs(
     _validate_options(workers, timeout_s, load_timeout_s, scheduler, scheduler_file)
     stream = sys.stderr if progress == "stderr" else progress
     out_dir = Path(out_dir)
+    bad = [j for j in jobs if j.invalid]
+    if jobs and len(bad) == len(jobs):
+        raise InputError(
+            f"nothing to plan: all {len(jobs)} queries are invalid; the first: {bad[0].invalid}"
+        )
     t0 = time.monotonic()
+    # A writer killed mid-write (a worker, this client) leaves its temporary files: they
+    # are never renamed, so remove them before resuming.
+    from ..io.atomic import remove_stale_temporaries
+
+    remove_stale_temporaries(out_dir, depth=2)  # out/<scene>/<query>/
     rows: list[dict | None] = [None] * len(jobs)
     todo = []
     for i, job in enumerate(jobs):
-        row = resumed_row(job, physics, out_dir) if resume else None
-        if row is None:
+        if job.invalid:
+            rows[i] = row(
+                job, physics, out_dir, status=INVALID, exit_code=INVALID, message=job.invalid
+            )
+            continue
+        done_row = resumed_row(job, physics, out_dir) if resume else None
+        if done_row is None:
             todo.append((i, job))
         else:
-            rows[i] = row
-    prog = Progress(stream, len(jobs), len(todo), len(jobs) - len(todo))
+            rows[i] = done_row
+    prog = Progress(stream, len(jobs), len(todo), len(jobs) - len(todo) - len(bad))
+    for i, job in enumerate(jobs):
+        if job.invalid:
+            prog.record(rows[i])
     scene_count = len({j.scene for j in jobs})
     conn = None
     if todo:
@@ -201,10 +219,11 @@ def run_jobs(
     done = [r for r in rows if r is not None]
     wall = time.monotonic() - t0
     csv_path, json_path = write_summary(done, out_dir, wall)
-    bad = sum(r["exit_code"] != 0 for r in done)
+    failed = sum(r["exit_code"] != 0 for r in done)
+    invalid = sum(r["exit_code"] == INVALID for r in done)
     prog.say(
-        f"batch: {len(done) - bad}/{len(done)} found a plan, {bad} did not "
-        f"({wall:.1f} s) -> {csv_path}"
+        f"batch: {len(done) - failed}/{len(done)} found a plan, {failed} did not "
+        f"({invalid} invalid) ({wall:.1f} s) -> {csv_path}"
     )
     return BatchResult(done, wall, csv_path, json_path)
 
@@ -310,7 +329,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_from_args(args: argparse.Namespace) -> int:
     """Run a batch from parsed :func:`add_arguments` options: exit code 0 when every query
-    found a plan, 1 otherwise; bad input raises InputError."""
+    found a plan, 2 when every query is invalid (bad input), 1 otherwise; bad input that
+    stops the whole batch (options, the query file, no valid query) raises InputError."""
     _validate_options(
         args.workers,
         args.timeout,

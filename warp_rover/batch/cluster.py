@@ -36,7 +36,6 @@ import os
 import queue
 import re
 import time
-import traceback
 import uuid
 import warnings
 from collections.abc import Callable, Sequence
@@ -47,7 +46,7 @@ from .bundle import SceneBundle, bundle_scene
 from .job import TOPIC, JobOptions, plan_query, token
 from .outputs import write_error, write_outputs
 from .queries import BatchJob
-from .summary import row
+from .summary import INVALID, row
 
 __all__ = [
     "LOADING",
@@ -292,7 +291,7 @@ def run_cluster(
             say(f"batch: worker {worker} did not restart ({status.get(worker, 'error')})")
 
     # One bundle task per scene; a scene that no longer loads fails its queries here.
-    bundles: dict[tuple[str, str], tuple[object, SceneBundle] | BaseException] = {}
+    bundles: dict[tuple[str, str], tuple[object, SceneBundle] | InputError] = {}
     for _, job in todo:
         key = (job.scene_file, job.scene_sha256)
         if key in bundles:
@@ -312,9 +311,8 @@ def run_cluster(
         entry = bundles[(job.scene_file, job.scene_sha256)]
         q = _Query(index, job, None, None)
         queries[token(job)] = q
-        if isinstance(entry, BaseException):
-            write_error(job, out_dir, "".join(traceback.format_exception(entry)))
-            failed(q, "crashed", " ".join(f"{type(entry).__name__}: {entry}".split())[:500])
+        if isinstance(entry, InputError):  # the scene changed, or a data file went away
+            failed(q, INVALID, str(entry))
             continue
         fut, b = entry
         budget = options.wall_budget_s or b.scene.planner.max_wall_s
@@ -371,7 +369,9 @@ def run_cluster(
                     continue
                 if fut.status == "finished":
                     result = fut.result()
-                    if "files" in result:
+                    if "invalid" in result:
+                        failed(q, INVALID, result["invalid"])
+                    elif "files" in result:
                         try:
                             r = write_outputs(
                                 q.job, result["files"], out_dir, physics, attempts=q.attempts

@@ -143,15 +143,21 @@ def plan_query(bundle: SceneBundle, job: BatchJob, options: JobOptions) -> dict:
     """Plan ``job`` on its scene and return its outputs.
 
     Returns:
-        ``{"files": {name: bytes}}`` (plan.json, trajectory.usd, plan.png as written), or
-        ``{"error": one line, "traceback": text}`` when planning raised.
+        ``{"files": {name: bytes}}`` (plan.json, trajectory.usd, plan.png as written),
+        ``{"invalid": one line}`` for bad input found only here (a start off a map that
+        only the DEM or mesh knows, a data file that does not load), or
+        ``{"error": one line, "traceback": text}`` when planning raised anything else.
     """
+    from ..errors import InputError
+
     with _LOCK:
         _announce("start", job, options)
         try:
             world = _world(bundle, options)
             _announce("planning", job, options)
             return {"files": _plan_files(world, job, options)}
+        except InputError as e:
+            return {"invalid": str(e)}
         except Exception as e:
             _WORLDS.pop(_key(bundle, options), None)  # a half-updated World must not serve
 

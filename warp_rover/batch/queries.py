@@ -47,16 +47,21 @@ class BatchJob:
         scene: the scene's key: its file's stem, the name of its output folder.
         query: the query's name, the name of its folder under the scene's.
         scene_file: absolute path of the scene file.
-        scene_sha256: sha256 of the scene file when the batch was prepared.
-        start, goal: the query's poses.
+        scene_sha256: sha256 of the scene file when the batch was prepared ("" for a
+            scene that did not load).
+        start, goal: the query's poses (None when its scene did not load).
+        invalid: why the query cannot be planned (a bad scene, a start off the map, a
+            scene too large for memory), on one line; "" for a query to plan. An invalid
+            query is recorded ``invalid`` in the summary and the others are planned.
     """
 
     scene: str
     query: str
     scene_file: str
     scene_sha256: str
-    start: tuple[float, float, float]
-    goal: tuple[float, float, float]
+    start: tuple[float, float, float] | None
+    goal: tuple[float, float, float] | None
+    invalid: str = ""
 
     def out(self, out_dir: Path) -> Path:
         """The query's output folder: ``out_dir/<scene>/<query>``."""
@@ -66,8 +71,8 @@ class BatchJob:
         """The ``query`` block of plan.json, compared on resume."""
         return {
             "name": self.query,
-            "start": list(self.start),
-            "goal": list(self.goal),
+            "start": list(self.start) if self.start is not None else None,
+            "goal": list(self.goal) if self.goal is not None else None,
             "physics": physics,
         }
 
@@ -195,31 +200,59 @@ def read_queries(path: str | Path) -> list[tuple[str, tuple, tuple]]:
     return [(name, start, goal) for _, name, start, goal in rows]
 
 
-def _scenes(inputs) -> list[Scene]:
+def _scene_files(inputs) -> list[str | Path]:
+    """The scene files (or bundled names) of a batch's inputs."""
     items = [inputs] if isinstance(inputs, (str, Path)) else list(inputs)
     if not items:
         raise InputError("INPUT: expected a scene folder, a scene file or a bundled scene name")
-    scenes = []
+    out: list[str | Path] = []
     for item in items:
         p = Path(item)
         if p.is_dir():
             files = sorted(p.glob("*.toml"))
             if not files:
                 raise InputError(f"{p}: expected a folder holding scene .toml files")
-            scenes.extend(load_scene(f) for f in files)
+            out.extend(files)
         else:
-            scenes.append(load_scene(item))
-    return scenes
+            out.append(item)
+    return out
 
 
-def _map_size(scene: Scene) -> tuple[float, float] | None:
-    """The map's extent [m] when the scene file says it (no DEM or mesh to read)."""
-    t = scene.terrain
-    if t.source in ("plane", "procedural"):
-        return t.size
-    if t.source == "dem" and t.dem is not None and t.dem.crop is not None:
-        return (t.dem.crop[2], t.dem.crop[3])
-    return None
+def _check_scene(scene: Scene) -> None:
+    """What a batch can check of a scene without building it: its memory estimate and,
+    when the scene file gives the map's extent, its start and goal on the map."""
+    from ..scene.budget import check_memory, declared_extent
+    from ..scene.footprint import require_on_map
+
+    check_memory(scene)
+    extent = declared_extent(scene)
+    if extent is not None:
+        require_on_map(scene.file, "start.pose", scene.start, extent, vehicle=scene.vehicle)
+        require_on_map(scene.file, "goal.pose", scene.goal, extent)
+
+
+def _check_query(scene: Scene, queries, name: str, start, goal) -> str:
+    """Why a query cannot be planned on ``scene`` ("" when it can be): its start's
+    footprint or its goal off a map whose extent the scene file gives."""
+    from ..scene.budget import declared_extent
+    from ..scene.footprint import require_on_map
+
+    extent = declared_extent(scene)
+    if extent is None:
+        return ""
+    where = f"{queries}: query {name!r}"
+    try:
+        require_on_map(
+            where,
+            f"start on the map of {scene.file}",
+            (start[0], start[1], math.radians(start[2])),
+            extent,
+            vehicle=scene.vehicle,
+        )
+        require_on_map(where, f"goal on the map of {scene.file}", goal, extent)
+    except InputError as e:
+        return str(e)
+    return ""
 
 
 def _deg(pose) -> tuple[float, float, float]:
@@ -229,25 +262,41 @@ def _deg(pose) -> tuple[float, float, float]:
 def prepare_batch(inputs, *, queries: str | Path | None = None) -> list[BatchJob]:
     """Validate the scenes and the query file and list the jobs, scene by scene.
 
-    Nothing is written. A start outside a map whose size the scene file gives is bad
-    input; a goal outside the map is a query without a plan.
+    Nothing is written. A scene that does not load (or does not fit in memory), and a
+    query whose start or goal lies off a map whose extent the scene file gives, become
+    jobs with ``invalid`` set: recorded ``invalid`` in the summary, while the others are
+    planned.
 
     Raises:
-        InputError: bad scene, bad query file, or two scenes with the same file stem.
+        InputError: no scene, a bad query file, two scenes with the same file stem.
     """
-    scenes = _scenes(inputs)
+    files = _scene_files(inputs)
     qs = read_queries(queries) if queries is not None else None
     jobs = []
     keys: dict[str, str] = {}
-    for scene in scenes:
-        key = Path(scene.file).stem
+    for item in files:
+        invalid = ""
+        try:
+            scene = load_scene(item)
+            if qs is None:
+                _check_scene(scene)
+            else:
+                _check_scene_only(scene)
+        except InputError as e:
+            invalid = str(e)
+            scene = None
+        file = str(Path(scene.file if scene is not None else item).resolve())
+        key = Path(file).stem
         if key in keys:
             raise InputError(
-                f"{scene.file}: expected scene files with distinct names "
+                f"{file}: expected scene files with distinct names "
                 f"(the output folder {key!r} is also that of {keys[key]})"
             )
-        keys[key] = scene.file
-        file = str(Path(scene.file).resolve())
+        keys[key] = file
+        if scene is None:
+            names = [DEFAULT_QUERY] if qs is None else [n for n, _, _ in qs]
+            jobs.extend(BatchJob(key, n, file, "", None, None, invalid) for n in names)
+            continue
         if qs is None:
             jobs.append(
                 BatchJob(
@@ -255,15 +304,14 @@ def prepare_batch(inputs, *, queries: str | Path | None = None) -> list[BatchJob
                 )
             )
             continue
-        size = _map_size(scene)
         for name, start, goal in qs:
-            if size is not None and not (0 <= start[0] <= size[0] and 0 <= start[1] <= size[1]):
-                raise _qerr(
-                    queries,
-                    f"query {name!r}, start",
-                    f"a start inside the map of {scene.file} "
-                    f"(0 <= x <= {size[0]:g}, 0 <= y <= {size[1]:g})",
-                    list(start[:2]),
-                )
-            jobs.append(BatchJob(key, name, file, scene.sha256, start, goal))
+            why = _check_query(scene, queries, name, start, goal)
+            jobs.append(BatchJob(key, name, file, scene.sha256, start, goal, why))
     return jobs
+
+
+def _check_scene_only(scene: Scene) -> None:
+    """A scene planned with a query file: its own start and goal do not matter."""
+    from ..scene.budget import check_memory
+
+    check_memory(scene)

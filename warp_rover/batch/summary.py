@@ -23,6 +23,7 @@ from .queries import CSV_COLUMNS, BatchJob
 
 __all__ = [
     "FAILURE_REASONS",
+    "INVALID",
     "BatchResult",
     "resumed_row",
     "row",
@@ -39,6 +40,11 @@ FAILURE_REASONS = tuple(
 )
 
 
+#: The status and exit code of a query that cannot be planned: bad input (a scene that
+#: does not load, a start off the map), with its reason in ``message``.
+INVALID = "invalid"
+
+
 @dataclasses.dataclass
 class BatchResult:
     """Rows of the summary (see ``summary.json``), in job order, and the batch wall time."""
@@ -50,13 +56,16 @@ class BatchResult:
 
     @property
     def exit_code(self) -> int:
-        """0 when every query found a plan, else 1."""
+        """0 when every query found a plan; 2 when no query could be planned because
+        every one is invalid (bad input); else 1."""
+        if self.rows and all(r["exit_code"] == INVALID for r in self.rows):
+            return 2
         return 0 if all(r["exit_code"] == 0 for r in self.rows) else 1
 
 
 def row(job: BatchJob, physics: bool, out_dir: Path, **kw) -> dict:
     """A summary row of ``job`` with every key, the unknown ones None; ``kw`` sets some
-    (a failure: ``status`` and ``exit_code`` "crashed" or "timeout", ``wall_s`` [s],
+    (a failure: ``status`` and ``exit_code`` "invalid", "crashed" or "timeout", ``wall_s`` [s],
     ``message``; ``attempts``: how many times a worker started the query in this run, 0
     for a resumed one)."""
     out = {
@@ -74,8 +83,8 @@ def row(job: BatchJob, physics: bool, out_dir: Path, **kw) -> dict:
         "resumed": False,
         "attempts": 0,
         "message": "",
-        "start": list(job.start),
-        "goal": list(job.goal),
+        "start": list(job.start) if job.start is not None else None,
+        "goal": list(job.goal) if job.goal is not None else None,
         "physics": physics,
         "scene_sha256": job.scene_sha256,
         "out": str(job.out(out_dir)),
@@ -109,6 +118,8 @@ def row_from_plan(job: BatchJob, doc: dict, physics: bool, out_dir: Path, **kw) 
 def resumed_row(job: BatchJob, physics: bool, out_dir: Path) -> dict | None:
     """The row of a query already complete in ``out_dir`` (``resumed`` true): its
     plan.json is readable and its ``scene.sha256`` and ``query`` block match; else None."""
+    if job.invalid or job.start is None or job.goal is None:
+        return None
     try:
         doc = json.loads((job.out(out_dir) / "plan.json").read_text(encoding="utf-8"))
         q = doc["query"]
@@ -145,6 +156,7 @@ def write_summary(rows: list[dict], out_dir: Path, wall_s: float) -> tuple[Path,
         "queries": len(rows),
         "found": sum(r["exit_code"] == 0 for r in rows),
         "not_found": sum(r["exit_code"] == 1 for r in rows),
+        "invalid": sum(r["exit_code"] == INVALID for r in rows),
         "crashed": sum(r["exit_code"] == "crashed" for r in rows),
         "timeout": sum(r["exit_code"] == "timeout" for r in rows),
         "resumed": sum(bool(r["resumed"]) for r in rows),
@@ -180,7 +192,8 @@ def write_summary(rows: list[dict], out_dir: Path, wall_s: float) -> tuple[Path,
     for r in rows:
         flat = {k: v for k, v in r.items() if k not in ("rollouts_failed", "start", "goal")}
         flat.update({f"failed_{k}": r["rollouts_failed"].get(k, 0) for k in reasons})
-        flat.update(zip(CSV_COLUMNS[1:], [*r["start"], *r["goal"]]))
+        poses = [*(r["start"] or [None] * 3), *(r["goal"] or [None] * 3)]
+        flat.update(zip(CSV_COLUMNS[1:], poses))
         w.writerow([_csv_value(flat[k]) for k in head])
     csv_path = out_dir / "summary.csv"
     with atomic_path(csv_path) as tmp:

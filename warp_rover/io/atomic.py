@@ -68,19 +68,19 @@ def is_temporary(name: str) -> bool:
     return m.group("target").endswith(suffix) or suffix == ""
 
 
-def remove_stale_temporaries(folder: str | Path, *, recursive: bool = True) -> list[Path]:
-    """Remove the temporary files a killed writer left in ``folder`` (and its
-    sub-folders); return their paths. Only call it on a folder no other process is
-    writing to."""
+def remove_stale_temporaries(folder: str | Path, *, depth: int = 0) -> list[Path]:
+    """Remove the temporary files a killed writer left in ``folder`` and in its
+    sub-folders down to ``depth`` levels; return their paths. Only call it on a folder
+    no other process is writing to."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
-    found = folder.rglob(".*") if recursive else folder.glob(".*")
     removed = []
-    for p in found:
-        if p.is_file() and is_temporary(p.name):
-            p.unlink(missing_ok=True)
-            removed.append(p)
+    for level in range(depth + 1):
+        for p in folder.glob("/".join(["*"] * level + [".*"])):
+            if p.is_file() and is_temporary(p.name):
+                p.unlink(missing_ok=True)
+                removed.append(p)
     return removed
 
 

@@ -7,8 +7,8 @@ mesh or of a USD stage is only known once the file is read, so the sources pass 
 ``extent``). It counts bytes per grid node of each part the terrain build and the world
 hold at their peak, plus a fixed runtime share. The figures per node were measured: the
 peak RSS of building a :class:`~warp_rover.world.World` on a procedural map grows by
-526 B per node between 0.25 M and 2.25 M nodes at 0.1 m (this project's CPU machine), of
-which the parts below account for 528 B.
+526 B per node between 0.25 M and 2.25 M nodes at 0.1 m (this project's CPU machine); the
+parts below add up to 533 B.
 
 :func:`memory_limit` is half of the machine's physical memory (``os.sysconf``), or the
 ``WARP_ROVER_MEMORY_LIMIT`` environment variable (bytes, or a number with a unit: ``8GiB``,
@@ -60,6 +60,8 @@ _PER_NODE = {
     # plotting and USD export: the hillshade and the terrain mesh (float32 points, faces)
     "outputs": 12 + 24 + 32,
 }
+#: The scene reader's largest particle spacing [m].
+MAX_SPACING_M = 2.0
 #: Python, NumPy, Warp and its loaded kernels, Dask's client [bytes].
 RUNTIME_BYTES = 256 << 20
 
@@ -126,8 +128,14 @@ class MemoryEstimate:
         hint = "crop the terrain to a smaller area"
         if room > 0 and per_node > 0 and math.isfinite(self.nodes):
             spacing = self.spacing * math.sqrt(self.nodes * per_node / room) * 1.01
-            if spacing <= 2.0:
+            if spacing <= MAX_SPACING_M:
                 hint += f", or set terrain.spacing to at least {spacing:.3g} m"
+            else:
+                coarse = self.nodes * (self.spacing / MAX_SPACING_M) ** 2 * per_node
+                hint += (
+                    f" (even the coarsest terrain.spacing, {MAX_SPACING_M:g} m, would need "
+                    f"{format_bytes(coarse)})"
+                )
         raise SceneError(
             self.scene_file,
             "terrain",
