@@ -11,6 +11,7 @@ reach the planner (goal equal to start, the batches) run in process, on a small 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -479,3 +480,41 @@ def test_batch_of_invalid_scenes_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "nothing to plan: all 2 queries" in err[0], err
     assert not out.exists()
+
+
+def test_sigterm_mid_simulation(tmp_path):
+    """SIGTERM while `warp-rover simulate` runs (Warp loaded, the rover settling or
+    driving): exit 143, one stderr line, no traceback, nothing left in --out."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "warp_rover.cli",
+            "simulate",
+            str(plane(tmp_path)),
+            "--program",
+            "hold",
+            "--duration",
+            "3000",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    maps = Path(f"/proc/{proc.pid}/maps")
+    while proc.poll() is None and time.monotonic() < deadline:
+        with contextlib.suppress(OSError):
+            if "warp" in maps.read_text():  # Warp's native library is loaded
+                break
+        time.sleep(0.1)
+    time.sleep(1.0)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    done = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+    assert_refused(done, 143, "terminated (SIGTERM)")
+    assert_nothing_in(out)

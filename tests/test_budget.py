@@ -1,0 +1,89 @@
+"""The memory estimate of a scene (``warp_rover.scene.budget``): grows with the map's
+nodes, refuses a scene past the limit with the estimate and what to change, and reads
+its limit from the machine or ``WARP_ROVER_MEMORY_LIMIT``."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from warp_rover.errors import InputError, SceneError
+from warp_rover.scene import load_scene, parse_scene
+from warp_rover.scene.budget import (
+    ENV_LIMIT,
+    check_memory,
+    declared_extent,
+    estimate_memory,
+    memory_limit,
+)
+
+
+def _plane(size, spacing=0.1):
+    doc = {
+        "name": "p",
+        "terrain": {"source": "plane", "size": list(size), "spacing": spacing},
+        "start": {"pose": [2.0, 2.0, 0.0]},
+        "goal": {"pose": [3.0, 2.0, 0.0]},
+    }
+    return parse_scene(doc, "p.toml", Path("."))
+
+
+def test_estimate_counts_nodes_and_parts():
+    """A 10 m x 8 m plane at 0.1 m has 101 x 81 nodes; every per-node part scales with
+    them (4x the nodes: 4x each part) and the runtime part does not."""
+    a = estimate_memory(_plane((10.0, 8.0)))
+    b = estimate_memory(_plane((20.0, 16.0)))
+    assert a.nodes == 101 * 81
+    assert set(a.parts) >= {"heightfield", "normals", "particles", "simulator", "runtime"}
+    ratio = b.parts["normals"] / a.parts["normals"]
+    assert ratio == pytest.approx(b.nodes / a.nodes) and 3.9 < ratio < 4.1
+    assert a.parts["runtime"] == b.parts["runtime"]
+    per_node = (a.total - a.parts["runtime"]) / a.nodes
+    assert 400 < per_node < 700  # measured: 526 B per node (module docstring)
+
+
+def test_refusal_names_the_estimate_and_the_change():
+    """Past the limit: SceneError on `terrain` with the estimate and the spacing that would
+    fit; a map too large even at 2 m asks for a crop only."""
+    scene = _plane((1000.0, 1000.0))
+    with pytest.raises(SceneError) as info:
+        estimate_memory(scene).check(2 << 30)
+    msg = str(info.value)
+    assert info.value.key == "terrain" and "GiB" in msg and "terrain.spacing to at least" in msg
+    spacing = float(msg.split("at least ")[1].split(" m")[0])
+    fits = dataclasses.replace(scene, terrain=dataclasses.replace(scene.terrain, spacing=spacing))
+    assert estimate_memory(fits).check(2 << 30)
+    with pytest.raises(SceneError, match="even the coarsest"):
+        estimate_memory(_plane((1e6, 1e6))).check(2 << 30)
+    assert estimate_memory(_plane((1e7, 1e7), 0.02)).total > 1e18  # stays a float
+
+
+def test_bundled_scenes_fit(monkeypatch):
+    """Every bundled scene with a declared extent fits in 2 GiB."""
+    monkeypatch.setenv(ENV_LIMIT, "2GiB")
+    from warp_rover.scene import bundled_scene_names
+
+    for name in bundled_scene_names():
+        scene = load_scene(name)
+        if declared_extent(scene) is not None:
+            check_memory(scene)
+
+
+@pytest.mark.parametrize(
+    ("text", "value"), [("1024", 1024.0), ("8GiB", 8 * 2**30), ("500MB", 5e8), ("1.5 gb", 1.5e9)]
+)
+def test_limit_from_the_environment(monkeypatch, text, value):
+    """WARP_ROVER_MEMORY_LIMIT in bytes or with a unit; unset: half the physical memory."""
+    monkeypatch.setenv(ENV_LIMIT, text)
+    assert memory_limit() == value
+
+
+def test_limit_default_and_malformed(monkeypatch):
+    """Unset: a positive share of the RAM; malformed: InputError naming the variable."""
+    monkeypatch.delenv(ENV_LIMIT, raising=False)
+    assert memory_limit() > 256 << 20
+    monkeypatch.setenv(ENV_LIMIT, "lots")
+    with pytest.raises(InputError, match=ENV_LIMIT):
+        memory_limit()
