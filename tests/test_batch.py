@@ -202,8 +202,8 @@ def test_batch_physics_on_json_query(tmp_path):
 
 def test_batch_crashed_query_does_not_stop_the_others(tmp_path):
     """A scene file corrupted after the batch was prepared fails its query when the
-    client packs the scene: it is recorded as crashed, with the error and a traceback
-    file, while the query of the intact scene completes."""
+    client packs the scene: bad input, so it is recorded as invalid (issue 15: not
+    crashed) with its one-line reason, while the query of the intact scene completes."""
     folder = tmp_path / "scenes"
     write(folder, "good.toml", SCENE)
     bad = write(folder, "bad.toml", SCENE)
@@ -215,14 +215,13 @@ def test_batch_crashed_query_does_not_stop_the_others(tmp_path):
     result = run_jobs(jobs, out, workers=2, physics=False, usd=False, plot=False, progress=None)
     rows = {r["scene"]: r for r in result.rows}
     assert rows["good"]["exit_code"] == 0 and rows["good"]["status"] == "found"
-    crashed = rows["bad"]
-    assert crashed["exit_code"] == crashed["status"] == "crashed"
-    assert "SceneError" in crashed["message"] and "valid TOML" in crashed["message"]
-    assert "Traceback" in (out / "bad" / "default" / "error.txt").read_text()
+    invalid = rows["bad"]
+    assert invalid["exit_code"] == invalid["status"] == "invalid"
+    assert "valid TOML" in invalid["message"] and "\n" not in invalid["message"]
     assert not (out / "bad" / "default" / "plan.json").exists()
     assert result.exit_code == 1
     table = read_csv(out / "summary.csv")
-    assert [t["exit_code"] for t in table] == ["crashed", "0"]
+    assert [t["exit_code"] for t in table] == ["invalid", "0"]
 
 
 def test_batch_timeout_restarts_the_worker(tmp_path):

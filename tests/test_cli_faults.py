@@ -442,8 +442,9 @@ BAD_SCENE = 'name = "bad"\n[terrain]\nsource = "plane"\nsize = [10.0, "eight"]\n
 
 
 def test_batch_records_bad_scenes_invalid_and_plans_the_others(tmp_path, capsys):
-    """A folder with a good scene, a malformed one and one whose start is off its map:
-    the bad two are recorded `invalid` with their one-line reasons (not `crashed`), the
+    """A folder with a good scene, a malformed one, one whose start is off its map and a
+    DEM scene whose start only the worker finds off its map: the bad three are recorded
+    `invalid` with their one-line reasons (not `crashed`), the
     good one is planned, and a stale temporary file that a killed writer left in the
     good query's folder is removed on resume. Exit 1: not every query found a plan."""
     scenes = tmp_path / "scenes"
@@ -451,6 +452,13 @@ def test_batch_records_bad_scenes_invalid_and_plans_the_others(tmp_path, capsys)
     plane(scenes, "good.toml")
     (scenes / "broken.toml").write_text(BAD_SCENE)
     plane(scenes, "offmap.toml", start=(20.0, 4.0, 0.0))
+    # A DEM without a crop: only the worker that reads it finds the start off its map.
+    np.save(tmp_path / "dem.npy", np.zeros((21, 21)))
+    (scenes / "dem-offmap.toml").write_text(
+        'name = "dem-offmap"\n[terrain]\nsource = "dem"\nspacing = 0.25\n[terrain.dem]\n'
+        f'path = "{tmp_path / "dem.npy"}"\ncell_size = 0.5\n'
+        "[start]\npose = [15.0, 5.0, 0.0]\n[goal]\npose = [5.0, 5.0, 0.0]\n"
+    )
     out = tmp_path / "out"
     stale = out / "good" / "default" / ".plan.json.k3j9x_2a.json"
     stale.parent.mkdir(parents=True)
@@ -460,12 +468,13 @@ def test_batch_records_bad_scenes_invalid_and_plans_the_others(tmp_path, capsys)
     rows = {r["scene"]: r for r in json.loads((out / "summary.json").read_text())["rows"]}
     assert rc == 1, capsys.readouterr().err
     assert rows["good"]["status"] == "found"
-    for name, fragment in (("broken", "terrain.size"), ("offmap", "start.pose")):
+    cases = (("broken", "terrain.size"), ("offmap", "start.pose"), ("dem-offmap", "start"))
+    for name, fragment in cases:
         r = rows[name]
         assert (r["status"], r["exit_code"]) == ("invalid", "invalid"), r
         assert fragment in r["message"] and "\n" not in r["message"], r["message"]
     assert not stale.exists()
-    assert json.loads((out / "summary.json").read_text())["invalid"] == 2
+    assert json.loads((out / "summary.json").read_text())["invalid"] == 3
 
 
 def test_batch_of_invalid_scenes_exit_2(tmp_path, capsys):

@@ -334,8 +334,12 @@ def test_scene_document_fuzz(data_files):
 @st.composite
 def _mutated_text(draw):
     path = draw(st.sampled_from(SCENES))
-    lines = path.read_text().splitlines()
-    op = draw(st.sampled_from(["nest", "nest_table", "bigint", "nul", "cut", "bytes", "line"]))
+    text = path.read_text()
+    if SHARED_TERRAIN is not None:
+        text = text.replace('"../../shared/terrain/', f'"{SHARED_TERRAIN}/')
+    lines = text.splitlines()
+    ops = ["nest", "nest_table", "bigint", "nul", "cut", "bytes", "line", "comment"]
+    op = draw(st.sampled_from(ops))
     k = draw(st.integers(0, max(len(lines) - 1, 0)))
     if op == "nest":
         n = draw(st.integers(50, 5000))
@@ -347,6 +351,9 @@ def _mutated_text(draw):
         lines.insert(0, f"seed = {'9' * draw(st.integers(300, 6000))}")
     elif op == "nul":
         lines[k] = lines[k][: len(lines[k]) // 2] + "\x00" + lines[k][len(lines[k]) // 2 :]
+    elif op == "comment":  # harmless: the scene still loads
+        printable = st.characters(min_codepoint=32, exclude_categories=("Cs", "Cc"))
+        lines.insert(k, "# " + draw(st.text(printable, max_size=30)))
     elif op == "line":
         key = draw(st.sampled_from(["spacing", "size", "pose", "rocks", "radius", "mu"]))
         value = draw(st.sampled_from(["nan", "inf", "-inf", "1e400", "[]", "{}", '""', "0x7f"]))
@@ -363,8 +370,8 @@ def _mutated_text(draw):
 
 def test_scene_text_fuzz(tmp_path_factory):
     """Mutated TOML text (deep nesting, 6,000-digit integers, NUL bytes, cut files, random
-    bytes, non-finite values) makes load_scene raise SceneError on one short line, or
-    load; never RecursionError, ValueError, OverflowError or another traceback."""
+    bytes, non-finite values, comments) makes load_scene raise SceneError on one short
+    line, or load; never RecursionError, ValueError, OverflowError or another traceback."""
     d = tmp_path_factory.mktemp("fuzz-text")
     stats: Counter = Counter()
 
