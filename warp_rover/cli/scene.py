@@ -25,6 +25,7 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
         InputError: a start or goal outside the map (nothing is written).
     """
     from ..io.scene_usd import write_scene_usd
+    from ..io.terrain_lod import stage_terrain
 
     s = world.scene
     t = world.terrain
@@ -36,12 +37,12 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
     def ground(xy: np.ndarray) -> np.ndarray:
         return t.heightfield.height_at(xy[:, 0], xy[:, 1])[0]
 
-    grid = t.display_grid()
+    # The band: the start, the goal and the straight line between them.
+    terrain_kw, lod = stage_terrain(t, np.array([s.start[:2], s.goal[:2]], dtype=np.float64))
     return write_scene_usd(
         out / ("scene.usda" if usda else "scene.usd"),
-        heights=grid.heights,
-        spacing=grid.spacing,
-        mu=grid.mu,
+        spacing=terrain_kw.get("spacing", t.spacing),
+        **{k: v for k, v in terrain_kw.items() if k != "spacing"},
         ground=ground,
         friction_patches=s.friction,
         keep_out=s.keep_out,
@@ -51,7 +52,7 @@ def write_scene(world: World, out: Path, *, usda: bool = False) -> Path:
         body_names=list(BODY_NAMES),
         body_shapes=world.vehicle.body_shapes(),
         body_pose=pose,
-        layer_data=stage_layer_data(world),
+        layer_data={**stage_layer_data(world), "terrain_lod": lod},
         usda=usda,
     )
 

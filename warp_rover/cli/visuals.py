@@ -7,6 +7,7 @@ and are skipped with a note on stderr when it is missing.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,7 +22,7 @@ if TYPE_CHECKING:
     from ..planning import EdgeRecord
     from ..world import World
 
-__all__ = ["stage_layer_data", "write_simulation_plot", "write_visuals"]
+__all__ = ["plan_grid", "plan_region", "stage_layer_data", "write_simulation_plot", "write_visuals"]
 
 
 def stage_layer_data(world: World) -> dict:
@@ -58,6 +59,55 @@ def _lift(world: World, xy: np.ndarray, dz: float) -> np.ndarray:
     return np.column_stack([xy[:, 0], xy[:, 1], z + dz])
 
 
+#: Most samples along the longer side of plan.png's hillshade grid.
+PLAN_MAX_PX = 2000
+#: plan.png shows the whole map unless the route's grown bounding box is smaller than
+#: this fraction of the map's longer side; then it shows that box.
+PLAN_WHOLE_MAP_FRACTION = 1.0 / 3.0
+
+
+def plan_region(size: tuple[float, float], xy: np.ndarray) -> tuple[float, float, float, float]:
+    """The region plan.png shows, (x0, y0, x1, y1) [m]: the bounding box of ``xy`` (n, 2)
+    [m] (route, edges, start and goal) grown by a quarter of its longer side and at least
+    20 m, clipped to the map; the whole map (of extent ``size`` [m]) when that box's longer
+    side is at least :data:`PLAN_WHOLE_MAP_FRACTION` of the map's, so small scenes look as
+    they always did."""
+    w, h = float(size[0]), float(size[1])
+    lo = xy.min(axis=0)
+    hi = xy.max(axis=0)
+    margin = max(0.25 * float((hi - lo).max()), 20.0)
+    x0, y0 = max(lo[0] - margin, 0.0), max(lo[1] - margin, 0.0)
+    x1, y1 = min(hi[0] + margin, w), min(hi[1] + margin, h)
+    if max(x1 - x0, y1 - y0) >= PLAN_WHOLE_MAP_FRACTION * max(w, h):
+        return 0.0, 0.0, w, h
+    return float(x0), float(y0), float(x1), float(y1)
+
+
+def plan_grid(world: World, region, max_px: int = PLAN_MAX_PX) -> dict:
+    """plan.png's layers over ``region`` (x0, y0, x1, y1) [m]: heights [m], friction and
+    keep-out sampled from the height model and the scene's patches (no particle built) on
+    a grid of ``max(particle spacing, longer side / max_px)`` [m]. Returns the
+    ``plot_plan`` arguments ``heights``, ``spacing``, ``origin``, ``mu``,
+    ``keep_out_mask`` (arrays (ny, nx))."""
+    from ..io.terrain_lod import terrain_functions
+    from ..scene.shapes import keep_out_mask
+
+    t = world.terrain
+    x0, y0, x1, y1 = region
+    spacing = max(t.spacing, max(x1 - x0, y1 - y0) / max_px)
+    nx = max(2, int(math.floor((x1 - x0) / spacing + 1e-9)) + 1)
+    ny = max(2, int(math.floor((y1 - y0) / spacing + 1e-9)) + 1)
+    x, y = np.meshgrid(x0 + np.arange(nx) * spacing, y0 + np.arange(ny) * spacing)
+    height_fn, mu_fn = terrain_functions(t)
+    return {
+        "heights": height_fn(x, y).reshape(ny, nx),
+        "spacing": spacing,
+        "origin": (x0, y0),
+        "mu": mu_fn(x, y).reshape(ny, nx),
+        "keep_out_mask": keep_out_mask(t.keep_out_zones, x, y),
+    }
+
+
 def write_visuals(
     world: World,
     out: Path,
@@ -79,9 +129,21 @@ def write_visuals(
         edges: the explored edges, each with ``path`` (n, 2) [m] and ``outcome``.
     """
     t = world.terrain
-    grid = t.display_grid() if (usd and len(traj) >= 1) or plot else None
+    # The route the outputs centre on: the executed path, the nominal path, start and goal.
+    s = world.scene
+    parts = [np.asarray([s.start[:2], s.goal[:2]], dtype=np.float64)]
+    if len(traj):
+        parts.append(traj.body_pose[:, 0, :2])
+    if nominal is not None and len(nominal):
+        parts.append(np.asarray(nominal, dtype=np.float64)[:, :2])
     if usd and len(traj) >= 1:
+        from ..io.terrain_lod import stage_terrain
         from ..io.usd import write_usd
+
+        # The band follows the executed and nominal paths (start and goal alone when
+        # neither has two points).
+        route = [p for p in parts[1:] if len(p) > 1] or parts[:1]
+        terrain_kw, lod = stage_terrain(t, np.concatenate(route))
 
         nominal_xyz = (
             _lift(world, nominal[:, :2], 0.05) if nominal is not None and len(nominal) > 1 else None
@@ -92,9 +154,7 @@ def write_visuals(
             explored = [(_lift(world, e.path, 0.08), e.outcome) for e in edges if len(e.path) > 1]
         write_usd(
             out / ("trajectory.usda" if usda else "trajectory.usd"),
-            heights=grid.heights,
-            spacing=grid.spacing,
-            mu=grid.mu,
+            **terrain_kw,
             rate_hz=record_rate_hz(world.scene.simulation),
             body_names=list(BODY_NAMES),
             body_shapes=world.vehicle.body_shapes(),
@@ -103,19 +163,17 @@ def write_visuals(
             executed_path=executed,
             explored_edges=explored,
             usda=usda,
-            layer_data=stage_layer_data(world),
+            layer_data={**stage_layer_data(world), "terrain_lod": lod},
         )
     if plot:
         try:
             from ..io.plot import plot_plan
 
-            s = world.scene
+            edge_xy = [np.asarray(e.path, dtype=np.float64)[:, :2] for e in edges or []]
+            region = plan_region(t.size, np.concatenate(parts + [p for p in edge_xy if len(p)]))
             plot_plan(
                 out / "plan.png",
-                heights=grid.heights,
-                spacing=grid.spacing,
-                mu=grid.mu,
-                keep_out_mask=grid.keep_out,
+                **plan_grid(world, region),
                 edges=[(e.path, e.outcome) for e in (edges or [])],
                 executed_xy=traj.body_pose[:, 0, :2] if len(traj) else None,
                 start=s.start,

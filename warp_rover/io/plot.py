@@ -22,7 +22,7 @@ import numpy as np
 from .atomic import atomic_path
 from .usd import FRICTION_COLOR_STOPS, OUTCOME_COLORS
 
-__all__ = ["WHEEL_LABELS", "hillshade", "plot_plan", "plot_simulation"]
+__all__ = ["WHEEL_LABELS", "hillshade", "plot_plan", "plot_simulation", "scale_bar_label"]
 
 #: Wheel order everywhere (DESIGN.md): front-left, front-right, middle-left, middle-right,
 #: rear-left, rear-right.
@@ -85,8 +85,18 @@ def _nice_length(span: float) -> float:
     return max(m * 10.0**k for m in (1, 2, 5) if m * 10.0**k <= target)
 
 
-def _draw_scale_bar(ax, matplotlib, x0, y0, width, height) -> None:
-    """Black-and-white scale bar with its length in metres, in the lower-left corner."""
+def scale_bar_label(length_m: float) -> str:
+    """The scale bar's text for a bar ``length_m`` [m] long: kilometres from 1 km, metres
+    from 1 m, centimetres below."""
+    if length_m >= 1000.0:
+        return f"{length_m / 1000.0:g} km"
+    return f"{length_m:g} m" if length_m >= 1 else f"{length_m * 100:g} cm"
+
+
+def _draw_scale_bar(ax, matplotlib, x0, y0, width, height) -> float:
+    """Black-and-white scale bar in the lower-left corner, a fifth of ``width`` [m] or
+    less (1, 2 or 5 x 10^k m), labelled by :func:`scale_bar_label`; its artists carry the
+    gid ``scale_bar``. Returns its length [m]."""
     length = _nice_length(width)
     bar_h = 0.012 * height
     bx, by = x0 + 0.04 * width, y0 + 0.05 * height
@@ -111,10 +121,19 @@ def _draw_scale_bar(ax, matplotlib, x0, y0, width, height) -> None:
                 edgecolor="black",
                 linewidth=0.8,
                 zorder=10,
+                gid="scale_bar",
             )
         )
-    label = f"{length:g} m" if length >= 1 else f"{length * 100:g} cm"
-    ax.text(bx + length / 2, by + 2.2 * bar_h, label, ha="center", va="bottom", zorder=10)
+    ax.text(
+        bx + length / 2,
+        by + 2.2 * bar_h,
+        scale_bar_label(length),
+        ha="center",
+        va="bottom",
+        zorder=10,
+        gid="scale_bar",
+    )
+    return length
 
 
 def _draw_pose(ax, pose, marker, label, arrow_len):

@@ -43,6 +43,7 @@ from .usd import (
     author_body_geom,
     author_curves,
     author_terrain,
+    author_terrain_mesh,
     check_usd_path,
     export_stage,
     friction_colors,
@@ -197,9 +198,10 @@ def _author_rover(stage, body_names, body_shapes, body_pose) -> None:
 def write_scene_usd(
     path: str | os.PathLike,
     *,
-    heights: np.ndarray,
-    spacing: float,
-    mu: np.ndarray,
+    heights: np.ndarray | None = None,
+    spacing: float = 1.0,
+    mu: np.ndarray | None = None,
+    terrain_mesh=None,
     ground: Callable[[np.ndarray], np.ndarray],
     friction_patches: Sequence[Patch],
     keep_out: Sequence[Patch],
@@ -220,6 +222,9 @@ def write_scene_usd(
             (i·spacing, j·spacing).
         spacing: sample spacing [m].
         mu: friction coefficient per sample, shape (ny, nx).
+        terrain_mesh: a :class:`~warp_rover.io.terrain_lod.LodMesh` written instead of the
+            grid (``heights`` and ``mu`` are then ignored; ``spacing`` [m] still sets the
+            outlines' step, 4 spacings).
         ground: surface height [m] at points (n, 2) [m] -> (n,) (drapes the outlines).
         friction_patches, keep_out: the scene's patches and zones.
         start, goal: poses (x [m], y [m], heading [rad]).
@@ -236,16 +241,23 @@ def write_scene_usd(
     """
     path = Path(path)
     check_usd_path(path, usda)
-    heights = np.asarray(heights, dtype=np.float64)
-    mu = np.asarray(mu, dtype=np.float64)
     body_pose = np.asarray(body_pose, dtype=np.float64)
-    if heights.ndim != 2 or min(heights.shape) < 2 or mu.shape != heights.shape:
-        raise ValueError(
-            f"heights (ny, nx) >= 2 and mu of the same shape, got {heights.shape}, {mu.shape}"
+    if terrain_mesh is None:
+        heights = np.asarray(heights, dtype=np.float64)
+        mu = np.asarray(mu, dtype=np.float64)
+        if heights.ndim != 2 or min(heights.shape) < 2 or mu.shape != heights.shape:
+            raise ValueError(
+                f"heights (ny, nx) >= 2 and mu of the same shape, got {heights.shape}, {mu.shape}"
+            )
+        checked = (("heights", heights), ("mu", mu))
+    else:
+        checked = (
+            ("terrain_mesh.points", terrain_mesh.points),
+            ("terrain_mesh.mu", terrain_mesh.mu),
         )
     if body_pose.shape != (len(body_names), 7):
         raise ValueError(f"body_pose must have shape ({len(body_names)}, 7), got {body_pose.shape}")
-    for name, a in (("heights", heights), ("mu", mu), ("body_pose", body_pose)):
+    for name, a in (*checked, ("body_pose", body_pose)):
         if not np.isfinite(a).all():
             raise ValueError(f"{name} holds NaN or infinite values")
 
@@ -253,7 +265,10 @@ def write_scene_usd(
         return np.asarray(ground(np.asarray(xy, dtype=np.float64)), dtype=np.float64).reshape(-1)
 
     stage = new_stage(layer_data=layer_data)
-    author_terrain(stage, heights, float(spacing), (0.0, 0.0), mu)
+    if terrain_mesh is not None:
+        author_terrain_mesh(stage, terrain_mesh)
+    else:
+        author_terrain(stage, heights, float(spacing), (0.0, 0.0), mu)
     step = 4.0 * float(spacing)
     if friction_patches:
         _author_patches(stage, friction_patches, ground_z, step)

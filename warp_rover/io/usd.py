@@ -49,6 +49,7 @@ __all__ = [
     "author_body_geom",
     "author_curves",
     "author_terrain",
+    "author_terrain_mesh",
     "check_usd_path",
     "export_stage",
     "friction_colors",
@@ -198,6 +199,25 @@ def author_terrain(stage, heights, spacing, origin, mu, path: str = "/World/Terr
     ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m.ravel(), dtype=np.float32)))
 
 
+def author_terrain_mesh(stage, mesh, path: str = "/World/Terrain") -> None:
+    """A :class:`~warp_rover.io.terrain_lod.LodMesh` as a Mesh at ``path``, with the
+    conventions of :func:`author_terrain` (quads, no subdivision, ``displayColor`` by
+    friction and a per-vertex ``primvars:friction``)."""
+    points = np.asarray(mesh.points, dtype=np.float64)
+    faces = np.ascontiguousarray(mesh.face_vertex_indices, dtype=np.int32)
+    m = np.asarray(mesh.mu, dtype=np.float64)
+    usd_mesh = UsdGeom.Mesh.Define(stage, path)
+    usd_mesh.CreatePointsAttr(_vec3f_array(points))
+    usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray(len(faces) // 4, 4))
+    usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces))
+    usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    usd_mesh.CreateExtentAttr(_extent(points))
+    usd_mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(_vec3f_array(friction_colors(m)))
+    UsdGeom.PrimvarsAPI(usd_mesh).CreatePrimvar(
+        "friction", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex
+    ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m, dtype=np.float32)))
+
+
 def author_body_geom(stage, path: str, shape: dict, name: str) -> None:
     """A body's shape at ``path``: a unit Cube scaled to ``{"kind": "box", "size": [sx, sy,
     sz]}`` [m], or a Cylinder ``{"kind": "cylinder", "radius", "height", "axis"}`` [m]."""
@@ -317,7 +337,9 @@ def _layer_values(data: dict) -> dict:
     """``customLayerData`` values USD can hold: lists of numbers as double arrays."""
     out = {}
     for k, v in data.items():
-        if isinstance(v, (list, tuple)):
+        if isinstance(v, dict):
+            out[k] = _layer_values(v)
+        elif isinstance(v, (list, tuple)):
             out[k] = Vt.DoubleArray([float(x) for x in v])
         elif isinstance(v, bool) or v is None:
             continue
@@ -377,10 +399,14 @@ def _build_stage(
     max_points,
     explored_edges,
     layer_data,
+    terrain_mesh,
 ) -> Usd.Stage:
     stage = new_stage(rate_hz=rate_hz, frame_count=body_pose.shape[0], layer_data=layer_data)
 
-    author_terrain(stage, heights, spacing, origin, mu)
+    if terrain_mesh is not None:
+        author_terrain_mesh(stage, terrain_mesh)
+    else:
+        author_terrain(stage, heights, spacing, origin, mu)
     _author_bodies(stage, body_names, body_shapes, body_pose)
     for path, curve, color in (
         ("/World/NominalPath", nominal_path, _NOMINAL_COLOR),
@@ -406,10 +432,11 @@ def _build_stage(
 def write_usd(
     path: str | os.PathLike,
     *,
-    heights: np.ndarray,
-    spacing: float,
+    heights: np.ndarray | None = None,
+    spacing: float = 1.0,
     origin: Sequence[float] = (0.0, 0.0),
-    mu: np.ndarray,
+    mu: np.ndarray | None = None,
+    terrain_mesh=None,
     rate_hz: float,
     body_names: list[str],
     body_shapes: list[dict],
@@ -434,6 +461,9 @@ def write_usd(
         spacing: heightfield sample spacing [m].
         origin: (x, y) of sample ``[0, 0]`` [m].
         mu: friction coefficient per sample [-], shape (ny, nx).
+        terrain_mesh: a :class:`~warp_rover.io.terrain_lod.LodMesh` written instead of
+            the grid (``heights``, ``spacing``, ``origin`` and ``mu`` are then ignored);
+            large maps (see :mod:`warp_rover.io.terrain_lod`).
         rate_hz: trajectory frame rate [Hz]; frame ``k`` is written at time code ``k``.
         body_names: prim names of the bodies (valid USD identifiers, unique).
         body_shapes: per body, ``{"kind": "box", "size": [sx, sy, sz]}`` [m] or
@@ -460,14 +490,22 @@ def write_usd(
     path = Path(path)
     check_usd_path(path, usda)
 
-    heights = np.asarray(heights, dtype=np.float64)
-    mu = np.asarray(mu, dtype=np.float64)
-    if heights.ndim != 2 or min(heights.shape) < 2:
-        raise ValueError(f"heights must have shape (ny, nx) with ny, nx >= 2, got {heights.shape}")
-    if mu.shape != heights.shape:
-        raise ValueError(f"mu shape {mu.shape} differs from heights shape {heights.shape}")
-    _check_finite("heights", heights)
-    _check_finite("mu", mu)
+    if terrain_mesh is None:
+        if heights is None or mu is None:
+            raise ValueError("heights and mu are required without a terrain_mesh")
+        heights = np.asarray(heights, dtype=np.float64)
+        mu = np.asarray(mu, dtype=np.float64)
+        if heights.ndim != 2 or min(heights.shape) < 2:
+            raise ValueError(
+                f"heights must have shape (ny, nx) with ny, nx >= 2, got {heights.shape}"
+            )
+        if mu.shape != heights.shape:
+            raise ValueError(f"mu shape {mu.shape} differs from heights shape {heights.shape}")
+        _check_finite("heights", heights)
+        _check_finite("mu", mu)
+    else:
+        _check_finite("terrain_mesh.points", np.asarray(terrain_mesh.points))
+        _check_finite("terrain_mesh.mu", np.asarray(terrain_mesh.mu))
     if not (math.isfinite(spacing) and spacing > 0):
         raise ValueError(f"spacing must be > 0, got {spacing}")
     origin = (float(origin[0]), float(origin[1]))
@@ -523,5 +561,6 @@ def write_usd(
         max_points=int(max_points),
         explored_edges=edges,
         layer_data=layer_data,
+        terrain_mesh=terrain_mesh,
     )
     return export_stage(stage, path, usda=usda)
