@@ -10,7 +10,7 @@ import numpy as np
 
 from ..io.atomic import atomic_path
 from ..scene import Scene
-from ..terrain.model import FULL_MAP_LIMIT, DisplayGrid, TerrainModel, build_terrain
+from ..terrain.model import DISPLAY_NODES, FULL_MAP_LIMIT, DisplayGrid, TerrainModel, build_terrain
 
 __all__ = ["run_terrain", "terrain_summary"]
 
@@ -28,12 +28,19 @@ def terrain_summary(scene: Scene, model: TerrainModel, grid: DisplayGrid | None 
         "spacing_m": model.spacing,
         "origin": list(hf.map_origin),
         "size_m": list(model.size),
+        "extent_m": [
+            float(hf.map_origin[0]),
+            float(hf.map_origin[1]),
+            float(hf.map_origin[0] + model.size[0]),
+            float(hf.map_origin[1] + model.size[1]),
+        ],
         "height_model": {
             "spacing_m": hf.spacing,
             "shape": list(hf.heights.shape),
             "origin": [float(v) for v in hf.origin],
         },
         "heightfield_spacing_m": grid.spacing,
+        "heightfield_stride": grid.stride,
         "tiles": model.tiles.stats(),
         "height_range_m": [float(grid.heights.min()), float(grid.heights.max())],
         "covering_max_error_m": model.covering_max_error_m,
@@ -50,10 +57,15 @@ def run_terrain(scene: Scene, out: Path, *, quiet: bool = False) -> int:
     model = build_terrain(scene)
     # A map small enough is built whole (every particle); a larger one only where the
     # covering measure sampled it. heightfield.npy: the particle spacing up to
-    # FULL_MAP_LIMIT nodes, else every stride-th node (terrain.json says the spacing).
+    # FULL_MAP_LIMIT nodes; past that every stride-th node, the smallest stride that
+    # keeps DISPLAY_NODES nodes (4 MB; on the whole Jezero DTM 3.8 m, about the DEM's own
+    # 3.7 m cells, so nothing the source holds is lost), and terrain.json says the spacing
+    # and stride. Sampling a 20-million-node grid would take half a minute there.
     if model.particle_count <= FULL_MAP_LIMIT:
         model.node_heights()
-    grid = model.display_grid(max_nodes=FULL_MAP_LIMIT)
+        grid = model.display_grid(max_nodes=FULL_MAP_LIMIT)
+    else:
+        grid = model.display_grid(max_nodes=DISPLAY_NODES)
     summary = terrain_summary(scene, model, grid)
     # Build everything first, then write both to temporary files and rename them last,
     # so a failure leaves neither behind.

@@ -75,6 +75,7 @@ class LodMesh:
         face_vertex_indices: four vertex ids per quad, (4·q,) int32, counter-clockwise
             seen from outside (from +Z on the surface).
         mu: friction coefficient per vertex, (n,).
+        face_level: level of each quad (index into ``spacing_m``), (q,) int8.
         spacing_m: vertex spacing of each level [m], finest first, (levels,).
         block_count: blocks of each level, (levels,).
         vertex_count: vertices of each level (skirts included), (levels,).
@@ -86,6 +87,7 @@ class LodMesh:
     points: np.ndarray
     face_vertex_indices: np.ndarray
     mu: np.ndarray
+    face_level: np.ndarray
     spacing_m: list[float]
     block_count: list[int]
     vertex_count: list[int]
@@ -120,18 +122,14 @@ def densify(xy: np.ndarray, step: float) -> np.ndarray:
     return np.concatenate(out)
 
 
-def _block_distance(x0, y0, x1, y1, pts: np.ndarray) -> np.ndarray:
-    """Distance [m] from each rectangle [x0, x1] x [y0, y1] (arrays (B,)) to the nearest
-    of ``pts`` (M, 2), (B,); chunked so the (B, M) table stays small."""
-    out = np.full(len(x0), np.inf)
-    chunk = max(1, 4_000_000 // max(len(pts), 1))
-    for k in range(0, len(x0), chunk):
-        s = slice(k, k + chunk)
-        px, py = pts[None, :, 0], pts[None, :, 1]
-        dx = np.maximum(np.maximum(x0[s, None] - px, 0.0), px - x1[s, None])
-        dy = np.maximum(np.maximum(y0[s, None] - py, 0.0), py - y1[s, None])
-        out[s] = np.sqrt(dx * dx + dy * dy).min(axis=1)
-    return out
+def _near(x0, y0, x1, y1, tree, radius: float) -> np.ndarray:
+    """Whether each rectangle [x0, x1] x [y0, y1] (arrays (B,)) [m] may come within
+    ``radius`` [m] of a point of ``tree`` (a KD-tree of the route's points): its centre
+    within ``radius`` + half its diagonal, a superset (it splits a block or two more)."""
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    half = 0.5 * np.hypot(x1 - x0, y1 - y0)
+    d, _ = tree.query(np.column_stack([cx, cy]), k=1)
+    return d < radius + half
 
 
 @dataclass
@@ -220,6 +218,9 @@ def grid_mesh_error(
 
 def _select(size, s0: float, k: int, pts: np.ndarray, band: float, step: float):
     """Blocks kept per level, finest first: a list of (B, 2) int arrays (column, row)."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pts)
     w, h = size
     levels = 1
     while (w / (s0 * 2 ** (levels - 1)) + 1) * (h / (s0 * 2 ** (levels - 1)) + 1) > COARSE_NODES:
@@ -234,9 +235,8 @@ def _select(size, s0: float, k: int, pts: np.ndarray, band: float, step: float):
         radius = band if lev == 1 else band + RING_BLOCKS * (b / 2)
         x0, y0 = current[:, 0] * b, current[:, 1] * b
         # The route's points lie ``step`` apart: a block within radius + step/2 of one
-        # point is within radius of the polyline's densified hull, conservatively.
-        d = _block_distance(x0, y0, np.minimum(x0 + b, w), np.minimum(y0 + b, h), pts)
-        split = d < radius + step / 2
+        # of them holds every block within radius of the polyline.
+        split = _near(x0, y0, np.minimum(x0 + b, w), np.minimum(y0 + b, h), tree, radius + step / 2)
         kept[lev] = current[~split]
         c = current[split] * 2
         children = np.concatenate([c + np.array(o) for o in ((0, 0), (1, 0), (0, 1), (1, 1))])
@@ -313,7 +313,7 @@ def build_lod_mesh(
     # The gap at a T-junction is at most the sum of the two levels' errors: a skirt of
     # twice the larger one (plus 1 cm) covers it with a margin for the sampled maxima.
     depths = [0.0] * len(levels)
-    pieces_p, pieces_f, vcounts = [], [], []
+    pieces_p, pieces_f, pieces_l, vcounts = [], [], [], []
     base = 0
     for lev, (_s, _blocks, groups, _e) in enumerate(levels):
         # A block edge needs a skirt where the same-level neighbour is not kept (another
@@ -334,6 +334,7 @@ def build_lod_mesh(
             ).reshape(-1)
             pieces_p.append(pts3)
             pieces_f.append(quads)
+            pieces_l.append(np.full(len(quads) // 4, lev, dtype=np.int8))
             base += len(pts3)
             vlev += len(pts3)
             # Each side's vertex ids counter-clockwise around the block (outside on the
@@ -371,6 +372,7 @@ def build_lod_mesh(
                 sk = np.stack([top[:, :-1], bot[:, :-1], bot[:, 1:], top[:, 1:]], axis=-1)
                 pieces_p.append(low)
                 pieces_f.append(sk.reshape(-1))
+                pieces_l.append(np.full(sk.shape[0] * sk.shape[1], lev, dtype=np.int8))
                 base += len(low)
                 vlev += len(low)
         vcounts.append(vlev)
@@ -382,6 +384,7 @@ def build_lod_mesh(
         points=points,
         face_vertex_indices=faces,
         mu=mu,
+        face_level=np.concatenate(pieces_l),
         spacing_m=[float(s) for s, _, _, _ in levels],
         block_count=[len(b) for _, b, _, _ in levels],
         vertex_count=vcounts,
