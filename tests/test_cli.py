@@ -37,6 +37,8 @@ EXTRA_TERRAIN_KEYS = {
     "grid_particle_count",
     "height_model",
     "heightfield_spacing_m",
+    "heightfield_stride",
+    "extent_m",
     "tiles",
 }
 
@@ -444,3 +446,27 @@ def test_terrain_write_failure_leaves_no_half_file(tmp_path, capsys, monkeypatch
     with pytest.raises(TypeError):
         main(["terrain", str(write(tmp_path, PLANE)), "--out", str(out), "--quiet"])
     assert not out.exists() or not list(out.iterdir()), list(out.iterdir())
+
+
+def test_terrain_whole_synthetic_dem_is_quick_and_bounded(tmp_path, capsys):
+    """`warp-rover terrain` on a whole 998 m DEM at 0.1 m (1e8 nodes): a few seconds,
+    heightfield.npy strided to at most DISPLAY_NODES nodes, terrain.json says the stride,
+    the extent, and counts only the particles built."""
+    import time
+
+    from test_terrain_lod import write_dem
+
+    from warp_rover.terrain.model import DISPLAY_NODES
+
+    scene = write_dem(tmp_path)
+    t0 = time.perf_counter()
+    assert main(["terrain", str(scene), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert time.perf_counter() - t0 < 10  # about 2 s alone
+    doc = json.loads((tmp_path / "o" / "terrain.json").read_text())
+    heights = np.load(tmp_path / "o" / "heightfield.npy")
+    assert heights.size <= DISPLAY_NODES
+    assert doc["heightfield_stride"] > 1
+    assert doc["heightfield_spacing_m"] == pytest.approx(doc["heightfield_stride"] * 0.1)
+    assert doc["extent_m"] == [0.0, 0.0, *doc["size_m"]]
+    assert 0 < doc["particle_count"] < doc["grid_particle_count"]
+    assert doc["particle_count"] == doc["tiles"]["particles_built"]

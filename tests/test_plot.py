@@ -169,3 +169,49 @@ def test_hillshade_lights_slopes_facing_north_west():
     assert np.allclose(flat, math.sin(math.radians(45)))
     assert np.all(facing_nw > flat + 0.1)
     assert np.all(facing_se < flat - 0.1)
+
+
+def test_scale_bar_labels_and_artist_on_a_kilometre_map(tmp_path, monkeypatch):
+    """The scale bar reads in km from 1 km; plot_plan draws it (artists of gid
+    ``scale_bar``) on a 4 km map sampled at 2 m."""
+    from warp_rover.io import plot as plot_mod
+    from warp_rover.io.plot import scale_bar_label
+
+    assert scale_bar_label(2000.0) == "2 km"
+    assert scale_bar_label(500.0) == "500 m"
+    assert scale_bar_label(0.5) == "50 cm"
+    figs = []
+    save = plot_mod._save_atomic
+    monkeypatch.setattr(
+        plot_mod, "_save_atomic", lambda f, c, p: (figs.append(f), save(f, c, p))[1]
+    )
+    n = 2001
+    _, x = np.mgrid[0:n, 0:n] * 2.0
+    plot_mod.plot_plan(
+        tmp_path / "plan.png",
+        heights=10 * np.sin(x / 300.0),
+        spacing=2.0,
+        mu=np.full((n, n), 0.7),
+        keep_out_mask=None,
+        edges=[],
+        executed_xy=np.array([[1000.0, 1000.0], [1300.0, 1000.0]]),
+        start=(1000.0, 1000.0, 0.0),
+        goal=(1300.0, 1000.0, 0.0),
+        goal_tolerance_m=0.7,
+        title="km",
+    )
+    ax = figs[0].axes[0]
+    texts = [t.get_text() for t in ax.texts if t.get_gid() == "scale_bar"]
+    assert texts == ["500 m"]
+    assert sum(p.get_gid() == "scale_bar" for p in ax.patches) == 2
+
+
+def test_plan_region_whole_small_map_route_box_on_huge_one():
+    """plan.png shows the whole map of a small scene, and the route's box grown by a
+    quarter of its size (at least 20 m) on a kilometre-scale map."""
+    from warp_rover.cli.visuals import plan_region
+
+    xy = np.array([[5.0, 5.0], [35.0, 25.0]])
+    assert plan_region((40.0, 30.0), xy) == (0.0, 0.0, 40.0, 30.0)
+    xy = np.array([[1750.0, 1900.0], [2050.0, 1950.0]])
+    assert plan_region((3776.0, 3776.0), xy) == (1675.0, 1825.0, 2125.0, 2025.0)

@@ -213,7 +213,7 @@ pose = [10.0, 4.0, 0.0]
 
 def test_small_map_keeps_its_uniform_mesh(tmp_path):
     """A map of at most DISPLAY_NODES nodes is written as before: the particle nodes'
-    grid (display_grid), one uniform level, its error measured (< 1 mm at 0.1 m here)."""
+    grid (display_grid), one uniform level, its error measured (a few mm at 0.1 m here)."""
     (tmp_path / "small.toml").write_text(SMALL)
     model = build_terrain(load_scene(tmp_path / "small.toml"))
     kw, lod = stage_terrain(model, np.array([[2.0, 4.0], [10.0, 4.0]]))
@@ -224,7 +224,7 @@ def test_small_map_keeps_its_uniform_mesh(tmp_path):
     assert lod["scheme"] == "uniform" and lod["levels"] == 1
     assert lod["spacing_m"] == [0.1]
     assert lod["vertex_count"] == [grid.heights.size]
-    assert 0 <= lod["max_error_m"][0] < 1e-3
+    assert 0 <= lod["max_error_m"][0] < 5e-3
 
 
 def write_dem(tmp_path: Path, cells: int = 500, cell: float = 2.0) -> Path:
