@@ -87,3 +87,26 @@ def test_limit_default_and_malformed(monkeypatch):
     monkeypatch.setenv(ENV_LIMIT, "lots")
     with pytest.raises(InputError, match=ENV_LIMIT):
         memory_limit()
+
+
+def test_on_demand_estimate_grows_with_the_route_not_the_map(monkeypatch):
+    """A DEM built on demand (issue 16) costs its raster, the tile cache's bound and the
+    route's expansion budget: a 3.8 km and a 38 km map of the same DEM scene estimate
+    the same bytes, far below the whole-grid estimate, and the whole-Jezero scene fits
+    in 4 GB. Doubling the expansion budget adds its share and nothing else."""
+    from warp_rover.scene.budget import EXPANSION_BYTES
+
+    scene = _plane((10.0, 10.0))
+    small = estimate_memory(scene, (3800.0, 3800.0), on_demand=True)
+    huge = estimate_memory(scene, (38000.0, 38000.0), on_demand=True)
+    assert small.total == huge.total
+    assert set(small.parts) == {"tiles", "route", "raster", "runtime"}
+    assert estimate_memory(scene, (3800.0, 3800.0)).total > 100 * small.total
+    more = dataclasses.replace(
+        scene,
+        planner=dataclasses.replace(scene.planner, max_expansions=2 * scene.planner.max_expansions),
+    )
+    extra = estimate_memory(more, (3800.0, 3800.0), on_demand=True).total - small.total
+    assert extra == pytest.approx(scene.planner.max_expansions * EXPANSION_BYTES)
+    monkeypatch.setenv(ENV_LIMIT, "4GB")
+    check_memory(scene, (3800.0, 3800.0), on_demand=True)
