@@ -250,18 +250,18 @@ def _accept(world) -> tuple[bool, str, dict]:
         sc.goal_tolerance[0],
         cruise_speed(p, world.vehicle.params),
         friction_prior=True,
+        start_xy=tuple(sc.start[:2]),
     )
-    ny, nx = c2g.cost.shape
 
     def cell(xy):
-        i = min(max(int(xy[0] // c2g.cell), 0), nx - 1)
-        j = min(max(int(xy[1] // c2g.cell), 0), ny - 1)
-        return j, i
+        i, j, _ = c2g.index(xy[0], xy[1])
+        return int(j), int(i)
 
     a, b = cell(sc.start), cell(sc.goal)
     if max(c2g.hold_ratio[a], c2g.hold_ratio[b]) > _END_HOLD:
         return False, "start or goal on ground too steep for its friction to turn on", {}
-    holdable = ~c2g.blocked & (c2g.hold_ratio < _HOLD_LIMIT)
+    # Only the cost-to-go's region is known (all of a suite scene's small map).
+    holdable = ~c2g.blocked & (c2g.hold_ratio < _HOLD_LIMIT) & c2g.inside_mask()
     # The start and goal cells stand for their poses, which passed the filter above.
     for k in (a, b):
         holdable[k] = True

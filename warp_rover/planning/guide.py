@@ -58,6 +58,8 @@ class Guide:
         cruise: the reference speed [m/s]; top_speed: the rover's top speed [m/s].
         friction_prior: apply the friction prior in the 2-D cost-to-go.
         discs: extra blocked regions (M, 3) of (x [m], y [m], radius [m]).
+        start_xy: the search's start (x, y) [m], the 2-D cost-to-go's band's other end
+            on a large map (None: the whole map's grid).
 
     Attributes:
         cost_to_go: the 2-D cost-to-go, or None with the straight-line heuristic.
@@ -74,6 +76,7 @@ class Guide:
         *,
         friction_prior: bool,
         discs=None,
+        start_xy=None,
     ):
         self.world = world
         self.p = params
@@ -93,6 +96,7 @@ class Guide:
                 goal.pose[:2],
                 goal.position_tol,
                 cruise,
+                start_xy=None if start_xy is None else tuple(map(float, start_xy[:2])),
                 friction_prior=friction_prior,
                 discs=discs,
                 threads=world.scene.simulation.threads,
@@ -103,6 +107,7 @@ class Guide:
                 cells=int(c.cost.size),
                 placements=c.placements,
                 friction_prior=friction_prior,
+                region=dict(c.region or {}),
             )
 
     @property

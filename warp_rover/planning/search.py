@@ -227,6 +227,7 @@ class Planner:
             self.top_speed,
             friction_prior=self.friction_prior,
             discs=self.discs,
+            start_xy=start_state.pose[:2],
         )
         s.stats.heuristic = dict(self.guide.info)
         s.stats.wall_s.heuristic = self.guide.build_s
