@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from ..params import PlannerParams
+from ..scene.shapes import keep_out_mask, patch_bounds
 from ..terrain.heightfield import HeightField
 from ..terrain.model import TerrainModel
 from ..vehicle.placement import Placement, Placer
@@ -99,58 +100,93 @@ def roughness(heightfield: HeightField, segments) -> float:
     return float(np.std(z - (z[0] + (z[-1] - z[0]) * s)))
 
 
-def _blocked_cells(terrain: TerrainModel, half_width: float) -> tuple[np.ndarray, float]:
+def _window(terrain: TerrainModel, cell_nodes: int, points, margin: float):
+    """The cells (every ``cell_nodes`` particle nodes) of the box holding the keep-out
+    zones' boxes and ``points`` (K, 2) [m], grown by ``margin`` [m] and clipped to the
+    map: (i0, j0, i1, j1) in cells, ends included, and the map's (lx, ly) cells."""
+    cell = terrain.spacing * cell_nodes
+    lx = (terrain.nx - 1) // cell_nodes + 1
+    ly = (terrain.ny - 1) // cell_nodes + 1
+    boxes = [patch_bounds(z) for z in terrain.keep_out_zones]
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    boxes += [(x, y, x, y) for x, y in pts]
+    b = np.asarray(boxes, dtype=np.float64)
+    i0 = int(np.clip(math.floor((b[:, 0].min() - margin) / cell), 0, lx - 1))
+    j0 = int(np.clip(math.floor((b[:, 1].min() - margin) / cell), 0, ly - 1))
+    i1 = int(np.clip(math.ceil((b[:, 2].max() + margin) / cell), i0, lx - 1))
+    j1 = int(np.clip(math.ceil((b[:, 3].max() + margin) / cell), j0, ly - 1))
+    return (i0, j0, i1, j1), (lx, ly)
+
+
+def _blocked_cells(
+    terrain: TerrainModel, half_width: float, points=()
+) -> tuple[np.ndarray, float, tuple[int, int], tuple[int, int]]:
     """Cells of about 0.2 m where the rover's centre cannot be: keep-out zones and the map
-    border, grown by ``half_width`` [m]; and the cell size [m]."""
+    border, grown by ``half_width`` [m]; over the window of ``_window`` (the zones' box
+    and ``points`` (K, 2) [m], grown by ``half_width`` and two cells): (blocked
+    (rows, cols) bool, the cell size [m], the map cell (i0, j0) of its (0, 0)).
+
+    Cell (i, j) of the map is its particle node (i·step, j·step), so the window equals
+    the same rows and columns of a whole-map raster of ``terrain.keep_out[::step,
+    ::step]`` grown the same way: the zones lie inside it, and the border's growth is
+    the distance to the map's edge rows and columns."""
     s = terrain.spacing
     step = max(1, int(round(0.2 / s)))
-    blocked = terrain.keep_out[::step, ::step].copy()
-    blocked[0, :] = blocked[-1, :] = blocked[:, 0] = blocked[:, -1] = True
     cell = s * step
     r = int((half_width - 1e-6) // cell)
-    if r > 0:
-        by, bx = np.nonzero(blocked)
-        grown = blocked.copy()
+    (i0, j0, i1, j1), (lx, ly) = _window(terrain, step, points, half_width + 2.0 * cell)
+    gi = np.arange(i0, i1 + 1)
+    gj = np.arange(j0, j1 + 1)
+    # Node coordinates as the tiles compute them (integer node index times spacing).
+    x, y = np.meshgrid((gi * step) * s, (gj * step) * s)
+    zones = keep_out_mask(terrain.keep_out_zones, x, y)
+    # The border rows and columns grown by r: a disc of radius r round every border
+    # cell covers exactly the cells within r rows or columns of the edge.
+    edge = np.minimum.outer(np.minimum(gj, ly - 1 - gj), np.minimum(gi, lx - 1 - gi))
+    blocked = edge <= max(r, 0)
+    blocked |= zones
+    if r > 0 and zones.any():
+        by, bx = np.nonzero(zones)
         for dy in range(-r, r + 1):
             for dx in range(-r, r + 1):
                 if dx * dx + dy * dy <= r * r:
                     yy = np.clip(by + dy, 0, blocked.shape[0] - 1)
                     xx = np.clip(bx + dx, 0, blocked.shape[1] - 1)
-                    grown[yy, xx] = True
-        blocked = grown
-    return blocked, cell
+                    blocked[yy, xx] = True
+    return blocked, cell, (i0, j0), (lx, ly)
 
 
 def goal_connected(terrain: TerrainModel, start_pose, goal_pose, *, half_width: float) -> bool:
     """Necessary condition for a path: the start and goal cells are connected in the
     free space (keep-out zones and the map border grown by ``half_width`` [m], half the
     rover's width, which its footprint always covers). Lets an unreachable goal fail at
-    once."""
-    blocked, cell = _blocked_cells(terrain, half_width)
+    once.
+
+    Only the window of ``_blocked_cells`` (the zones' box, start and goal, plus a margin)
+    is rastered, never the whole map: a free path that leaves the window can be clamped
+    onto the window's edge, which no grown zone reaches and which lies at least as far
+    from the map's border as the path did, so it stays free; the answer is the whole
+    map's. The components are labelled (4-connected) in one pass."""
+    from scipy.ndimage import label
+
+    ends = np.array([start_pose[:2], goal_pose[:2]], dtype=np.float64)
+    blocked, cell, (i0, j0), (lx, ly) = _blocked_cells(terrain, half_width, ends)
     ny, nx = blocked.shape
 
     def idx(pose):
-        return (
-            min(max(int(round(pose[1] / cell)), 0), ny - 1),
-            min(max(int(round(pose[0] / cell)), 0), nx - 1),
-        )
+        # The map cell nearest the pose (clamped to the map), in the window.
+        j = min(max(int(round(pose[1] / cell)), 0), ly - 1) - j0
+        i = min(max(int(round(pose[0] / cell)), 0), lx - 1) - i0
+        return min(max(j, 0), ny - 1), min(max(i, 0), nx - 1)
 
     a, g = idx(start_pose), idx(goal_pose)
     if blocked[g]:
         return False
-    # A 4-connected flood fill from the start, one ring per pass, stopped at the goal.
-    seen = np.zeros_like(blocked)
-    seen[a] = True
-    frontier = seen.copy()
-    free = ~blocked
-    while frontier.any():
-        nxt = np.zeros_like(frontier)
-        nxt[1:, :] |= frontier[:-1, :]
-        nxt[:-1, :] |= frontier[1:, :]
-        nxt[:, 1:] |= frontier[:, :-1]
-        nxt[:, :-1] |= frontier[:, 1:]
-        frontier = nxt & free & ~seen
-        seen |= frontier
-        if seen[g]:
-            return True
-    return bool(seen[g])
+    lab, _ = label(~blocked)
+    if not blocked[a]:
+        return bool(lab[a] == lab[g])
+    # A start in a blocked cell reaches what its free 4-neighbours reach.
+    ja, ia = a
+    near = [(ja + dj, ia + di) for dj, di in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+    labels = {lab[c] for c in near if 0 <= c[0] < ny and 0 <= c[1] < nx and lab[c] > 0}
+    return bool(lab[g] in labels)
