@@ -500,7 +500,7 @@ def build_cost_to_go(
             cells = int(c.cost.size if reg.inside is None else reg.inside.sum())
             c.region = {
                 "kind": reg.kind,
-                "half_width_m": None if reg.inside is None else w,
+                "half_width_m": None if reg.inside is None else round(w, 6),
                 "box_cells": int(c.cost.size),
                 "cells": cells,
                 "growths": growth,
