@@ -238,3 +238,218 @@ def test_refine_raises_the_cost_where_a_rollout_failed_and_the_route_goes_around
     assert c.rate[10, 15] == pytest.approx(3.0 * inside)
     route = c.route(2.0, 5.0)
     assert np.hypot(route[:, 0] - 7.5, route[:, 1] - 5.0).min() > 1.5 - 0.5
+
+
+# -- the band (a region round the start–goal segment) --------------------------------
+
+
+def _band(world, **kw):
+    sc = world.scene
+    return _c2g(world, start_xy=tuple(sc.start[:2]), **kw)
+
+
+def test_band_equals_the_whole_map_grid_where_it_covers_it(open_world):
+    """A band wide enough to hold the whole 16 x 10 m map is the whole map's grid: every
+    array bit-identical. A narrow band (half width 2.5 m round y = 5 m) keeps the whole
+    map's lattice and cell (0.5 m), and on the cells within 1 m of the start–goal line,
+    whose cheapest way runs along the line, its cost-to-go equals the whole map's (to
+    1e-12, float summation order). The rates are the same except on band cells beside a
+    blocked cell outside the band (the map's border past the goal), which the band
+    cannot know of and so gives no clearance cost; on every other band cell the
+    cost-to-go is at least the whole map's less 1e-9 (the band's Dijkstra sees a subset
+    of the ways)."""
+    whole, _ = _c2g(open_world, region="map")
+    wide, _ = _band(open_world, region="band", band_half_width=50.0)
+    assert wide.whole and wide.region["kind"] == "map"
+    for k in ("cost", "rate", "blocked", "hold_ratio", "multiplier", "base_rate", "predecessor"):
+        assert np.array_equal(getattr(wide, k), getattr(whole, k)), k
+    band, _ = _band(open_world, region="band", band_half_width=2.5)
+    assert not band.whole and band.region["kind"] == "band" and band.region["reached"]
+    assert band.cell == whole.cell == 0.5
+    xs, ys = band.centres()
+    i0, j0 = band.origin
+    ny, nx = band.cost.shape
+    sub = whole.cost[j0 : j0 + ny, i0 : i0 + nx]
+    inside = band.inside_mask()
+    assert inside.sum() < 0.7 * whole.cost.size
+    line = inside & (np.abs(ys[:, None] - 5.0) <= 1.0) & (xs[None, :] > 3.0) & (xs[None, :] < 12.0)
+    assert line.sum() > 50
+    np.testing.assert_allclose(band.cost[line], sub[line], rtol=1e-12)
+    from warp_rover.planning.heuristics import _next_to
+
+    differs = inside & (band.rate != whole.rate[j0 : j0 + ny, i0 : i0 + nx])
+    unseen = inside & _next_to(whole.blocked)[j0 : j0 + ny, i0 : i0 + nx] & ~_next_to(band.blocked)
+    assert differs.any() and np.array_equal(differs, unseen)
+    fin = inside & np.isfinite(sub) & ~differs
+    assert (band.cost[fin] >= sub[fin] - 1e-9).all()
+
+
+def test_outside_the_band_h_is_the_straight_line_bound_and_nothing_is_blocked(open_world):
+    """Outside the band nothing is known: the 2-D term is the straight line to the
+    tolerance disc over the cruise speed (finite: the search is never blocked there), a
+    way through it counts the cruise rate, and its hold ratio is 0."""
+    band, cruise = _band(open_world, region="band", band_half_width=2.0)
+    gx, gy, _ = open_world.scene.goal
+    tol = open_world.scene.goal_tolerance[0]
+    for x, y in ((6.0, 9.0), (8.0, 1.2), (15.5, 9.5)):
+        _, _, known = band.index(x, y)
+        assert not known
+        expect = (math.hypot(gx - x, gy - y) - tol) / cruise
+        assert band.at(x, y) == pytest.approx(expect, rel=1e-12)
+    path = np.array([[6.0, 9.0, 0.0], [8.0, 9.0, 0.0]])
+    assert band.along(path) == pytest.approx(2.0 / cruise, rel=1e-12)
+    assert band.worst_hold(path) == 0.0
+    assert band.route(6.0, 9.0) is None
+
+
+WALL_ACROSS = {"shape": "rectangle", "center": [30.0, 12.0], "size": [0.6, 24.0]}  # y 0..24
+
+
+def test_band_grows_when_a_wall_blocks_it():
+    """A keep-out wall across the straight band (x = 30 m, y from 0 to 24 m on a 60 x 30 m
+    map, start (5, 10), goal (55, 10)): the first band (half width 10 m: y up to 20 m)
+    holds no way, so it doubles once (20 m: y up to 30 m) and then holds the way round
+    the wall's end; the start's cost-to-go is at least the way round the end for a point,
+    2·hypot(25, 14) m over K16 less the tolerance and half a cell diagonal, over cruise;
+    it is finite and the route passes north of the wall. (``growths`` 1 says the first
+    band's Dijkstra left the start's cells without a finite cost.)"""
+    w = World(
+        plane_scene(
+            size=(60.0, 30.0), start=(5.0, 10.0, 0.0), goal=(55.0, 10.0, 0.0),
+            keep_out=[WALL_ACROSS],
+        )
+    )  # fmt: skip
+    c, cruise = _band(w, region="band")
+    assert c.region["kind"] == "band" and c.region["growths"] == 1 and c.region["reached"]
+    assert c.region["half_width_m"] == pytest.approx(20.0)
+    tol = w.scene.goal_tolerance[0]
+    lower = (2 * math.hypot(25.0, 14.0) / _K16 - tol - 0.5 * math.sqrt(2) * c.cell) / cruise
+    h = c.at(5.0, 10.0)
+    assert math.isfinite(h) and h >= lower, (h, lower)
+    route = c.route(5.0, 10.0)
+    crossing = route[np.argmin(np.abs(route[:, 0] - 30.0))]
+    assert crossing[1] > 24.0, crossing
+
+
+def test_long_map_builds_its_band_without_whole_map_arrays(monkeypatch):
+    """A 220 x 24 m plane at 0.1 m (528,000 nodes, past the whole-map cell budget) with a
+    friction patch and a keep-out zone: with the whole-map arrays refused
+    (``FULL_MAP_LIMIT`` 1,000 nodes), the 200 m route's band builds (half width 10 m,
+    reaching the goal) and ``goal_connected`` answers, and neither builds a particle
+    tile; the friction prior sees the patch (μ 0.05 on a 6° slope: hold ratio above 1)."""
+    import warp_rover.terrain.model as tm
+    from warp_rover.planning.checks import goal_connected
+
+    monkeypatch.setattr(tm, "FULL_MAP_LIMIT", 1000)
+    w = World(
+        plane_scene(
+            size=(220.0, 24.0), slope=6.0, start=(10.0, 12.0, 0.0), goal=(210.0, 12.0, 0.0),
+            friction=[{"shape": "circle", "center": [110.0, 12.0], "radius": 3.0, "mu": 0.05}],
+            keep_out=[{"shape": "circle", "center": [60.0, 12.0], "radius": 1.5}],
+        )
+    )  # fmt: skip
+    t = w.terrain
+    with pytest.raises(MemoryError):
+        t.mu_grid()
+    built = t.particles_built
+    c, _ = _band(w)
+    assert c.region["kind"] == "band" and c.region["reached"]
+    assert c.region["half_width_m"] == pytest.approx(10.0)
+    assert goal_connected(t, w.scene.start, w.scene.goal, half_width=0.65)
+    assert t.particles_built == built
+    i, j, known = c.index(110.0, 12.0)
+    assert known and c.hold_ratio[j, i] > 1.0
+    i, j, known = c.index(60.0, 12.0)
+    assert known and c.blocked[j, i]
+
+
+def test_wheel_friction_from_the_patches_equals_the_node_grid():
+    """``_wheel_mu`` (the patches evaluated at the node nearest each wheel) equals the
+    lookup in the whole-map node grid it replaced, exactly, on a map with two
+    overlapping patches, at random configurations."""
+    from warp_rover.planning.heuristics import _wheel_mu
+
+    patches = [
+        {"shape": "circle", "center": [6.0, 5.0], "radius": 2.0, "mu": 0.1},
+        {"shape": "rectangle", "center": [7.0, 5.0], "size": [3.0, 1.0], "angle_deg": 30.0,
+         "mu": 0.3},
+    ]  # fmt: skip
+    w = World(plane_scene(friction=patches))
+    t, v = w.terrain, w.vehicle
+    rng = np.random.default_rng(1)
+    configs = np.stack([rng.uniform(0, 16, 4000), rng.uniform(0, 10, 4000),
+                        rng.uniform(0, math.pi, 4000)], axis=-1)  # fmt: skip
+    off = v.wheel_offset[:, :2]
+    c, s = np.cos(configs[:, 2]), np.sin(configs[:, 2])
+    wx = configs[:, None, 0] + c[:, None] * off[None, :, 0] - s[:, None] * off[None, :, 1]
+    wy = configs[:, None, 1] + s[:, None] * off[None, :, 0] + c[:, None] * off[None, :, 1]
+    i = np.clip(np.rint(wx / t.spacing).astype(np.int64), 0, t.nx - 1)
+    j = np.clip(np.rint(wy / t.spacing).astype(np.int64), 0, t.ny - 1)
+    ref = t.mu_grid()[j, i].min(axis=1)
+    got = _wheel_mu(t, v, configs)
+    assert np.array_equal(got, ref)
+    assert (ref < 0.8).sum() > 100
+
+
+def _flood_whole_map(terrain, start, goal, half_width):
+    """The whole-map 0.2 m flood fill ``goal_connected`` replaced (the reference)."""
+    s = terrain.spacing
+    step = max(1, int(round(0.2 / s)))
+    blocked = terrain.keep_out[::step, ::step].copy()
+    blocked[0, :] = blocked[-1, :] = blocked[:, 0] = blocked[:, -1] = True
+    cell = s * step
+    r = int((half_width - 1e-6) // cell)
+    by, bx = np.nonzero(blocked)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            if dx * dx + dy * dy <= r * r:
+                blocked[np.clip(by + dy, 0, blocked.shape[0] - 1),
+                        np.clip(bx + dx, 0, blocked.shape[1] - 1)] = True  # fmt: skip
+    ny, nx = blocked.shape
+
+    def idx(p):
+        return (min(max(int(round(p[1] / cell)), 0), ny - 1),
+                min(max(int(round(p[0] / cell)), 0), nx - 1))  # fmt: skip
+
+    a, g = idx(start), idx(goal)
+    if blocked[g]:
+        return False
+    seen = np.zeros_like(blocked)
+    seen[a] = True
+    frontier = seen.copy()
+    while frontier.any():
+        nxt = np.zeros_like(frontier)
+        nxt[1:] |= frontier[:-1]
+        nxt[:-1] |= frontier[1:]
+        nxt[:, 1:] |= frontier[:, :-1]
+        nxt[:, :-1] |= frontier[:, 1:]
+        frontier = nxt & ~blocked & ~seen
+        seen |= frontier
+    return bool(seen[g])
+
+
+def test_goal_connected_on_its_window_equals_the_whole_map_flood_fill():
+    """``goal_connected`` rasters only the window of the zones, start and goal: on a map
+    with a wall and a closed box (its inside unreachable from outside), for 60 random
+    pose pairs and two half widths, it gives the whole-map flood fill's answer, and
+    both answers occur."""
+    from warp_rover.planning.checks import goal_connected
+
+    box = [
+        {"shape": "rectangle", "center": [14.0, 3.0], "size": [4.0, 0.4]},
+        {"shape": "rectangle", "center": [14.0, 7.0], "size": [4.0, 0.4]},
+        {"shape": "rectangle", "center": [12.0, 5.0], "size": [0.4, 4.4]},
+        {"shape": "rectangle", "center": [16.0, 5.0], "size": [0.4, 4.4]},
+    ]
+    w = World(plane_scene(size=(20.0, 12.0), keep_out=[WALL, *box]))
+    rng = np.random.default_rng(3)
+    answers = []
+    for _ in range(30):
+        # Half the starts inside the closed box, half anywhere.
+        a = (14.0, 5.0, 0.0) if rng.random() < 0.5 else (*rng.uniform([0, 0], [20, 12]), 0.0)
+        b = (*rng.uniform([0, 0], [20, 12]), 0.0)
+        for hw in (0.65, 0.25):
+            got = goal_connected(w.terrain, a, b, half_width=hw)
+            assert got == _flood_whole_map(w.terrain, a, b, hw), (a, b, hw)
+            answers.append(got)
+    assert any(answers) and not all(answers)
