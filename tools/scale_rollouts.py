@@ -86,7 +86,7 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             res = rollout_edges(world, es)
             walls.append(time.perf_counter() - t0)
-        ends[label] = np.array([r.end_state.pose for r in res]) + [shift[0], shift[1], 0.0]
+        ends[label] = np.array([r.end_state.pose for r in res]) + np.array([*shift, 0.0])
         figures[label] = {
             "wall_s_per_rollout": min(walls) / len(es),
             "outcomes": sorted({r.outcome for r in res}),
