@@ -8,6 +8,14 @@ the host threads. Each rollout ends on success (inside the sub-goal's neighbourh
 on the first failure: ``slip``, ``tipover`` (the rover really tips), ``tilt_limit`` (roll
 or pitch past the planner's ``max_tilt_deg``), ``contact_lost``, ``diverged`` or
 ``timeout``.
+
+An edge longer than ``PIECE_LENGTH_M`` (a whole-route shot) is simulated as a chain of
+pieces of at most that length, each from the previous piece's end state (bodies,
+controller, contact anchors and the soil near the wheels: what carries between the edges
+of a plan) in its own corridor window. A window is its corridor's bounding box, so one
+rollout along a 300 m diagonal would step a 290 x 80 m window; the chain steps only what
+the wheels can reach. The chain's result is the pieces' results joined (durations and
+work summed, extremes and the mean slip over the whole chain, the frames concatenated).
 """
 
 from __future__ import annotations
@@ -17,13 +25,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..params import cruise_speed
-from ..sim.types import RolloutResult, RolloutSpec
-from .segments import Edge, nominal_duration, sample_segments
+from ..sim.types import RolloutResult, RolloutSpec, Trajectory
+from .segments import Edge, Segment, nominal_duration, sample_segments, segment_end
 
 if TYPE_CHECKING:
     from ..world import World
 
-__all__ = ["edge_corridor", "edge_spec", "rollout_edges"]
+__all__ = ["PIECE_LENGTH_M", "edge_corridor", "edge_spec", "rollout_edges", "split_segments"]
+
+PIECE_LENGTH_M = 8.0
+"""Longest path [m] one rollout simulates; a longer edge is a chain of pieces."""
 
 
 def edge_corridor(world: World, segments, margin: float | None = None) -> np.ndarray:
@@ -52,9 +63,93 @@ def edge_spec(world: World, edge: Edge, *, slack_s: float = 1.0) -> RolloutSpec:
     )
 
 
+def split_segments(segments: list[Segment], max_length: float) -> list[list[Segment]]:
+    """The segments cut into consecutive pieces of at most ``max_length`` [m] of path
+    each (a segment is cut where a piece ends; its parts keep its curvature and
+    direction), in order."""
+    pieces: list[list[Segment]] = []
+    cur: list[Segment] = []
+    room = max_length
+    for seg in segments:
+        while seg.length > room + 1e-9:
+            head = Segment(seg.start, seg.kappa, room, seg.direction)
+            cur.append(head)
+            pieces.append(cur)
+            cur, room = [], max_length
+            seg = Segment(segment_end(head), seg.kappa, seg.length - head.length, seg.direction)
+        if seg.length > 1e-9:
+            cur.append(seg)
+            room -= seg.length
+    if cur:
+        pieces.append(cur)
+    return pieces
+
+
+def _joined(results: list[RolloutResult], counts: list[int]) -> RolloutResult:
+    """One result of a chain of pieces' ``results`` (``counts``: segments per piece):
+    the last outcome and end state, durations, work and steps summed, extremes over
+    every piece, the mean slip weighted by duration, the frames concatenated on one
+    clock (each later piece's first frame, its start, dropped: it is the previous end)."""
+    if len(results) == 1:
+        return results[0]
+    durations = np.array([r.duration for r in results])
+    offsets = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    seg_offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    trajs = []
+    for k, (r, t0, s0) in enumerate(zip(results, offsets, seg_offsets)):
+        tr = r.trajectory
+        cut = 1 if k and len(tr) and tr.t[0] <= 1e-9 else 0
+        trajs.append((tr, cut, t0, s0))
+    traj = Trajectory(
+        t=np.concatenate([tr.t[c:] + t0 for tr, c, t0, _ in trajs]),
+        body_pose=np.concatenate([tr.body_pose[c:] for tr, c, _, _ in trajs]),
+        velocity=np.concatenate([tr.velocity[c:] for tr, c, _, _ in trajs]),
+        wheel_contact=np.concatenate([tr.wheel_contact[c:] for tr, c, _, _ in trajs]),
+        wheel_slip=np.concatenate([tr.wheel_slip[c:] for tr, c, _, _ in trajs]),
+        wheel_torque=np.concatenate([tr.wheel_torque[c:] for tr, c, _, _ in trajs]),
+        wheel_load=np.concatenate([tr.wheel_load[c:] for tr, c, _, _ in trajs]),
+        segment=np.concatenate([tr.segment[c:] + s0 for tr, c, _, s0 in trajs]),
+    )
+    total = float(durations.sum())
+    slip = float((durations * [r.mean_slip for r in results]).sum() / max(total, 1e-12))
+    last = results[-1]
+    return RolloutResult(
+        outcome=last.outcome,
+        duration=total,
+        max_deviation=max(r.max_deviation for r in results),
+        max_heading_deviation=max(r.max_heading_deviation for r in results),
+        max_roll=max(r.max_roll for r in results),
+        max_pitch=max(r.max_pitch for r in results),
+        mean_slip=slip,
+        energy=float(sum(r.energy for r in results)),
+        end_state=last.end_state,
+        trajectory=traj,
+        particle_count=max(r.particle_count for r in results),
+        steps=int(sum(r.steps for r in results)),
+    )
+
+
 def rollout_edges(
     world: World, edges: list[Edge], *, batch_size: int | None = None
 ) -> list[RolloutResult]:
-    """Simulate every edge; results in order. See the module docstring."""
-    specs = [edge_spec(world, e) for e in edges]
-    return world.simulator.run(specs, batch_size=batch_size)
+    """Simulate every edge; results in order. See the module docstring: an edge longer
+    than ``PIECE_LENGTH_M`` runs as a chain of pieces, the chains' next pieces batched
+    together (and the first ones with the short edges)."""
+    pieces = [split_segments(e.segments, PIECE_LENGTH_M) or [e.segments] for e in edges]
+    if all(len(p) == 1 for p in pieces):
+        specs = [edge_spec(world, e) for e in edges]
+        return world.simulator.run(specs, batch_size=batch_size)
+    done: list[list[RolloutResult]] = [[] for _ in edges]
+    running = list(range(len(edges)))
+    states = [e.state for e in edges]
+    while running:
+        specs = [edge_spec(world, Edge(states[k], pieces[k][len(done[k])])) for k in running]
+        results = world.simulator.run(specs, batch_size=batch_size)
+        still = []
+        for k, r in zip(running, results):
+            done[k].append(r)
+            states[k] = r.end_state
+            if r.outcome == "ok" and len(done[k]) < len(pieces[k]):
+                still.append(k)
+        running = still
+    return [_joined(rs, [len(p) for p in ps[: len(rs)]]) for rs, ps in zip(done, pieces)]
