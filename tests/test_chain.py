@@ -3,6 +3,7 @@ exactly, and a chained rollout is one continuous motion that ends where the path
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -23,7 +24,7 @@ def test_pieces_cover_the_path_and_chain_end_to_start():
     lengths = [sum(s.length for s in p) for p in pieces]
     assert lengths == pytest.approx([8.0, 8.0, 7.0], abs=1e-12)
     flat = [s for p in pieces for s in p]
-    for prev, nxt in zip(flat, flat[1:]):
+    for prev, nxt in itertools.pairwise(flat):
         assert np.allclose(segment_end(prev), nxt.start, atol=1e-12)
     whole = sample_segments([a, b, c], 0.1)
     cut = sample_segments(flat, 0.1)

@@ -296,7 +296,12 @@ def _build_terrain(scene, stats: Counter) -> None:
     summary = terrain_summary(scene, model)
     json.dumps(summary, allow_nan=False)
     assert np.isfinite(model.heightfield.heights).all()
-    assert np.isfinite(model.rest_q).all()
+    # The particles of a large map are built on demand: check a sample of nodes (the
+    # corners and 1,000 seeded ones) rather than the whole grid.
+    n = model.particle_count
+    picks = np.unique(np.r_[0, model.nx - 1, n - model.nx, n - 1,
+                            np.random.default_rng(0).integers(0, n, 1000)])  # fmt: skip
+    assert np.isfinite(model.rest_q_at(picks)).all()
     stats["built"] += 1
 
 

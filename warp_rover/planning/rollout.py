@@ -130,14 +130,15 @@ def _joined(results: list[RolloutResult], counts: list[int]) -> RolloutResult:
 
 
 def rollout_edges(
-    world: World, edges: list[Edge], *, batch_size: int | None = None
+    world: World, edges: list[Edge], *, batch_size: int | None = None, slack_s: float = 1.0
 ) -> list[RolloutResult]:
     """Simulate every edge; results in order. See the module docstring: an edge longer
     than ``PIECE_LENGTH_M`` runs as a chain of pieces, the chains' next pieces batched
-    together (and the first ones with the short edges)."""
+    together (and the first ones with the short edges). ``slack_s``: as ``edge_spec``'s,
+    per piece."""
     pieces = [split_segments(e.segments, PIECE_LENGTH_M) or [e.segments] for e in edges]
     if all(len(p) == 1 for p in pieces):
-        specs = [edge_spec(world, e) for e in edges]
+        specs = [edge_spec(world, e, slack_s=slack_s) for e in edges]
         return world.simulator.run(specs, batch_size=batch_size)
     done: list[list[RolloutResult]] = [[] for _ in edges]
     running = list(range(len(edges)))

@@ -62,7 +62,7 @@ from .checks import geometric_check, goal_connected, roughness
 from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, priority
 from .guide import Guide, gentle_radius
 from .open_list import CANDIDATE, NODE, OpenEntry, OpenList
-from .rollout import edge_spec, rollout_edges
+from .rollout import rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
 from .successors import lattice_key, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
@@ -201,9 +201,9 @@ class Planner:
         return rollout_edges(self.world, edges)
 
     def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
-        """Re-simulate the whole plan from the start in one continuous run."""
-        spec = edge_spec(self.world, Edge(start_state, segments), slack_s=2.0)
-        return self.world.simulator.run([spec])[0]
+        """Re-simulate the whole plan from the start in one continuous run (as a chain of
+        pieces past ``rollout.PIECE_LENGTH_M``, each from the previous end state)."""
+        return rollout_edges(self.world, [Edge(start_state, segments)], slack_s=2.0)[0]
 
     def h(self, pose) -> float:
         """The heuristic [s] at vehicle pose ``pose`` (``Guide.h``), once ``run`` began."""
