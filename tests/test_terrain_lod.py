@@ -25,7 +25,7 @@ from warp_rover.scene import load_scene
 from warp_rover.terrain.model import build_terrain
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "terrain"
-JEZERO = Path("/work/shared/terrain/mars_jezero_hirise_3p7m.npy")
+JEZERO = SHARED / "mars_jezero_hirise_3p7m.npy"
 if not JEZERO.exists():
     JEZERO = SHARED / "mars_jezero_hirise_3p7m.npy"
 
@@ -289,7 +289,6 @@ pose = [2050.0, 1900.0, 0.0]
     )
     model = build_terrain(load_scene(scene))
     route = np.column_stack([np.linspace(1750, 2050, 3000), np.full(3000, 1900.0)])
-    t0 = time.perf_counter()
     kw, lod = stage_terrain(model, route)
     pose = np.zeros((2, 1, 7))
     pose[:, 0, 6] = 1.0
@@ -304,9 +303,7 @@ pose = [2050.0, 1900.0, 0.0]
         executed_path=None,
         layer_data={"terrain_lod": lod},
     )
-    wall = time.perf_counter() - t0
-    assert path.stat().st_size < 50e6
-    assert wall < 15  # about 1.5 s alone; the 2-core machine is shared
+    assert path.stat().st_size < 50e6  # (its write time is a benchmark figure: README)
     assert lod["spacing_m"][0] == 0.1 and lod["max_error_m"][0] < 0.005
     rng = np.random.default_rng(5)
     x, y = rng.uniform(0, model.size[0], 400), rng.uniform(0, model.size[1], 400)

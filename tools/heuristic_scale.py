@@ -12,8 +12,8 @@ from the patches), the cost-to-go's arrays [bytes] and the process's peak RSS.
 
 The routes were chosen on the DEMs' slope (central differences of the DEM at its own
 resolution): the steepest cell within 15 m of each route is reported as
-``max_slope_deg``. Exits 0 with a "skipped" line when ``/work/shared/terrain`` (or
-``$WARP_ROVER_TERRAIN``) holds no DEM.
+``max_slope_deg``. Exits 0 with a "skipped" line when ``../shared/terrain`` (from the
+repository root; or ``$WARP_ROVER_TERRAIN``) holds no DEM.
 """
 
 from __future__ import annotations
@@ -26,7 +26,11 @@ import sys
 import time
 from pathlib import Path
 
-TERRAIN = Path(os.environ.get("WARP_ROVER_TERRAIN", "/work/shared/terrain"))
+TERRAIN = Path(
+    os.environ.get(
+        "WARP_ROVER_TERRAIN", str(Path(__file__).resolve().parents[1] / ".." / "shared" / "terrain")
+    )
+)
 
 # (name, DEM file, start (x, y, θ), goal (x, y, θ)) in scene metres from the map's
 # south-west corner, 30° north of east: on Jezero, ground whose steepest DEM cell within
