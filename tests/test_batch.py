@@ -311,10 +311,10 @@ BAD_QUERIES = [
     ),
     ("csv-unknown-column", "q.csv", f"{HEADER},speed\n{ROW},1\n", ["row 1", "speed"]),
     (
-        "csv-not-a-number",
+        "csv-only-row-not-a-number",
         "q.csv",
-        f"{HEADER}\n{ROW}\nb,2.5,three,0,7,3,0\n",
-        ["row 3", "start_y", "a number", "three"],
+        f"{HEADER}\nb,2.5,three,0,7,3,0\n",
+        ["row 2", "start_y", "a number", "three"],
     ),
     ("csv-nan", "q.csv", f"{HEADER}\nb,2.5,3,0,nan,3,0\n", ["row 2", "goal_x", "finite"]),
     ("csv-short-row", "q.csv", f"{HEADER}\nb,2.5,3,0\n", ["row 2", "7 fields"]),
@@ -379,6 +379,23 @@ def test_bad_query_file_exit_2(tmp_path, capsys, name, text, fragments):
     for fragment in fragments:
         assert fragment in err, (fragment, err)
     assert not out.exists()
+
+
+def test_a_bad_query_row_is_invalid_and_the_others_are_planned(tmp_path):
+    """A query file with a good row and a row whose pose is not a number: the good query
+    is planned, the bad one is recorded ``invalid`` with its one-line reason (the row,
+    the column, what was expected); exit 1 (not every query has a plan), not 2."""
+    scene = write(tmp_path, "plane.toml", SCENE)
+    q = write(tmp_path, "q.csv", f"{HEADER}\n{ROW}\nb,2.5,three,0,7,3,0\n")
+    out = tmp_path / "out"
+    rc = main(["batch", str(scene), "--queries", str(q), "--out", str(out), "--quiet"])
+    rows = {r["query"]: r for r in read_csv(out / "summary.csv")}
+    assert rows["a"]["status"] == "found"
+    assert rows["b"]["status"] == "invalid"
+    for fragment in ("row 3", "start_y", "a number", "three"):
+        assert fragment in rows["b"]["message"], rows["b"]["message"]
+    assert "\n" not in rows["b"]["message"]
+    assert rc == 1
 
 
 @pytest.mark.parametrize(

@@ -238,7 +238,11 @@ def _queries(queries) -> list[tuple[str, Pose, Pose]]:
     if isinstance(queries, (str, Path)):
         from .batch.queries import read_queries
 
-        return [(n, s, g) for n, s, g in read_queries(queries)]
+        rows = read_queries(queries)
+        for _, start, why in rows:
+            if start is None:  # a bad pose: the batch records it invalid; here it is an error
+                raise InputError(why)
+        return rows
     out = []
     for i, q in enumerate(queries):
         if isinstance(q, dict):

@@ -117,15 +117,20 @@ def _read_csv(path: Path, text: str) -> list[tuple[str, str, tuple, tuple]]:
             raise _qerr(path, f"row {line}", f"{len(cols)} fields like the header", len(row))
         rec = dict(zip(cols, (v.strip() for v in row)))
         name = _check_name(path, f"row {line}, column 'name'", rec["name"])
-        vals = {}
-        for c in CSV_COLUMNS[1:]:
-            try:
-                v = float(rec[c])
-            except ValueError:
-                raise _qerr(path, f"row {line}, column {c!r}", "a number", rec[c]) from None
-            if not math.isfinite(v):
-                raise _qerr(path, f"row {line}, column {c!r}", "a finite number", rec[c])
-            vals[c] = v
+        try:
+            vals = {}
+            for c in CSV_COLUMNS[1:]:
+                try:
+                    v = float(rec[c])
+                except ValueError:
+                    raise _qerr(path, f"row {line}, column {c!r}", "a number", rec[c]) from None
+                if not math.isfinite(v):
+                    raise _qerr(path, f"row {line}, column {c!r}", "a finite number", rec[c])
+                vals[c] = v
+        except InputError as e:
+            # A named query whose poses are bad: that query is invalid, the others run.
+            out.append((f"row {line}", name, None, str(e)))
+            continue
         start = (vals["start_x"], vals["start_y"], vals["start_heading_deg"])
         goal = (vals["goal_x"], vals["goal_y"], vals["goal_heading_deg"])
         out.append((f"row {line}", name, start, goal))
@@ -165,22 +170,25 @@ def _read_json(path: Path, text: str) -> list[tuple[str, str, tuple, tuple]]:
             if k not in item:
                 raise _qerr(path, f"[{i}].{k}", "this required key")
         name = _check_name(path, f"[{i}].name", item["name"])
-        out.append(
-            (
-                f"[{i}]",
-                name,
-                _pose(path, f"[{i}].start", item["start"]),
-                _pose(path, f"[{i}].goal", item["goal"]),
-            )
-        )
+        try:
+            poses = (_pose(path, f"[{i}].start", item["start"]),
+                     _pose(path, f"[{i}].goal", item["goal"]))  # fmt: skip
+        except InputError as e:
+            # A named query whose poses are bad: that query is invalid, the others run.
+            out.append((f"[{i}]", name, None, str(e)))
+            continue
+        out.append((f"[{i}]", name, *poses))
     return out
 
 
 def read_queries(path: str | Path) -> list[tuple[str, tuple, tuple]]:
     """Read a CSV or JSON query file: ``[(name, start, goal), ...]``, poses in (m, m, deg).
+    A query with a valid name but a bad pose comes back as ``(name, None, reason)``: it
+    is recorded ``invalid`` and the others are planned.
 
     Raises:
-        InputError: naming the file, the row or key, and what was expected.
+        InputError: naming the file, the row or key, and what was expected (a file that
+            cannot be read as queries: its header, its structure, a name, duplicates).
     """
     path = Path(path)
     if path.suffix.lower() not in (".csv", ".json"):
@@ -305,6 +313,9 @@ def prepare_batch(inputs, *, queries: str | Path | None = None) -> list[BatchJob
             )
             continue
         for name, start, goal in qs:
+            if start is None:  # a bad pose in the query file (``goal`` holds the reason)
+                jobs.append(BatchJob(key, name, file, scene.sha256, None, None, goal))
+                continue
             why = _check_query(scene, queries, name, start, goal)
             jobs.append(BatchJob(key, name, file, scene.sha256, start, goal, why))
     return jobs
