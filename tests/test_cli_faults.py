@@ -527,3 +527,43 @@ def test_sigterm_mid_simulation(tmp_path):
     done = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     assert_refused(done, 143, "terminated (SIGTERM)")
     assert_nothing_in(out)
+
+
+@pytest.mark.parametrize("command", ["plan", "batch"])
+def test_sigint_mid_plan(tmp_path, command):
+    """SIGINT while `warp-rover plan` (or `batch`, whose worker plans) searches on
+    slippery-manoeuvre (about 5 s of search, after the kernels load): exit 130, the
+    interruption on the last stderr line, no traceback, no temporary file left in --out."""
+    import threading
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "warp_rover.cli", command, "slippery-manoeuvre", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    maps = Path(f"/proc/{proc.pid}/maps")
+    while proc.poll() is None and time.monotonic() < deadline:
+        if command == "batch" and any(line.startswith("batch:") for line in lines):
+            time.sleep(3.0)  # the worker loads the kernels and starts planning
+            break
+        with contextlib.suppress(OSError):
+            if command == "plan" and "warp" in maps.read_text():  # Warp is loaded
+                time.sleep(1.5)
+                break
+        time.sleep(0.1)
+    assert proc.poll() is None, lines
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+    reader.join(timeout=10)
+    text = "".join(lines)
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text, text
+    assert "interrupted" in [line for line in lines if line.strip()][-1], lines
+    leftovers = [p for p in out.rglob("*") if p.is_file() and p.name.startswith(".")]
+    assert not leftovers, leftovers
