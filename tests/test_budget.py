@@ -65,10 +65,18 @@ def test_bundled_scenes_fit(monkeypatch):
     monkeypatch.setenv(ENV_LIMIT, "2GiB")
     from warp_rover.scene import bundled_scene_names
 
+    checked = 0
     for name in bundled_scene_names():
-        scene = load_scene(name)
+        try:
+            scene = load_scene(name)
+        except SceneError as e:
+            if e.key == "terrain.dem.path":  # ../shared/terrain is not shipped
+                continue
+            raise
         if declared_extent(scene) is not None:
             check_memory(scene)
+            checked += 1
+    assert checked >= 6  # the generated scenes at least
 
 
 @pytest.mark.parametrize(

@@ -62,7 +62,15 @@ def _document(path: Path) -> dict:
     return data
 
 
-DOCUMENTS = {p.stem: _document(p) for p in SCENES}
+def _has_data(doc: dict) -> bool:
+    """False for a bundled DEM scene whose DEM is absent (../shared/terrain is not
+    shipped): its mutations would almost all be refused for the missing file, which the
+    path grammar covers on its own data files."""
+    path = doc.get("terrain", {}).get("dem", {}).get("path")
+    return path is None or (REPO / "scenes" / path).resolve().is_file()
+
+
+DOCUMENTS = {p.stem: d for p in SCENES if _has_data(d := _document(p))}
 
 
 @pytest.fixture(scope="module")
