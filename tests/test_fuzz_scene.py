@@ -59,6 +59,12 @@ def _document(path: Path) -> dict:
     dem = data.get("terrain", {}).get("dem", {})
     if SHARED_TERRAIN is not None and "path" in dem:
         dem["path"] = str(SHARED_TERRAIN / Path(dem["path"]).name)
+    if "path" in dem and "crop" not in dem:
+        # A whole-DEM scene (issue 16) is mutated as a 40 m crop round its start: each
+        # build of a whole km-scale DEM costs about 1.5 s, which would take the quick
+        # profile past its minute; whole-DEM builds have their own tests.
+        x, y = data["start"]["pose"][:2]
+        dem["crop"] = [float(int(x) - 20), float(int(y) - 20), 40.0, 40.0]
     return data
 
 
