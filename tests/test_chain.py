@@ -59,3 +59,24 @@ def test_a_chained_edge_is_one_continuous_motion(make_world):
     step = np.linalg.norm(np.diff(x, axis=0), axis=1)
     assert step.max() < 1.5 * np.diff(t).max()
     assert res_short.duration < res_long.duration / 5
+
+
+def test_a_plan_is_revalidated_in_pieces_that_end_where_its_edges_end():
+    """plan_pieces groups a plan's edges (here 1.5 m primitives and a 20 m shot) into
+    pieces of at most 8 m that end only at an edge's end, and cuts the shot as its own
+    rollout was cut: 5 primitives (7.5 m) per piece, then the shot's 8 + 8 + 4 m."""
+    from warp_rover.planning.rollout import plan_pieces
+
+    edges, pose = [], (0.0, 0.0, 0.0)
+    for _ in range(7):
+        seg = Segment(pose, 0.1, 1.5, 1)
+        edges.append([seg])
+        pose = segment_end(seg)
+    shot = [Segment(pose, 0.0, 20.0, 1)]
+    pieces = plan_pieces([*edges, shot])
+    lengths = [round(sum(s.length for s in p), 9) for p in pieces]
+    assert lengths == [7.5, 3.0, 8.0, 8.0, 4.0]
+    ends = {round(sum(s.length for e in edges[:k] for s in e), 9) for k in range(8)}
+    travelled = np.cumsum(lengths)
+    assert {round(t, 9) for t in travelled[:2]} <= ends  # piece ends at edge ends
+    assert pieces[2:] == split_segments(shot, PIECE_LENGTH_M)

@@ -29,9 +29,18 @@ from ..sim.types import RolloutResult, RolloutSpec, Trajectory
 from .segments import Edge, Segment, nominal_duration, sample_segments, segment_end
 
 if TYPE_CHECKING:
+    from ..vehicle.state import VehicleState
     from ..world import World
 
-__all__ = ["PIECE_LENGTH_M", "edge_corridor", "edge_spec", "rollout_edges", "split_segments"]
+__all__ = [
+    "PIECE_LENGTH_M",
+    "edge_corridor",
+    "edge_spec",
+    "plan_pieces",
+    "rollout_chains",
+    "rollout_edges",
+    "split_segments",
+]
 
 PIECE_LENGTH_M = 8.0
 """Longest path [m] one rollout simulates; a longer edge is a chain of pieces."""
@@ -129,6 +138,37 @@ def _joined(results: list[RolloutResult], counts: list[int]) -> RolloutResult:
     )
 
 
+def rollout_chains(
+    world: World,
+    chains: list[tuple[VehicleState, list[list[Segment]]]],
+    *,
+    batch_size: int | None = None,
+    slack_s: float = 1.0,
+) -> list[RolloutResult]:
+    """Simulate each chain (a start state and its pieces, each a list of segments): a
+    piece from the previous piece's end state, the chains' next pieces batched together;
+    a chain stops at its first failed piece. Results (the pieces joined) in order."""
+    done: list[list[RolloutResult]] = [[] for _ in chains]
+    running = [k for k, (_, pieces) in enumerate(chains) if pieces]
+    states = [state for state, _ in chains]
+    while running:
+        specs = [
+            edge_spec(world, Edge(states[k], chains[k][1][len(done[k])]), slack_s=slack_s)
+            for k in running
+        ]
+        results = world.simulator.run(specs, batch_size=batch_size)
+        still = []
+        for k, r in zip(running, results):
+            done[k].append(r)
+            states[k] = r.end_state
+            if r.outcome == "ok" and len(done[k]) < len(chains[k][1]):
+                still.append(k)
+        running = still
+    return [
+        _joined(rs, [len(p) for p in pieces[: len(rs)]]) for rs, (_, pieces) in zip(done, chains)
+    ]
+
+
 def rollout_edges(
     world: World, edges: list[Edge], *, batch_size: int | None = None, slack_s: float = 1.0
 ) -> list[RolloutResult]:
@@ -140,17 +180,32 @@ def rollout_edges(
     if all(len(p) == 1 for p in pieces):
         specs = [edge_spec(world, e, slack_s=slack_s) for e in edges]
         return world.simulator.run(specs, batch_size=batch_size)
-    done: list[list[RolloutResult]] = [[] for _ in edges]
-    running = list(range(len(edges)))
-    states = [e.state for e in edges]
-    while running:
-        specs = [edge_spec(world, Edge(states[k], pieces[k][len(done[k])])) for k in running]
-        results = world.simulator.run(specs, batch_size=batch_size)
-        still = []
-        for k, r in zip(running, results):
-            done[k].append(r)
-            states[k] = r.end_state
-            if r.outcome == "ok" and len(done[k]) < len(pieces[k]):
-                still.append(k)
-        running = still
-    return [_joined(rs, [len(p) for p in ps[: len(rs)]]) for rs, ps in zip(done, pieces)]
+    chains = [(e.state, p) for e, p in zip(edges, pieces)]
+    return rollout_chains(world, chains, batch_size=batch_size, slack_s=slack_s)
+
+
+def plan_pieces(edges: list[list[Segment]]) -> list[list[Segment]]:
+    """The pieces a whole plan is re-simulated in: consecutive edges (each a list of
+    segments) grouped while their path stays within ``PIECE_LENGTH_M``, so a piece ends
+    only where one of the plan's edges ended (where the search's rollouts carried their
+    state too); an edge longer than that is cut as its own rollout was
+    (:func:`split_segments`)."""
+    pieces: list[list[Segment]] = []
+    cur: list[Segment] = []
+    length = 0.0
+    for segs in edges:
+        edge_length = sum(s.length for s in segs)
+        if edge_length > PIECE_LENGTH_M:
+            if cur:
+                pieces.append(cur)
+                cur, length = [], 0.0
+            pieces.extend(split_segments(segs, PIECE_LENGTH_M))
+            continue
+        if cur and length + edge_length > PIECE_LENGTH_M + 1e-9:
+            pieces.append(cur)
+            cur, length = [], 0.0
+        cur = cur + list(segs)
+        length += edge_length
+    if cur:
+        pieces.append(cur)
+    return pieces

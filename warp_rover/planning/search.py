@@ -62,7 +62,7 @@ from .checks import geometric_check, goal_connected, roughness
 from .cost import FailureGrid, Goal, at_goal, edge_cost, goal_error, priority
 from .guide import Guide, gentle_radius
 from .open_list import CANDIDATE, NODE, OpenEntry, OpenList
-from .rollout import rollout_edges
+from .rollout import plan_pieces, rollout_chains, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
 from .successors import lattice_key, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
@@ -200,10 +200,18 @@ class Planner:
         """Roll out a batch of edges (the physical level)."""
         return rollout_edges(self.world, edges)
 
-    def validate(self, start_state: VehicleState, segments: list[Segment]) -> RolloutResult:
-        """Re-simulate the whole plan from the start in one continuous run (as a chain of
-        pieces past ``rollout.PIECE_LENGTH_M``, each from the previous end state)."""
-        return rollout_edges(self.world, [Edge(start_state, segments)], slack_s=2.0)[0]
+    def validate(
+        self,
+        start_state: VehicleState,
+        segments: list[Segment],
+        edges: list[list[Segment]] | None = None,
+    ) -> RolloutResult:
+        """Re-simulate the whole plan from the start: one run of its ``edges`` (each a
+        list of segments; default: ``segments`` as one edge), in pieces of up to
+        ``rollout.PIECE_LENGTH_M`` that end only where an edge ended
+        (``rollout.plan_pieces``), each from the previous piece's end state."""
+        pieces = plan_pieces(edges if edges is not None else [segments])
+        return rollout_chains(self.world, [(start_state, pieces)], slack_s=2.0)[0]
 
     def h(self, pose) -> float:
         """The heuristic [s] at vehicle pose ``pose`` (``Guide.h``), once ``run`` began."""
@@ -570,7 +578,8 @@ class Planner:
             validation = goal_node.result
             s.stats.validation_reused = True
         elif segments:
-            validation = self.validate(start_state, segments)
+            edges = [s.nodes[i].segments for i in path_nodes[1:]]
+            validation = self.validate(start_state, segments, edges)
         if validation is not None:
             end_pose = validation.end_state.pose
             goal_err = goal_error(end_pose, self.goal)
