@@ -136,8 +136,3 @@ class HeightField:
         n = np.stack([-dzx / self.spacing, -dzy / self.spacing, np.ones_like(z)], axis=-1)
         n /= np.linalg.norm(n, axis=-1, keepdims=True)
         return z, n
-
-    def node_normals(self) -> np.ndarray:
-        """Unit normals at every grid node, shape (ny, nx, 3)."""
-        x, y = self.node_xy()
-        return self.height_at(x, y)[1]

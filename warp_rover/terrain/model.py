@@ -157,19 +157,15 @@ class TerrainModel:
         diagonal = 2 * (nx - 1) * (ny - 1)
         return axis + diagonal + nx * ny
 
-    def node_xy(self, i, j) -> tuple[np.ndarray, np.ndarray]:
-        """(x, y) [m] of the nodes (i, j)."""
-        s = self.spacing
-        return np.asarray(i) * s, np.asarray(j) * s
-
     def _build_tile(self, i: np.ndarray, j: np.ndarray) -> TileData:
         """Node data of the tile at columns ``i`` and rows ``j``: elementwise functions of
         the nodes' coordinates (as a whole-map build evaluates them)."""
         hf = self.heightfield
         s = self.spacing
         x, y = np.meshgrid(i * s, j * s)
-        z = hf.node_heights(i, j, s)
-        _, n = hf.height_at(x, y)
+        z, n = hf.height_at(x, y)
+        if hf.aligned(s):
+            z = hf.node_heights(i, j, s)  # the samples themselves, exactly
         rest = np.stack([x, y, z], axis=-1) - self.sphere_radius * n
         g = (n / n[..., 2:3]).astype(np.float32)
         base = hf.friction_at(x, y) if hf.friction is not None else self.friction_base
@@ -236,12 +232,8 @@ class TerrainModel:
         jj = np.arange(0, self.ny, stride)
         spacing = self.spacing * stride
         hf = self.heightfield
-        if stride == 1:
-            z = hf.node_heights(ii, jj, self.spacing)
-        else:
-            x, y = np.meshgrid(ii * self.spacing, jj * self.spacing)
-            z = hf.height_at(x, y)[0]
         x, y = np.meshgrid(ii * self.spacing, jj * self.spacing)
+        z = hf.node_heights(ii, jj, self.spacing) if stride == 1 else hf.height_at(x, y)[0]
         base = hf.friction_at(x, y) if hf.friction is not None else self.friction_base
         mu = friction_map(base, self.friction_patches, x, y)
         keep = keep_out_mask(self.keep_out_zones, x, y)
@@ -406,10 +398,12 @@ def covering_error(
             j1 = min((tj + 1) * TILE, ny - 1)
             boxes.append((ti * TILE * s, tj * TILE * s, i1 * s, j1 * s))
     per_box = max(1, samples // len(boxes))
-    xs, ys = [], []
+    radius = model.sphere_radius
+    reach = int(np.ceil(radius / s)) + 1
+    on_one_max, envelope_max = 0.0, 0.0
     for x0, y0, x1, y1 in boxes:
-        xs.append(rng.uniform(x0, x1, per_box))
-        ys.append(rng.uniform(y0, y1, per_box))
+        x = rng.uniform(x0, x1, per_box)
+        y = rng.uniform(y0, y1, per_box)
         cells_x = max(1, int(round((x1 - x0) / s)))
         cells_y = max(1, int(round((y1 - y0) / s)))
         stride = max(1, int(np.sqrt((cells_x + 1) * (cells_y + 1) / per_box)))
@@ -417,29 +411,32 @@ def covering_error(
             x0 + (np.arange(0, cells_x, stride) + 0.5) * s,
             y0 + (np.arange(0, cells_y, stride) + 0.5) * s,
         )
-        xs.append(cx.ravel())
-        ys.append(cy.ravel())
-    x = np.concatenate(xs)
-    y = np.concatenate(ys)
-    z, _ = hf.height_at(x, y)
-    p = np.stack([x, y, z], axis=-1)
-    radius = model.sphere_radius
-    i0 = np.floor(x / s).astype(np.int64)
-    j0 = np.floor(y / s).astype(np.int64)
-    reach = int(np.ceil(radius / s)) + 1
-    dmin = np.full(len(x), np.inf)
-    on_one = np.full(len(x), np.inf)
-    depth = np.zeros(len(x))
-    for dj in range(-reach, reach + 2):
-        for di in range(-reach, reach + 2):
-            ii = np.clip(i0 + di, 0, nx - 1)
-            jj = np.clip(j0 + dj, 0, ny - 1)
-            d = np.linalg.norm(p - model.rest_q_at(jj * nx + ii), axis=-1)
-            dmin = np.minimum(dmin, d)
-            on_one = np.minimum(on_one, np.abs(d - radius))
-            depth = np.maximum(depth, radius - d)
-    envelope = np.where(dmin >= radius, dmin - radius, depth)
-    return float(on_one.max()), float(envelope.max())
+        x = np.concatenate([x, cx.ravel()])
+        y = np.concatenate([y, cy.ravel()])
+        z, _ = hf.height_at(x, y)
+        p = np.stack([x, y, z], axis=-1)
+        i0 = np.floor(x / s).astype(np.int64)
+        j0 = np.floor(y / s).astype(np.int64)
+        # The rest positions of every tap of the box's points, gathered once.
+        wi, wj = int(i0.min()) - reach, int(j0.min()) - reach
+        grid = model.window(
+            "rest", wi, wj, int(i0.max()) + reach + 2 - wi, int(j0.max()) + reach + 2 - wj
+        )
+        dmin = np.full(len(x), np.inf)
+        on_one = np.full(len(x), np.inf)
+        depth = np.zeros(len(x))
+        for dj in range(-reach, reach + 2):
+            for di in range(-reach, reach + 2):
+                ii = np.clip(i0 + di, 0, nx - 1)
+                jj = np.clip(j0 + dj, 0, ny - 1)
+                d = np.linalg.norm(p - grid[jj - wj, ii - wi], axis=-1)
+                dmin = np.minimum(dmin, d)
+                on_one = np.minimum(on_one, np.abs(d - radius))
+                depth = np.maximum(depth, radius - d)
+        envelope = np.where(dmin >= radius, dmin - radius, depth)
+        on_one_max = max(on_one_max, float(on_one.max()))
+        envelope_max = max(envelope_max, float(envelope.max()))
+    return on_one_max, envelope_max
 
 
 def build_terrain(
