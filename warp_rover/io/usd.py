@@ -184,6 +184,26 @@ def author_terrain(stage, heights, spacing, origin, mu, path: str = "/World/Terr
     v = np.arange(my * mx, dtype=np.int32).reshape(my, mx)
     quads = np.stack([v[:-1, :-1], v[:-1, 1:], v[1:, 1:], v[1:, :-1]], axis=-1).reshape(-1)
 
+    _author_quads(stage, path, points, quads, m.ravel())
+
+
+def author_terrain_mesh(stage, mesh, path: str = "/World/Terrain") -> None:
+    """A :class:`~warp_rover.io.terrain_lod.LodMesh` as a Mesh at ``path``, with the
+    conventions of :func:`author_terrain` (quads, no subdivision, ``displayColor`` by
+    friction and a per-vertex ``primvars:friction``)."""
+    _author_quads(
+        stage,
+        path,
+        np.asarray(mesh.points, dtype=np.float64),
+        np.ascontiguousarray(mesh.face_vertex_indices, dtype=np.int32),
+        np.asarray(mesh.mu, dtype=np.float64),
+    )
+
+
+def _author_quads(stage, path: str, points, quads, mu) -> None:
+    """A quad Mesh at ``path``: ``points`` (n, 3) [m], ``quads`` (4·faces,) int32 vertex
+    indices (counter-clockwise from +Z), no subdivision, ``displayColor`` by friction
+    and a per-vertex ``primvars:friction`` from ``mu`` (n,)."""
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(_vec3f_array(points))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray(len(quads) // 4, 4))
@@ -191,31 +211,10 @@ def author_terrain(stage, heights, spacing, origin, mu, path: str = "/World/Terr
     # A heightfield is a polyhedral surface: stop renderers from subdividing it.
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     mesh.CreateExtentAttr(_extent(points))
-    mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(
-        _vec3f_array(friction_colors(m.ravel()))
-    )
+    mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(_vec3f_array(friction_colors(mu)))
     UsdGeom.PrimvarsAPI(mesh).CreatePrimvar(
         "friction", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex
-    ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m.ravel(), dtype=np.float32)))
-
-
-def author_terrain_mesh(stage, mesh, path: str = "/World/Terrain") -> None:
-    """A :class:`~warp_rover.io.terrain_lod.LodMesh` as a Mesh at ``path``, with the
-    conventions of :func:`author_terrain` (quads, no subdivision, ``displayColor`` by
-    friction and a per-vertex ``primvars:friction``)."""
-    points = np.asarray(mesh.points, dtype=np.float64)
-    faces = np.ascontiguousarray(mesh.face_vertex_indices, dtype=np.int32)
-    m = np.asarray(mesh.mu, dtype=np.float64)
-    usd_mesh = UsdGeom.Mesh.Define(stage, path)
-    usd_mesh.CreatePointsAttr(_vec3f_array(points))
-    usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray(len(faces) // 4, 4))
-    usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces))
-    usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    usd_mesh.CreateExtentAttr(_extent(points))
-    usd_mesh.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(_vec3f_array(friction_colors(m)))
-    UsdGeom.PrimvarsAPI(usd_mesh).CreatePrimvar(
-        "friction", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex
-    ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(m, dtype=np.float32)))
+    ).Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(mu, dtype=np.float32)))
 
 
 def author_body_geom(stage, path: str, shape: dict, name: str) -> None:

@@ -198,14 +198,15 @@ def _dem_native(scene: Scene) -> HeightField:
     """The DEM crop's height model at the DEM's resolution (shifted when ``relative``
     so that the lowest DEM sample inside the crop is at z = 0)."""
     from .sources.dem import dem_extent, dem_surface
-    from .sources.georef import crop_origin, read_georeference
 
     d = scene.terrain.dem
     grid, cell = _read_scene_dem(scene)
     crop = d.crop or (0.0, 0.0, *dem_extent(grid, cell))
-    # Particles are built on demand: the map's area costs the tile cache's bound at
-    # most, and the route its corridors (``scene.budget``).
-    check_memory(scene, (crop[2], crop[3]), on_demand=True)
+    if d.crop is None:
+        # Only the file knew the extent (a declared crop was checked on entry). The
+        # particles are built on demand: the map's area costs the tile cache's bound at
+        # most, and the route its corridors (``scene.budget``).
+        check_memory(scene, (crop[2], crop[3]), on_demand=True)
     heights, origin, extent = dem_surface(
         grid, cell, crop, scene_file=scene.file, key="terrain.dem.crop"
     )
@@ -219,12 +220,7 @@ def _dem_native(scene: Scene) -> HeightField:
         inside = heights[np.ix_(rows, cols)]
         shift = float(inside.min()) if inside.size else float(heights.min())
         heights = heights - shift
-    geo = read_georeference(d.path, grid.shape[0], scene_file=scene.file, key="terrain.dem")
-    datum = HeightDatum(
-        height_datum_m=shift,
-        source_origin_m=crop_origin(geo, cell, crop),
-        source_crs=geo.crs if geo is not None else None,
-    )
+    datum = _dem_datum(scene, grid, cell, crop, shift)
     return HeightField(heights, cell, origin=origin, datum=datum, extent=extent)
 
 
@@ -232,7 +228,6 @@ def _dem(scene: Scene, budget) -> tuple[np.ndarray, HeightDatum]:
     """The DEM crop's heights resampled at the particle spacing (a DEM with features:
     they are added node by node), shifted when ``relative``, and its datum."""
     from .sources.dem import dem_extent, resample_dem
-    from .sources.georef import crop_origin, read_georeference
 
     d = scene.terrain.dem
     grid, cell = _read_scene_dem(scene)
@@ -244,10 +239,18 @@ def _dem(scene: Scene, budget) -> tuple[np.ndarray, HeightDatum]:
     shift = float(z.min()) if d.relative else 0.0
     if shift:
         z = z - shift
-    geo = read_georeference(d.path, grid.shape[0], scene_file=scene.file, key="terrain.dem")
-    datum = HeightDatum(
+    return z, _dem_datum(scene, grid, cell, crop, shift)
+
+
+def _dem_datum(scene: Scene, grid: np.ndarray, cell: float, crop, shift: float) -> HeightDatum:
+    """Where the DEM crop's z = 0 and (0, 0) lie on the source: the height ``shift``, the
+    crop's corner and the CRS from the DEM's georeference."""
+    from .sources.georef import crop_origin, read_georeference
+
+    path = scene.terrain.dem.path
+    geo = read_georeference(path, grid.shape[0], scene_file=scene.file, key="terrain.dem")
+    return HeightDatum(
         height_datum_m=shift,
         source_origin_m=crop_origin(geo, cell, crop),
         source_crs=geo.crs if geo is not None else None,
     )
-    return z, datum
