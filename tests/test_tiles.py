@@ -111,17 +111,18 @@ def test_the_cache_bound_holds_and_counts_what_was_built(scene):
 
 
 def test_only_touched_tiles_are_built(scene):
-    """A corridor of a few particles builds its tiles and no other."""
+    """A corridor of a few particles near the map's corner builds its one tile and no
+    other (on a fresh cache of the model's builder: the covering measure at construction
+    built every tile of this small map)."""
+    from warp_rover.terrain.tiles import TileCache
+
     m = build_terrain(scene)
-    before = m.particles_built  # the covering measure's sample (the whole small map)
-    fresh = build_terrain(scene, tile_cache_bytes=1 << 30)
-    fresh.tiles._tiles.clear()
-    fresh.tiles._ever.clear()
-    fresh.tiles.particles_built = 0
-    ids = fresh.corridor(np.array([[0.5, 0.5]]), 0.3)
-    fresh.rest_q_at(ids)
-    assert fresh.particles_built == TILE * TILE  # tile (0, 0) only
-    assert before == m.particle_count
+    assert m.particles_built == m.particle_count  # the covering measure's sample
+    cache = TileCache(m.grid_shape, m._build_tile, 1 << 30)
+    ids = m.corridor(np.array([[0.5, 0.5]]), 0.3)
+    rest = cache.gather("rest", ids % m.nx, ids // m.nx)
+    assert cache.particles_built == TILE * TILE and cache.tiles_built == 1  # tile (0, 0)
+    assert np.array_equal(rest, m.rest_q_at(ids))
 
 
 def test_whole_map_arrays_refuse_a_huge_map(scene, monkeypatch):
