@@ -182,8 +182,9 @@ def brake_lock(
         body_t_out[b, ia] = body_t_out[b, ia] - (t_l + t_r) * axis
 
 
-@wp.kernel
-def vehicle_step(
+@wp.func
+def vehicle_rollout(
+    b: int,
     # Model:
     params: BodyParams,
     body_mass: wp.array[float],
@@ -218,7 +219,6 @@ def vehicle_step(
     a held speed has no steady-state error; the angle error is clamped so its term alone
     never exceeds the torque limit (anti-windup).
     """
-    b = wp.tid()
     if rollout_active[b] == 0:
         return
     for i in range(BODY_COUNT):
@@ -374,7 +374,41 @@ def vehicle_step(
 
 
 @wp.kernel
-def kinetic_damping(
+def vehicle_step(
+    # Model:
+    params: BodyParams,
+    body_mass: wp.array[float],
+    body_inertia: wp.array[wp.vec3],
+    connector_a: wp.array[wp.int32],
+    connector_b: wp.array[wp.int32],
+    connector_pa: wp.array[wp.vec3],
+    connector_pb: wp.array[wp.vec3],
+    # In:
+    rollout_active: wp.array[wp.int32],
+    wheel_f: wp.array2d[wp.vec3],
+    wheel_t: wp.array2d[wp.vec3],
+    wheel_target: wp.array2d[float],
+    wheel_mode: wp.array2d[wp.int32],
+    # State in/out (one thread owns rollout b):
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    wheel_angle_error: wp.array2d[float],
+    rollout_work: wp.array[float],
+    # Out (total force [N] and torque [N·m] on each body this step, summed here):
+    body_f_out: wp.array2d[wp.vec3],
+    body_t_out: wp.array2d[wp.vec3],
+    wheel_torque_out: wp.array2d[float],
+):
+    """``vehicle_rollout``, one thread per rollout."""
+    b = wp.tid()
+    vehicle_rollout(b, params, body_mass, body_inertia, connector_a, connector_b, connector_pa, connector_pb, rollout_active, wheel_f, wheel_t, wheel_target, wheel_mode, body_x, body_quat, body_v, body_w, wheel_angle_error, rollout_work, body_f_out, body_t_out, wheel_torque_out)  # fmt: skip
+
+
+@wp.func
+def damping_rollout(
+    b: int,
     # Model:
     body_mass: wp.array[float],
     body_inertia: wp.array[wp.vec3],
@@ -397,7 +431,6 @@ def kinetic_damping(
     overshoot. Both particle buffers ((B, 3, NB) blocks, ``kernels.terrain``) are
     cleared: a block outside the terrain's active set is not written by the next steps,
     and both its buffers must keep holding the same (now still) state."""
-    b = wp.tid()
     if rollout_active[b] == 0:
         return
     ke = float(0.0)
@@ -416,3 +449,24 @@ def kinetic_damping(
                 particle_qd_1_out[b, c, k] = vec8(0.0)
         ke = 0.0
     ke_prev[b] = ke
+
+
+@wp.kernel
+def kinetic_damping(
+    # Model:
+    body_mass: wp.array[float],
+    body_inertia: wp.array[wp.vec3],
+    # In:
+    rollout_active: wp.array[wp.int32],
+    body_quat: wp.array2d[wp.quat],
+    # State in/out (one thread owns rollout b):
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    ke_prev: wp.array[float],
+    # Out (both particle velocity buffers):
+    particle_qd_0_out: wp.array3d[vec8],
+    particle_qd_1_out: wp.array3d[vec8],
+):
+    """``damping_rollout``, one thread per rollout."""
+    b = wp.tid()
+    damping_rollout(b, body_mass, body_inertia, rollout_active, body_quat, body_v, body_w, ke_prev, particle_qd_0_out, particle_qd_1_out)  # fmt: skip

@@ -445,8 +445,10 @@ def _rim(c: wp.vec3, up: wp.vec3, fwd: wp.vec3, radius: float, phi: float) -> wp
     return c + radius * (wp.sin(phi) * fwd - wp.cos(phi) * up)
 
 
-@wp.kernel
-def wheel_contact(
+@wp.func
+def contact_wheel(
+    b: int,
+    w: int,
     # Model:
     params: ContactParams,
     map_height: wp.array2d[float],
@@ -486,7 +488,6 @@ def wheel_contact(
     SLICE_CONTACTS·slices): slot k is the bottom contact of slice k, slices + k its
     front and 2·slices + k its rear second contact (``kernels.types.SLICE_CONTACTS``).
     """
-    b, w = wp.tid()
     if rollout_active[b] == 0:
         return
     slices = params.slices
@@ -659,6 +660,39 @@ def wheel_contact(
         if load_slide > load_grip:
             dominant = ContactState.SLIDE
     wheel_state_out[b, w] = dominant
+
+
+@wp.kernel
+def wheel_contact(
+    # Model:
+    params: ContactParams,
+    map_height: wp.array2d[float],
+    # Batch (the node windows, and where each rollout's particle window lies):
+    node_height: wp.array3d[float],
+    node_mu: wp.array3d[float],
+    rollout_active: wp.array[wp.int32],
+    window_origin: wp.array[wp.vec2i],
+    frame_z: wp.array[float],
+    # State in:
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    particle_dh: wp.array2d[vec8],
+    particle_qd: wp.array3d[vec8],
+    # State in/out (the friction anchor of every contact slot of every wheel):
+    contact_state: wp.array3d[wp.int32],
+    contact_delta: wp.array3d[wp.vec3],
+    # Out (particle_f_out accumulates: the terrain step clears it after use):
+    particle_f_out: wp.array3d[vec8],
+    wheel_f_out: wp.array2d[wp.vec3],
+    wheel_t_out: wp.array2d[wp.vec3],
+    wheel_load_out: wp.array2d[float],
+    wheel_state_out: wp.array2d[wp.int32],
+):
+    """``contact_wheel``, one thread per (rollout, wheel)."""
+    b, w = wp.tid()
+    contact_wheel(b, w, params, map_height, node_height, node_mu, rollout_active, window_origin, frame_z, body_x, body_quat, body_v, body_w, particle_dh, particle_qd, contact_state, contact_delta, particle_f_out, wheel_f_out, wheel_t_out, wheel_load_out, wheel_state_out)  # fmt: skip
 
 
 @wp.kernel

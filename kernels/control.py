@@ -660,8 +660,9 @@ def record_frame(
             frame_count[b] = k + 1
 
 
-@wp.kernel
-def control_step(
+@wp.func
+def control_rollout(
+    b: int,
     # Model:
     params: ControlParams,
     body_mass: wp.array[float],
@@ -724,7 +725,6 @@ def control_step(
     """One control step of rollout b: slip ratios, divergence check, the program's
     (v, ω) command, the monitors, wheel targets and recording. A rollout whose status
     leaves RUNNING is deactivated."""
-    b = wp.tid()
     if rollout_active[b] == 0:
         return
     t = sim_time[b]
@@ -788,3 +788,69 @@ def control_step(
         rollout_active[b] = 0
     sim_time[b] = t + params.dt
     sim_step[b] = step + 1
+
+
+@wp.kernel
+def control_step(
+    # Model:
+    params: ControlParams,
+    body_mass: wp.array[float],
+    # Program (per rollout):
+    ctrl_mode: wp.array[wp.int32],
+    program_start: wp.array[float],
+    drive_cmd: wp.array[wp.vec3],
+    seg_start: wp.array2d[wp.vec3],
+    seg_shape: wp.array2d[wp.vec3],
+    seg_count: wp.array[wp.int32],
+    time_limit: wp.array[float],
+    tilt_limit: wp.array[float],
+    contact_check: wp.array[wp.int32],
+    tip_check: wp.array[wp.int32],
+    # State in:
+    body_x: wp.array2d[wp.vec3],
+    body_quat: wp.array2d[wp.quat],
+    body_v: wp.array2d[wp.vec3],
+    body_w: wp.array2d[wp.vec3],
+    wheel_load: wp.array2d[float],
+    wheel_state: wp.array2d[wp.int32],
+    wheel_torque: wp.array2d[float],
+    # Controller state in/out:
+    sim_time: wp.array[float],
+    sim_step: wp.array[wp.int32],
+    track_seg: wp.array[wp.int32],
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_radius: wp.array[float],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+    v_ref: wp.array[float],
+    yaw_int: wp.array[float],
+    low_contact_time: wp.array[float],
+    unstable_time: wp.array[float],
+    rollout_active: wp.array[wp.int32],
+    # Metrics in/out (running maxima and sums) and the frame counter:
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+    metric_max_roll: wp.array[float],
+    metric_max_pitch: wp.array[float],
+    metric_slip_sum: wp.array[float],
+    metric_slip_count: wp.array[float],
+    frame_count: wp.array[wp.int32],
+    # Out:
+    rollout_status_out: wp.array[wp.int32],
+    wheel_target_out: wp.array2d[float],
+    wheel_mode_out: wp.array2d[wp.int32],
+    # Recording out:
+    frame_time_out: wp.array2d[float],
+    frame_body_x_out: wp.array3d[wp.vec3],
+    frame_body_quat_out: wp.array3d[wp.quat],
+    frame_velocity_out: wp.array2d[wp.vec3],
+    frame_wheel_state_out: wp.array3d[wp.int32],
+    frame_wheel_slip_out: wp.array3d[float],
+    frame_wheel_torque_out: wp.array3d[float],
+    frame_wheel_load_out: wp.array3d[float],
+    frame_segment_out: wp.array2d[wp.int32],
+):
+    """``control_rollout``, one thread per rollout."""
+    b = wp.tid()
+    control_rollout(b, params, body_mass, ctrl_mode, program_start, drive_cmd, seg_start, seg_shape, seg_count, time_limit, tilt_limit, contact_check, tip_check, body_x, body_quat, body_v, body_w, wheel_load, wheel_state, wheel_torque, sim_time, sim_step, track_seg, dub_origin, dub_path, dub_radius, dub_s, replan_time, v_ref, yaw_int, low_contact_time, unstable_time, rollout_active, metric_max_dev, metric_max_heading_dev, metric_max_roll, metric_max_pitch, metric_slip_sum, metric_slip_count, frame_count, rollout_status_out, wheel_target_out, wheel_mode_out, frame_time_out, frame_body_x_out, frame_body_quat_out, frame_velocity_out, frame_wheel_state_out, frame_wheel_slip_out, frame_wheel_torque_out, frame_wheel_load_out, frame_segment_out)  # fmt: skip

@@ -227,8 +227,10 @@ def _step_block(
     )
 
 
-@wp.kernel
-def terrain_step(
+@wp.func
+def terrain_part(
+    b: int,
+    t: int,
     # Model:
     params: TerrainParams,
     # Batch (the window of each rollout and its active set):
@@ -267,7 +269,6 @@ def terrain_step(
     stepped cell [m], which ``wheel_contact`` reads. A finished rollout is left as it is
     (the host reads its last written buffer).
     """
-    b, t = wp.tid()
     if rollout_active[b] == 0:
         return
     count = active_block_count[b]
@@ -294,7 +295,37 @@ def terrain_step(
 
 
 @wp.kernel
-def terrain_active_set(
+def terrain_step(
+    # Model:
+    params: TerrainParams,
+    # Batch (the window of each rollout and its active set):
+    particle_rest: wp.array3d[vec8],
+    particle_g: wp.array3d[vec8],
+    particle_rest_length: wp.array3d[vec8],
+    particle_corridor: wp.array2d[vec8],
+    rollout_active: wp.array[wp.int32],
+    active_block: wp.array2d[wp.int32],
+    active_block_count: wp.array[wp.int32],
+    # In (where the wheels are, for sleeping):
+    body_x: wp.array2d[wp.vec3],
+    # State in:
+    particle_q_in: wp.array3d[vec8],
+    particle_qd_in: wp.array3d[vec8],
+    # In/out (contact reactions, cleared here after use):
+    particle_f: wp.array3d[vec8],
+    # State out:
+    particle_q_out: wp.array3d[vec8],
+    particle_qd_out: wp.array3d[vec8],
+    particle_dh_out: wp.array2d[vec8],
+):
+    """``terrain_part``, one thread per (rollout, part)."""
+    b, t = wp.tid()
+    terrain_part(b, t, params, particle_rest, particle_g, particle_rest_length, particle_corridor, rollout_active, active_block, active_block_count, body_x, particle_q_in, particle_qd_in, particle_f, particle_q_out, particle_qd_out, particle_dh_out)  # fmt: skip
+
+
+@wp.func
+def active_set_rollout(
+    b: int,
     # Model:
     params: ActiveSetParams,
     # Batch:
@@ -327,7 +358,6 @@ def terrain_active_set(
     leaving the set from buffer ``_in`` into ``particle_q_out``/``particle_qd_out`` (the
     other buffer) and clears ``particle_f_out`` outside the set.
     """
-    b = wp.tid()
     if rollout_active[b] == 0:
         return
     age = active_age[b]
@@ -378,3 +408,32 @@ def terrain_active_set(
     for w in range(WHEEL_COUNT):
         active_anchor[b, w] = body_x[b, FIRST_WHEEL + w]
     active_age[b] = 0
+
+
+@wp.kernel
+def terrain_active_set(
+    # Model:
+    params: ActiveSetParams,
+    # Batch:
+    particle_rest: wp.array3d[vec8],
+    particle_corridor: wp.array2d[vec8],
+    rollout_active: wp.array[wp.int32],
+    # In (where the wheels are):
+    body_x: wp.array2d[wp.vec3],
+    # State in:
+    particle_q_in: wp.array3d[vec8],
+    particle_qd_in: wp.array3d[vec8],
+    # State in/out (the set of rollout b; one thread owns it):
+    active_age: wp.array[wp.int32],
+    active_anchor: wp.array2d[wp.vec3],
+    active_flag: wp.array2d[wp.int32],
+    # Out (the list, and the blocks leaving it):
+    active_block_out: wp.array2d[wp.int32],
+    active_block_count_out: wp.array[wp.int32],
+    particle_q_out: wp.array3d[vec8],
+    particle_qd_out: wp.array3d[vec8],
+    particle_f_out: wp.array3d[vec8],
+):
+    """``active_set_rollout``, one thread per rollout."""
+    b = wp.tid()
+    active_set_rollout(b, params, particle_rest, particle_corridor, rollout_active, body_x, particle_q_in, particle_qd_in, active_age, active_anchor, active_flag, active_block_out, active_block_count_out, particle_q_out, particle_qd_out, particle_f_out)  # fmt: skip

@@ -9,8 +9,9 @@ Warp's kernel analyser checks it), read from the source:
 - settings come in ``@wp.struct``s: a kernel takes at most two loose scalars.
 
 Writes are ``a[...] = ...``, ``a[...] += ...`` (also on a component, ``a[...][lane] +=
-...``), ``wp.atomic_*(a, ...)``, and passing ``a`` to a function of the same module that
-writes that parameter.
+...``), ``wp.atomic_*(a, ...)``, and passing ``a`` to a function that writes that
+parameter: one of the same module, or one it imports from another kernel module
+(``kernels.step_loop`` calls the per-rollout functions of the step's kernels).
 """
 
 from __future__ import annotations
@@ -73,12 +74,28 @@ def _direct_writes(fn: ast.FunctionDef) -> tuple[set[str], list[tuple[str, list]
     return written, calls
 
 
-def _analyse(path: Path) -> dict[str, dict]:
+def _imported(tree: ast.Module, seen: frozenset[str]) -> dict[str, dict]:
+    """The functions a kernel module imports from its sibling modules (``from .x import
+    f``), analysed in their own module."""
+    out = {}
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
+            path = KERNEL_DIR / f"{node.module}.py"
+            if path.name in seen or not path.exists():
+                continue
+            theirs = _analyse(path, seen)
+            out.update({a.name: theirs[a.name] for a in node.names if a.name in theirs})
+    return out
+
+
+def _analyse(path: Path, seen: frozenset[str] = frozenset()) -> dict[str, dict]:
     """Per kernel or function: decorator, parameters, annotations, groups, written."""
     source = path.read_text(encoding="utf-8")
     lines = source.splitlines()
+    tree = ast.parse(source)
+    imported = _imported(tree, seen | {path.name})
     info = {}
-    for fn in ast.parse(source).body:
+    for fn in tree.body:
         if not isinstance(fn, ast.FunctionDef) or _decorator(fn) is None:
             continue
         written, calls = _direct_writes(fn)
@@ -90,18 +107,19 @@ def _analyse(path: Path) -> dict[str, dict]:
             "written": written,
             "calls": calls,
         }
-    # Writes through same-module functions, to a fixpoint.
+    # Writes through same-module and imported functions, to a fixpoint.
+    callees = {**imported, **info}
     changed = True
     while changed:
         changed = False
         for f in info.values():
             for callee, args in f["calls"]:
-                if callee not in info:
+                if callee not in callees:
                     continue
-                for arg, param in zip(args, info[callee]["params"]):
+                for arg, param in zip(args, callees[callee]["params"]):
                     if (
                         isinstance(arg, ast.Name)
-                        and param in info[callee]["written"]
+                        and param in callees[callee]["written"]
                         and arg.id in f["params"]
                         and arg.id not in f["written"]
                     ):
@@ -121,7 +139,7 @@ def _functions() -> list:
 def test_every_kernel_module_has_kernels_or_functions():
     """The analyser sees every kernel module (a module it cannot parse would pass the
     checks below vacuously): each has at least one ``@wp.kernel`` or ``@wp.func``, and
-    all together hold the eleven kernels of the project."""
+    all together hold the twelve kernels of the project."""
     kernels = set()
     for path in MODULES:
         info = _analyse(path)
@@ -130,7 +148,7 @@ def test_every_kernel_module_has_kernels_or_functions():
     assert kernels == {
         "control_step", "wheel_contact", "terrain_step", "terrain_active_set", "vehicle_step",
         "kinetic_damping", "sample_surface", "place_configurations", "sample_heights",
-        "eval_dubins_csc", "cast_down",
+        "eval_dubins_csc", "cast_down", "step_loop",
     }  # fmt: skip
 
 

@@ -1,10 +1,14 @@
 """Batch-32 rollout throughput (vehicle-s per wall-s) on the bench scene, 1 and 2 threads.
 
 The rollout part of ``warp-rover bench`` at B = 32 only (best of ``--repeats`` passes
-after a warm-up), so a kernel change can be costed in about a minute. Time it on an idle
-machine and quote the command with the figures.
+after a warm-up), so a kernel change can be costed in about a minute. ``--batches``
+runs the same 32 edges in batches of each size given instead (B per call), and
+``--five-launches`` adds the rows of the five recorded launches of every step (the step
+loop before the fused ``step_loop`` launch). Time it on an idle machine and quote the
+command with the figures.
 
-Usage: ``python tools/bench32.py [--repeats N] [--threads 1 2]``.
+Usage: ``python tools/bench32.py [--repeats N] [--threads 1 2] [--batches 1 2 4 8 16 32]
+[--five-launches]``.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--batches", type=int, nargs="+", default=[32])
+    ap.add_argument("--five-launches", action="store_true")
     a = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -28,14 +34,20 @@ def main(argv=None):
     world = worlds[min(worlds)]
     edges = bench_edges(world, 32)
     out = {}
-    for t in sorted(worlds):
-        row, _results, _ = _measure_row(worlds[t], edges, 32, t, a.repeats)
-        out[t] = {
-            "vehicle_s_per_wall_s": round(row["vehicle_seconds_per_wall_s"], 2),
-            "cpu_s_per_wall_s": round(row["cpu_s_per_wall_s"], 2),
-            "wall_s": round(row["wall_s"], 3),
-            "outcomes": row["outcomes"],
-        }
+    for fused in (True, False) if a.five_launches else (True,):
+        for batch in a.batches:
+            for t in sorted(worlds):
+                sim = worlds[t].simulator
+                sim.fused, sim._cache = fused, []
+                row, _results, _ = _measure_row(worlds[t], edges, batch, t, a.repeats)
+                key = f"{'fused' if fused else 'five_launches'} batch {batch} threads {t}"
+                out[key] = {
+                    "vehicle_s_per_wall_s": round(row["vehicle_seconds_per_wall_s"], 2),
+                    "cpu_s_per_wall_s": round(row["cpu_s_per_wall_s"], 2),
+                    "wall_s": round(row["wall_s"], 3),
+                    "step_loop_share": round(row["step_loop_share"], 3),
+                    "outcomes": row["outcomes"],
+                }
     print(json.dumps(out, indent=1))
 
 

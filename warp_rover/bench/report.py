@@ -70,6 +70,17 @@ def _rollout_lines(report) -> list[str]:
     lines.append(f"  batch {b} vs batch 1 (the same {b} edges one at a time): {bvs}")
     lo, hi = ts["threads"]
     lines.append(f"  {hi} threads vs {lo} at batch {b}: {ts['ratio']:.2f}x")
+    fl = ro.get("five_launches")
+    if fl:
+        runs = ", ".join(
+            f"{r['threads']} thr {r['vehicle_seconds_per_wall_s']:.2f}" for r in fl["runs"]
+        )
+        agree = all(a["agree"] for a in fl["fused_vs_five_launches"].values())
+        worst = max(a["max_body_position_diff_m"] for a in fl["fused_vs_five_launches"].values())
+        lines.append(
+            f"  the five launches of every step instead of the fused step loop, batch {b}:"
+            f" {runs} veh-s/s; results {'AGREE' if agree else 'DISAGREE'} (max {worst:.1e} m)"
+        )
     kp = ro["kernel_profile"]
     parts = ", ".join(
         f"{k} {100 * kp['kernel_share'][k]:.0f}% ({kp['us_per_step'][k]:.0f} us/step, idle "
@@ -86,7 +97,7 @@ def _rollout_lines(report) -> list[str]:
             f" rollout and step ({100 * act['stepped_share']:.0f}%)"
         )
     lines.append(
-        "  step loop: share of the wall in the recorded launches, the rest is Python "
+        "  step loop: share of the wall in the recorded step_loop launches, the rest is Python "
         "(corridors, load, results); occupancy: vehicle-s over the slot-s stepped (a batch "
         "runs until its last rollout ends)"
     )

@@ -336,6 +336,7 @@ def measure_rollouts(
                 profile_rb = rb
 
     pool = edges[:ratio_batch]
+    launches = _five_launches(worlds, pool, ratio_batch, repeats, kept)
     specs = [edge_spec(world, e) for e in pool]
     profile = _kernel_profile(profile_rb, specs, profile_rb.steps)
     t_lo, t_hi = min(worlds), max(worlds)
@@ -378,8 +379,27 @@ def measure_rollouts(
             "threads": [t_lo, t_hi],
         },
         "kernel_profile": profile,
+        "five_launches": launches,
         "cross_check": cross,
     }
+
+
+def _five_launches(worlds: dict[int, World], edges, batch: int, repeats: int, kept) -> dict:
+    """The batch-``batch`` rows again with the five recorded launches of every step
+    replayed (``Simulator.fused = False``, the step loop before the fused launch), and
+    whether their results equal the fused ones bit for bit."""
+    rows, agree = [], {}
+    for threads, world in sorted(worlds.items()):
+        sim = world.simulator
+        sim.fused, cached = False, sim._cache
+        sim._cache = []
+        try:
+            row, results, _ = _measure_row(world, edges, batch, threads, repeats)
+        finally:
+            sim.fused, sim._cache = True, cached
+        rows.append(row)
+        agree[str(threads)] = _agreement(kept[(threads, batch)], results)
+    return {"runs": rows, "fused_vs_five_launches": agree}
 
 
 def measure_mujoco(world: World, quick: bool = False) -> dict:

@@ -8,7 +8,9 @@ A step is five launches over the whole batch, in this order::
     launch_terrain(...)     # the active set's particles, double-buffered (reads ``cur``)
     launch_vehicle(...)     # joints, motors, brakes and Newton-Euler integration
 
-A quasi-static relaxation adds ``launch_kinetic_damping`` after each step.
+A quasi-static relaxation adds ``launch_kinetic_damping`` after each step. On a CPU,
+``launch_step_loop`` runs many whole steps (the five, and the damping) in one launch
+(``kernels.step_loop``).
 ``launch_sample_surface`` evaluates the contact surface at given points (tests, tools).
 
 Each function takes the settings struct and the array groups its kernel touches, passes
@@ -27,6 +29,7 @@ import warp as wp
 from ..kernels import bodies as kernels_bodies
 from ..kernels import contact as kernels_contact
 from ..kernels import control as kernels_control
+from ..kernels import step_loop as kernels_step_loop
 from ..kernels import terrain as kernels_terrain
 from ..kernels.types import LANES, WHEEL_COUNT
 from ..params import PlannerParams, SimulationParams, TrackingGains, cruise_speed
@@ -80,6 +83,9 @@ __all__ = [
     "launch_control",
     "launch_kinetic_damping",
     "launch_sample_surface",
+    "launch_step_loop",
+    "set_step_loop",
+    "step_loop_params",
     "launch_terrain",
     "launch_vehicle",
     "terrain_params",
@@ -529,6 +535,84 @@ def launch_kinetic_damping(
         device=status.rollout_active.device,
         record_cmd=record_cmd,
     )
+
+
+def step_loop_params(first_step: int, steps: int, lo: int, hi: int, damping: bool = False):
+    """What a ``step_loop`` launch steps: ``steps`` steps from step ``first_step`` of
+    rollouts ``lo`` to ``hi`` - 1, with kinetic damping after each if ``damping``."""
+    loop = kernels_step_loop.LoopParams()
+    loop.first_step, loop.steps, loop.lo, loop.hi = first_step, steps, lo, hi
+    loop.damping = int(damping)
+    return loop
+
+
+def launch_step_loop(
+    params,
+    loop: kernels_step_loop.LoopParams,
+    static: StaticArrays,
+    program: ProgramArrays,
+    status: StatusArrays,
+    bodies: BodyArrays,
+    wheels: WheelArrays,
+    controller: ControllerArrays,
+    metrics: MetricArrays,
+    frames: FrameArrays,
+    contacts: ContactArrays,
+    particles: ParticleArrays,
+    *,
+    record_cmd: bool = False,
+) -> wp.Launch | None:
+    """``step_loop``: the steps and rollouts ``loop`` says (``step_loop_params``) in one
+    launch on one CPU thread; ``params`` the five kernels' settings
+    (``sim.rollout_batch.StepParams``). A recorded launch takes a new ``loop`` through
+    ``set_step_loop``."""
+    return wp.launch(
+        kernels_step_loop.step_loop,
+        dim=1,
+        inputs=[
+            loop, params.control, params.active_set, params.contact, params.terrain,
+            params.vehicle,
+            static.body_mass, static.body_inertia, static.connector_a, static.connector_b,
+            static.connector_pa, static.connector_pb, static.map_height,
+            program.ctrl_mode, program.program_start, program.drive_cmd, program.seg_start,
+            program.seg_shape, program.seg_count, program.time_limit, program.tilt_limit,
+            program.contact_check, program.tip_check,
+            contacts.node_height, contacts.node_mu, contacts.window_origin, contacts.frame_z,
+            particles.particle_rest, particles.particle_g, particles.particle_rest_length,
+            particles.particle_corridor,
+        ],
+        outputs=[
+            status.rollout_active, status.rollout_status,
+            bodies.body_x, bodies.body_quat, bodies.body_v, bodies.body_w, bodies.body_f,
+            bodies.body_t,
+            wheels.wheel_f, wheels.wheel_t, wheels.wheel_load, wheels.wheel_state,
+            wheels.wheel_torque, wheels.wheel_target, wheels.wheel_mode,
+            wheels.wheel_angle_error,
+            controller.sim_time, controller.sim_step, controller.track_seg,
+            controller.dub_origin, controller.dub_path, controller.dub_radius,
+            controller.dub_s, controller.replan_time, controller.v_ref, controller.yaw_int,
+            controller.low_contact_time, controller.unstable_time, controller.ke_prev,
+            metrics.metric_max_dev, metrics.metric_max_heading_dev, metrics.metric_max_roll,
+            metrics.metric_max_pitch, metrics.metric_slip_sum, metrics.metric_slip_count,
+            metrics.rollout_work,
+            frames.frame_count, frames.frame_time, frames.frame_body_x, frames.frame_body_quat,
+            frames.frame_velocity, frames.frame_wheel_state, frames.frame_wheel_slip,
+            frames.frame_wheel_torque, frames.frame_wheel_load, frames.frame_segment,
+            contacts.contact_state, contacts.contact_delta,
+            particles.particle_dh, particles.particle_f,
+            particles.active_age, particles.active_anchor, particles.active_flag,
+            particles.active_block, particles.active_block_count,
+            particles.particle_q[0], particles.particle_qd[0],
+            particles.particle_q[1], particles.particle_qd[1],
+        ],
+        device=status.rollout_active.device,
+        record_cmd=record_cmd,
+    )  # fmt: skip
+
+
+def set_step_loop(cmd: wp.Launch, loop: kernels_step_loop.LoopParams) -> None:
+    """Points a recorded ``step_loop`` launch at ``loop`` (``step_loop_params``)."""
+    cmd.set_param_at_index(0, loop)
 
 
 def launch_sample_surface(

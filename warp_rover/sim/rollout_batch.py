@@ -2,8 +2,12 @@
 
 A step is five launches over the whole batch (``sim.launches``). They are recorded once
 (``record_cmd=True``) for each parity of the double-buffered particle state, so the step
-loop only replays them (about 6 µs each on the CPU). Finished or failed rollouts are
-masked inside the kernels; the loop stops as soon as every rollout is done.
+loop only replays them (about 6 µs each on the CPU). On a CPU the step loop instead
+replays one recorded ``step_loop`` launch per chunk of steps (``kernels.step_loop``: the
+five kernels' per-rollout functions, many steps in one launch), which gives the same
+results bit for bit without the five launches' fixed cost and GIL time per step.
+Finished or failed rollouts are masked inside the kernels; the loop stops as soon as
+every rollout is done.
 
 With ``threads`` > 1 every host thread has its own recorded launches over the same
 arrays, each masked by its own copy of ``rollout_active`` that holds only the rollouts it
@@ -43,12 +47,15 @@ from .launches import (
     launch_contact,
     launch_control,
     launch_kinetic_damping,
+    launch_step_loop,
     launch_terrain,
     launch_vehicle,
+    set_step_loop,
+    step_loop_params,
     terrain_params,
 )
 from .packing import pack_specs, unpack_results, write_batch
-from .threads import replay, run_threads
+from .threads import replay, run_groups, run_threads
 from .types import RolloutResult, RolloutSpec
 from .types import wake_radius as default_wake_radius
 from .windows import CorridorWindows, node_margin
@@ -95,6 +102,9 @@ class RolloutBatch:
         gains: the TRACK controller's gains.
         threads: host threads that may step the batch together (:meth:`run` with a
             pool).
+        fused: on a CPU, step with the fused ``step_loop`` launch (default); False
+            replays the five launches of every step (the GPU path, and the benchmark's
+            comparison).
 
     Attributes:
         arrays: the batch's device arrays (``sim.arrays.BatchArrays``).
@@ -104,6 +114,10 @@ class RolloutBatch:
         owners: each host thread's ``rollout_active`` (B,) int32 device arrays: 1 for a
             running rollout it owns; thread 0's is ``arrays.status.rollout_active``.
         thread_cmds: each host thread's pair of ``StepLaunches``.
+        fused: whether the step loop runs ``step_loop`` launches (``fused`` and a CPU).
+        thread_loops: each host thread's recorded ``step_loop`` launch (empty unless
+            ``fused``), which :meth:`run` replays instead of ``thread_cmds``
+            (``sim.threads.run_groups``).
         loop_seconds: wall time of the last :meth:`run`'s step loop [s].
         relax_cmd: ``kinetic_damping``, after a step.
         windows: where the last :meth:`load`'s corridor particles sit in the particle
@@ -128,6 +142,7 @@ class RolloutBatch:
         active_margin: float = ACTIVE_MARGIN,
         active_period: int = ACTIVE_PERIOD,
         threads: int = 1,
+        fused: bool = True,
     ):
         self.terrain = terrain
         self.shape = shape
@@ -173,6 +188,9 @@ class RolloutBatch:
             (self._record_step(0, owner), self._record_step(1, owner)) for owner in self.owners
         ]
         self.cmds = self.thread_cmds[0]
+        self.fused = fused and wp.get_device(device).is_cpu
+        # One recorded step_loop per host thread (each sets its own range and steps).
+        self.thread_loops = [self._record_loop() for _ in self.owners] if self.fused else []
         self.loop_seconds = 0.0
         self.relax_cmd = launch_kinetic_damping(
             self.static, a.status, a.particles, a.bodies, a.controller, record_cmd=True
@@ -206,6 +224,15 @@ class RolloutBatch:
             ),
         )  # fmt: skip
 
+    def _record_loop(self) -> wp.Launch:
+        """A recorded ``step_loop`` launch over the batch's arrays."""
+        a = self.arrays
+        return launch_step_loop(
+            self.params, step_loop_params(0, 0, 0, 0), self.static, a.program, a.status,
+            a.bodies, a.wheels, a.controller,
+            a.metrics, a.frames, a.contacts, a.particles, record_cmd=True,
+        )  # fmt: skip
+
     def fits(self, need: BatchShape) -> bool:
         """Whether rollouts that need ``need`` fit this batch."""
         return self.shape.fits(need)
@@ -223,7 +250,10 @@ class RolloutBatch:
         With a ``pool`` (of at least ``len(owners)`` workers) the host threads step the
         batch together (``sim.threads.run_threads``)."""
         start = time.perf_counter()
-        if pool is not None and len(self.owners) > 1:
+        if self.fused:
+            threads = len(self.owners) if pool is not None else 1
+            steps = run_groups(self, pool, max_steps, check_every, threads)
+        elif pool is not None and len(self.owners) > 1:
             steps = run_threads(self, pool, max_steps, check_every)
         else:
             steps = self._run_one(max_steps, check_every)
@@ -252,6 +282,12 @@ class RolloutBatch:
         Returns the steps taken."""
         steps = steps + (steps & 1)
         self.arrays.controller.ke_prev.zero_()
+        if self.fused:
+            cmd = self.thread_loops[0]
+            set_step_loop(cmd, step_loop_params(0, steps, 0, self.shape.capacity, damping=True))
+            cmd.launch()
+            self.steps = steps
+            return steps
         for k in range(steps):
             replay(self.cmds, k, 1)
             self.relax_cmd.launch()

@@ -24,19 +24,32 @@ from .threads import split_contiguous
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 from .windows import window_need
 
-__all__ = ["MIN_ROLLOUTS_PER_THREAD", "Simulator", "StepLoopObserver", "split_contiguous"]
+__all__ = [
+    "MIN_ROLLOUTS_PER_THREAD",
+    "MIN_ROLLOUTS_PER_THREAD_LAUNCHES",
+    "Simulator",
+    "StepLoopObserver",
+    "split_contiguous",
+]
 
 StepLoopObserver = Callable[[RolloutBatch, float], None]
 """Called after each batch's step loop, once per host thread that stepped it, with the
 batch and the loop's wall time [s]."""
 
-MIN_ROLLOUTS_PER_THREAD = 12
+MIN_ROLLOUTS_PER_THREAD = 1
 """A batch steps on more than one host thread only with at least this many rollouts per
-thread. Every thread replays every launch of a step, and each launch's fixed cost (about
-40 µs a step for the five) is paid per thread, with the Python part of each launch under
-the GIL: at batch 2 each of two threads spent 190 µs a step, 62% of it running, where one
-thread stepped both rollouts in 118 µs. Measured on the 2-core machine, the same 32 bench
-edges in batches of B, vehicle-s per wall-s, 1 / 2 threads: B 2 23.7 / 9.5, 4 36.1 /
+thread. With the fused ``step_loop`` launch (a CPU) a thread's fixed cost is about 30 µs
+per chunk of 50 steps, so two rollouts already pay off on two threads: the 32 bench edges
+in batches of B, vehicle-s per wall-s, 1 / 2 threads (``python tools/bench32.py
+--batches``): B 1 54.6 / 56.8, 2 55.6 / 77.5, 4 58.6 / 100.4, 8 58.4 / 103.4, 16 60.1 /
+104.3, 32 55.7 / 111.9."""
+
+MIN_ROLLOUTS_PER_THREAD_LAUNCHES = 12
+"""The same with the five launches of every step (``fused=False``): every thread replays
+every launch, and each launch's fixed cost (about 40 µs a step for the five) is paid per
+thread, with the Python part of each launch under the GIL. At batch 2 each of two
+threads spent 190 µs a step, 62% of it running, where one thread stepped both rollouts
+in 118 µs; the same 32 edges in batches of B, 1 / 2 threads: B 2 23.7 / 9.5, 4 36.1 /
 16.3, 8 42.4 / 30.7, 16 47.3 / 41.8, 24 48.2 / 55.8, 32 50.8 / 71.1."""
 
 _CACHED_SHAPES = 4
@@ -59,7 +72,10 @@ class Simulator:
         static: the scene's static device arrays, shared by every batch.
         on_step_loop: optional :data:`StepLoopObserver` (the rollout benchmark's timer).
         min_rollouts_per_thread: a batch uses a second thread only with at least this
-            many rollouts per thread (:data:`MIN_ROLLOUTS_PER_THREAD`).
+            many rollouts per thread (None, the default: :data:`MIN_ROLLOUTS_PER_THREAD`
+            with the fused launch, :data:`MIN_ROLLOUTS_PER_THREAD_LAUNCHES` without).
+        fused: on a CPU, batches step with the fused ``step_loop`` launch
+            (``RolloutBatch``); False replays the five launches of every step.
     """
 
     def __init__(
@@ -73,7 +89,9 @@ class Simulator:
         threads: int | None = None,
         roll_locked: bool = False,
         gains: TrackingGains | None = None,
+        fused: bool = True,
     ):
+        self.fused = fused
         self.gains = gains if gains is not None else TrackingGains()
         self.terrain = terrain
         self.vehicle = vehicle
@@ -86,7 +104,7 @@ class Simulator:
         self.roll_locked = roll_locked
         self.static = StaticArrays.from_models(terrain, vehicle, device)
         self.on_step_loop: StepLoopObserver | None = None
-        self.min_rollouts_per_thread = MIN_ROLLOUTS_PER_THREAD
+        self.min_rollouts_per_thread: int | None = None
         self._cache: list[RolloutBatch] = []
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._lock = threading.Lock()
@@ -131,6 +149,7 @@ class Simulator:
                 roll_locked=self.roll_locked,
                 gains=self.gains,
                 threads=self.threads,
+                fused=self.fused,
             )
             self._cache.append(rb)
             if len(self._cache) > _CACHED_SHAPES:
@@ -141,7 +160,10 @@ class Simulator:
         rb = self._batch(specs)
         rb.load(specs)
         duration = max(s.settle + s.duration for s in specs)
-        threads = min(self.threads, len(specs) // self.min_rollouts_per_thread) or 1
+        least = self.min_rollouts_per_thread
+        if least is None:
+            least = MIN_ROLLOUTS_PER_THREAD if rb.fused else MIN_ROLLOUTS_PER_THREAD_LAUNCHES
+        threads = min(self.threads, len(specs) // least) or 1
         rb.run(
             int(math.ceil(duration / self.sim.dt)) + 10, pool=self._pool if threads > 1 else None
         )

@@ -1,5 +1,18 @@
 """Host threads stepping one batch together, rollouts moved between them as they run.
 
+**On a CPU** (:func:`run_groups`) the batch's loaded rollouts are cut into groups of
+consecutive rollouts, a few per host thread, and the threads take turns on them: a
+thread takes the group that has waited longest, steps it ``check_every`` steps in one
+``step_loop`` launch (``kernels.step_loop``: every kernel of a step, for those rollouts
+only), and puts it back unless all its rollouts are done. Rollouts share no state and
+each group's steps are counted on its own (step k reads particle buffer k & 1), so no
+thread waits for another, and the results do not depend on which thread stepped what,
+bit for bit. A thread's Python between launches (about 30 µs per chunk of 50 steps)
+is the only time it holds the GIL.
+
+**The five launches** (:func:`run_threads`, the GPU path's launches replayed on a CPU,
+and the benchmark's comparison):
+
 A Warp CPU launch runs on the calling thread and releases the GIL, so two host threads
 replaying launches use two cores. Each host thread k of a
 :class:`~warp_rover.sim.rollout_batch.RolloutBatch` has its own recorded launches over the
@@ -18,16 +31,33 @@ finishes, and the next chunk is split without it. The only wait is within a chun
 
 from __future__ import annotations
 
+import threading
+from collections import deque
 from concurrent.futures import Executor
 from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
 
+from .launches import set_step_loop, step_loop_params
+
 if TYPE_CHECKING:
     from .rollout_batch import RolloutBatch
 
-__all__ = ["ROLLOUT_FIXED_BLOCKS", "replay", "run_threads", "split_contiguous"]
+__all__ = [
+    "GROUPS_PER_THREAD",
+    "ROLLOUT_FIXED_BLOCKS",
+    "group_ranges",
+    "replay",
+    "run_groups",
+    "run_threads",
+    "split_contiguous",
+]
+
+GROUPS_PER_THREAD = 4
+"""Groups of rollouts per host thread in :func:`run_groups`: a thread that runs out of
+work waits at most for one group's chunk of another (a few ms), and a chunk's Python is
+paid once per group."""
 
 ROLLOUT_FIXED_BLOCKS = 60
 """The cost of one rollout's step outside the terrain, in terrain blocks: control,
@@ -61,6 +91,53 @@ def split_contiguous(cost: list[float], parts: int) -> list[list[int]]:
     bounds = runs(hi)
     groups = [list(range(bounds[k], bounds[k + 1])) for k in range(len(bounds) - 1)]
     return groups + [[] for _ in range(parts - len(groups))]
+
+
+def group_ranges(count: int, threads: int, per_thread: int = GROUPS_PER_THREAD):
+    """``count`` rollouts as (lo, hi) ranges of consecutive rollouts: ``per_thread``
+    groups per thread, as equal as they can be, none empty."""
+    groups = max(1, min(count, threads * per_thread))
+    bounds = [round(k * count / groups) for k in range(groups + 1)]
+    return [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:]) if hi > lo]
+
+
+def run_groups(
+    rb: RolloutBatch, pool: Executor | None, max_steps: int, check_every: int, threads: int
+) -> int:
+    """Steps ``rb``'s loaded rollouts until each is done or ``max_steps``, in groups
+    (:func:`group_ranges`) taken in turn by ``threads`` host threads (the calling thread
+    alone without a ``pool``), each with its own recorded ``step_loop`` launch
+    (``rb.thread_loops``). Returns the steps the longest-running group took, which a
+    group ends at a multiple of ``check_every`` (as a whole-batch loop would)."""
+    active = rb.arrays.status.rollout_active
+    queue = deque((lo, hi, 0) for lo, hi in group_ranges(rb.rollout_count, threads))
+    lock = threading.Lock()
+    longest = [0]
+
+    def work(cmd) -> None:
+        mask = active.numpy()  # the device memory on a CPU: no copy
+        while True:
+            with lock:
+                if not queue:
+                    return
+                lo, hi, done = queue.popleft()
+            chunk = min(check_every, max_steps - done)
+            set_step_loop(cmd, step_loop_params(done, chunk, lo, hi))
+            cmd.launch()
+            done += chunk
+            with lock:
+                if done < max_steps and mask[lo:hi].any():
+                    queue.append((lo, hi, done))
+                else:
+                    longest[0] = max(longest[0], done)
+
+    if pool is None or threads < 2:
+        work(rb.thread_loops[0])
+    else:
+        futures = [pool.submit(work, rb.thread_loops[k]) for k in range(threads)]
+        for future in futures:
+            future.result()
+    return longest[0]
 
 
 def replay(cmds, start: int, steps: int) -> None:
