@@ -403,7 +403,30 @@ def vehicle_step(
 ):
     """``vehicle_rollout``, one thread per rollout."""
     b = wp.tid()
-    vehicle_rollout(b, params, body_mass, body_inertia, connector_a, connector_b, connector_pa, connector_pb, rollout_active, wheel_f, wheel_t, wheel_target, wheel_mode, body_x, body_quat, body_v, body_w, wheel_angle_error, rollout_work, body_f_out, body_t_out, wheel_torque_out)  # fmt: skip
+    vehicle_rollout(
+        b,
+        params,
+        body_mass,
+        body_inertia,
+        connector_a,
+        connector_b,
+        connector_pa,
+        connector_pb,
+        rollout_active,
+        wheel_f,
+        wheel_t,
+        wheel_target,
+        wheel_mode,
+        body_x,
+        body_quat,
+        body_v,
+        body_w,
+        wheel_angle_error,
+        rollout_work,
+        body_f_out,
+        body_t_out,
+        wheel_torque_out,
+    )
 
 
 @wp.func
@@ -469,4 +492,15 @@ def kinetic_damping(
 ):
     """``damping_rollout``, one thread per rollout."""
     b = wp.tid()
-    damping_rollout(b, body_mass, body_inertia, rollout_active, body_quat, body_v, body_w, ke_prev, particle_qd_0_out, particle_qd_1_out)  # fmt: skip
+    damping_rollout(
+        b,
+        body_mass,
+        body_inertia,
+        rollout_active,
+        body_quat,
+        body_v,
+        body_w,
+        ke_prev,
+        particle_qd_0_out,
+        particle_qd_1_out,
+    )

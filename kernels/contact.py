@@ -692,7 +692,30 @@ def wheel_contact(
 ):
     """``contact_wheel``, one thread per (rollout, wheel)."""
     b, w = wp.tid()
-    contact_wheel(b, w, params, map_height, node_height, node_mu, rollout_active, window_origin, frame_z, body_x, body_quat, body_v, body_w, particle_dh, particle_qd, contact_state, contact_delta, particle_f_out, wheel_f_out, wheel_t_out, wheel_load_out, wheel_state_out)  # fmt: skip
+    contact_wheel(
+        b,
+        w,
+        params,
+        map_height,
+        node_height,
+        node_mu,
+        rollout_active,
+        window_origin,
+        frame_z,
+        body_x,
+        body_quat,
+        body_v,
+        body_w,
+        particle_dh,
+        particle_qd,
+        contact_state,
+        contact_delta,
+        particle_f_out,
+        wheel_f_out,
+        wheel_t_out,
+        wheel_load_out,
+        wheel_state_out,
+    )
 
 
 @wp.kernel

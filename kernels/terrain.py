@@ -320,7 +320,25 @@ def terrain_step(
 ):
     """``terrain_part``, one thread per (rollout, part)."""
     b, t = wp.tid()
-    terrain_part(b, t, params, particle_rest, particle_g, particle_rest_length, particle_corridor, rollout_active, active_block, active_block_count, body_x, particle_q_in, particle_qd_in, particle_f, particle_q_out, particle_qd_out, particle_dh_out)  # fmt: skip
+    terrain_part(
+        b,
+        t,
+        params,
+        particle_rest,
+        particle_g,
+        particle_rest_length,
+        particle_corridor,
+        rollout_active,
+        active_block,
+        active_block_count,
+        body_x,
+        particle_q_in,
+        particle_qd_in,
+        particle_f,
+        particle_q_out,
+        particle_qd_out,
+        particle_dh_out,
+    )
 
 
 @wp.func
@@ -436,4 +454,21 @@ def terrain_active_set(
 ):
     """``active_set_rollout``, one thread per rollout."""
     b = wp.tid()
-    active_set_rollout(b, params, particle_rest, particle_corridor, rollout_active, body_x, particle_q_in, particle_qd_in, active_age, active_anchor, active_flag, active_block_out, active_block_count_out, particle_q_out, particle_qd_out, particle_f_out)  # fmt: skip
+    active_set_rollout(
+        b,
+        params,
+        particle_rest,
+        particle_corridor,
+        rollout_active,
+        body_x,
+        particle_q_in,
+        particle_qd_in,
+        active_age,
+        active_anchor,
+        active_flag,
+        active_block_out,
+        active_block_count_out,
+        particle_q_out,
+        particle_qd_out,
+        particle_f_out,
+    )

@@ -84,10 +84,10 @@ __all__ = [
     "launch_kinetic_damping",
     "launch_sample_surface",
     "launch_step_loop",
-    "set_step_loop",
-    "step_loop_params",
     "launch_terrain",
     "launch_vehicle",
+    "set_step_loop",
+    "step_loop_params",
     "terrain_params",
 ]
 

@@ -31,6 +31,7 @@ finishes, and the next chunk is split without it. The only wait is within a chun
 
 from __future__ import annotations
 
+import itertools
 import threading
 from collections import deque
 from concurrent.futures import Executor
@@ -98,7 +99,7 @@ def group_ranges(count: int, threads: int, per_thread: int = GROUPS_PER_THREAD):
     groups per thread, as equal as they can be, none empty."""
     groups = max(1, min(count, threads * per_thread))
     bounds = [round(k * count / groups) for k in range(groups + 1)]
-    return [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:]) if hi > lo]
+    return [(lo, hi) for lo, hi in itertools.pairwise(bounds) if hi > lo]
 
 
 def run_groups(
