@@ -17,7 +17,14 @@ import tempfile
 
 from .errors import InputError
 
-__all__ = ["CUDA_DRIVER_NOTE", "SIM_KERNEL_MODULES", "check_device", "init_warp", "load_kernels"]
+__all__ = [
+    "CPU_KERNEL_MODULES",
+    "CUDA_DRIVER_NOTE",
+    "SIM_KERNEL_MODULES",
+    "check_device",
+    "init_warp",
+    "load_kernels",
+]
 
 #: Start of the line Warp prints at start-up when no CUDA driver can be loaded.
 CUDA_DRIVER_NOTE = "Warp CUDA warning: Could not find or load the NVIDIA CUDA driver"
@@ -66,16 +73,23 @@ def init_warp(device: str = "cpu") -> None:
 
 
 SIM_KERNEL_MODULES = ("contact", "terrain", "placement", "bodies", "control")
-"""The ``warp_rover.kernels`` modules every plan uses, the slowest to compile first
-(on the 2-core CPU machine, cold: 6.6, 4.5, 4.0, 1.7 and 1.3 s)."""
+"""The ``warp_rover.kernels`` modules every plan uses on a GPU, the slowest to compile
+first (on the 2-core CPU machine, cold: 6.6, 4.5, 4.0, 1.7 and 1.3 s)."""
+
+CPU_KERNEL_MODULES = ("step_loop", "placement")
+"""The same on a CPU, where the simulator steps with the fused ``step_loop`` launch (its
+module holds the step's code; the four modules of the separate launches load only if
+they are used). Cold on the 2-core machine: 13.8 and 4.0 s."""
 
 
-def load_kernels(device: str = "cpu", modules=SIM_KERNEL_MODULES, threads: int | None = None):
+def load_kernels(device: str = "cpu", modules=None, threads: int | None = None):
     """Compiles (or, warm, loads from Warp's kernel cache) ``modules`` of
-    ``warp_rover.kernels`` for ``device``, on up to ``threads`` host threads (default: the
-    CPU count, at most 4). Warp runs a module's native compile outside its code-generation
-    lock, so the native compiles overlap while the code generation stays serial: cold, on
-    the 2-core machine, 15.5 s of wall against 18.2 s one module after another. Modules
+    ``warp_rover.kernels`` (default: :data:`CPU_KERNEL_MODULES` on a CPU,
+    :data:`SIM_KERNEL_MODULES` on a GPU) for ``device``, on up to ``threads`` host
+    threads (default: the CPU count, at most 4). Warp runs a module's native compile
+    outside its code-generation lock, so the native compiles overlap while the code
+    generation stays serial: cold, on the 2-core machine, the five GPU-path modules took
+    15.5 s of wall against 18.2 s one module after another. Modules
     already loaded return at once, so calling this again costs little.
 
     Warp's cache (``WARP_CACHE_PATH``, default ``~/.cache/warp``) is keyed by each module's
@@ -88,6 +102,8 @@ def load_kernels(device: str = "cpu", modules=SIM_KERNEL_MODULES, threads: int |
     import warp as wp
 
     init_warp(device)
+    if modules is None:
+        modules = CPU_KERNEL_MODULES if wp.get_device(device).is_cpu else SIM_KERNEL_MODULES
     mods = [importlib.import_module(f"warp_rover.kernels.{name}") for name in modules]
     workers = max(1, min(len(mods), threads or min(os.cpu_count() or 1, 4)))
     if workers == 1:

@@ -119,7 +119,8 @@ class RolloutBatch:
             ``fused``), which :meth:`run` replays instead of ``thread_cmds``
             (``sim.threads.run_groups``).
         loop_seconds: wall time of the last :meth:`run`'s step loop [s].
-        relax_cmd: ``kinetic_damping``, after a step.
+        relax_cmd: ``kinetic_damping``, after a step (recorded on first use, like
+            ``thread_cmds`` and ``cmds``).
         windows: where the last :meth:`load`'s corridor particles sit in the particle
             windows (``sim.windows.CorridorWindows``).
         rollout_count: rollouts loaded by the last :meth:`load`.
@@ -184,17 +185,14 @@ class RolloutBatch:
         self.owners = [a.status.rollout_active] + [
             zeros(rollouts, wp.int32, device) for _ in range(1, max(1, threads))
         ]
-        self.thread_cmds = [
-            (self._record_step(0, owner), self._record_step(1, owner)) for owner in self.owners
-        ]
-        self.cmds = self.thread_cmds[0]
         self.fused = fused and wp.get_device(device).is_cpu
         # One recorded step_loop per host thread (each sets its own range and steps).
         self.thread_loops = [self._record_loop() for _ in self.owners] if self.fused else []
+        # The five launches are recorded on first use: a fused batch needs them only for
+        # the benchmark's kernel profile, and recording loads their four kernel modules.
+        self._thread_cmds: list[tuple[StepLaunches, StepLaunches]] | None = None
+        self._relax_cmd: wp.Launch | None = None
         self.loop_seconds = 0.0
-        self.relax_cmd = launch_kinetic_damping(
-            self.static, a.status, a.particles, a.bodies, a.controller, record_cmd=True
-        )
         self.windows = CorridorWindows([], terrain.nx, shape.window)
         self.rollout_count = 0
         self.steps = 0
@@ -223,6 +221,27 @@ class RolloutBatch:
                 params.vehicle, st, status, a.wheels, a.bodies, a.metrics, record_cmd=True
             ),
         )  # fmt: skip
+
+    @property
+    def thread_cmds(self) -> list[tuple[StepLaunches, StepLaunches]]:
+        if self._thread_cmds is None:
+            self._thread_cmds = [
+                (self._record_step(0, owner), self._record_step(1, owner)) for owner in self.owners
+            ]
+        return self._thread_cmds
+
+    @property
+    def cmds(self) -> tuple[StepLaunches, StepLaunches]:
+        return self.thread_cmds[0]
+
+    @property
+    def relax_cmd(self) -> wp.Launch:
+        if self._relax_cmd is None:
+            a = self.arrays
+            self._relax_cmd = launch_kinetic_damping(
+                self.static, a.status, a.particles, a.bodies, a.controller, record_cmd=True
+            )
+        return self._relax_cmd
 
     def _record_loop(self) -> wp.Launch:
         """A recorded ``step_loop`` launch over the batch's arrays."""
