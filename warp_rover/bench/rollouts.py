@@ -207,6 +207,10 @@ def _kernel_profile(rb: RolloutBatch, specs, steps: int) -> dict:
         wp.synchronize_device(rb.device)
         return sec
 
+    # A fused batch records the five launches on first use, and their first launches
+    # load the four modules: two untimed steps first.
+    rb.load(specs)
+    timed(2)
     rb.load(specs)
     t0 = time.perf_counter()
     busy = timed(steps)
