@@ -9,10 +9,12 @@ results bit for bit without the five launches' fixed cost and GIL time per step.
 Finished or failed rollouts are masked inside the kernels; the loop stops as soon as
 every rollout is done.
 
-With ``threads`` > 1 every host thread has its own recorded launches over the same
-arrays, each masked by its own copy of ``rollout_active`` that holds only the rollouts it
-owns; ``sim.threads`` steps them in chunks and moves rollouts between threads at every
-chunk's end, so that no thread waits for another's longest rollout.
+With ``threads`` > 1 every host thread has its own recorded ``step_loop`` launch and
+takes groups of rollouts in turn (``sim.threads.run_groups``). With the five launches
+every host thread has its own recorded launches over the same arrays, each masked by its
+own copy of ``rollout_active`` that holds only the rollouts it owns; ``sim.threads``
+steps them in chunks and moves rollouts between threads at every chunk's end, so that no
+thread waits for another's longest rollout.
 
 :meth:`RolloutBatch.relax` runs the same steps with ``kinetic_damping`` after each: a
 quasi-static relaxation of the loaded states to their static equilibrium.

@@ -2,9 +2,11 @@
 
 :class:`Simulator` loads a list of rollouts into one
 :class:`~warp_rover.sim.rollout_batch.RolloutBatch` (cached by shape) and steps it on
-``threads`` host threads together (``sim.threads``: the running rollouts are split again
-every 50 steps by their cost). A Warp CPU launch runs on one thread and releases the GIL,
-so each thread stepping its own rollouts uses its own core.
+``threads`` host threads together (``sim.threads``: on a CPU the threads take groups of
+rollouts in turn, 50 steps of a group per fused launch; with the five launches the
+running rollouts are split again every 50 steps by their cost). A Warp CPU launch runs on
+one thread and releases the GIL, so each thread stepping its own rollouts uses its own
+core.
 """
 
 from __future__ import annotations
