@@ -20,6 +20,18 @@ a skid-steered rover turns only at a fraction of the kinematic rate; skid steeri
 turns into saturated torques. Reverse segments are tracked as a forward rover with its
 heading flipped by π.
 
+A segment of direction 0 is a *pivot*, a turn on the spot by the signed angle Δψ in the
+κ slot of ``seg_shape`` (length 0) about the segment's start position (``track_pivot``):
+the reference yaw rate ramps at ``pivot_accel`` up to ``pivot_rate`` and down so that the
+reference angle stops at Δψ, the yaw-rate PI loop tracks it with a feedback on the angle
+lag, and the chassis speed along its heading is held at k_hold·e_x towards the pivot point
+(Kanayama's along-track term with v_r = 0). The turn waits until the chassis has stopped
+(``pivot_stop_speed``), and a drive segment followed by a pivot slows its reference to
+stop at its sub-goal. It ends when the heading is within ``pivot_tolerance`` (at most the
+sub-goal heading tolerance) of the start heading + Δψ; SLIP when the chassis is more than
+``d_max`` from the pivot point, the turn lags its reference by more than the heading
+limit (a stall) or overshoots by more than the sub-goal heading tolerance.
+
 Outcomes (``rollout_status``, ``kernels.types.Outcome``): SLIP (deviation from the
 nominal segment above ``d_max`` or heading error above the limit, or a missed sub-goal),
 TIPOVER, TILT_LIMIT, CONTACT_LOST, DIVERGED, TIMEOUT (TRACK past its time limit) or OK;
@@ -76,6 +88,13 @@ class ControlParams:
     yaw_ki: float  # yaw-rate loop integral gain [1/s]
     yaw_int_max: float  # yaw-rate integrator clamp [rad/s]
     yaw_rate_max: float  # the reference slows so ω_r stays below this [rad/s]
+    pivot_rate: float  # yaw rate of a turn on the spot [rad/s]
+    pivot_accel: float  # its ramp [rad/s²]
+    pivot_k_heading: float  # pivot: yaw-rate feedback on the angle lag [1/s]
+    pivot_k_hold: float  # pivot: speed feedback on the along-heading offset [1/s]
+    pivot_hold_speed: float  # pivot: clamp of that hold speed [m/s]
+    pivot_stop_speed: float  # pivot: the turn starts below this chassis speed [m/s]
+    pivot_tolerance: float  # pivot: done within this of the target heading [rad]
     replan_period: float  # Dubins re-hypothesis period [s]
     replan_min_remaining: float  # no re-hypothesis with less sub-path left [m]
     d_max: float  # SLIP: deviation from the nominal segment [m]
@@ -102,7 +121,9 @@ def segment_deviation(p: wp.vec2, start: wp.vec3, shape: wp.vec3) -> wp.vec2:
     """Distance [m] from p to a nominal segment, and the segment's heading [rad] there.
 
     ``start`` = (x, y, θ) of the vehicle at the segment start; ``shape`` = (κ [1/m] as
-    dθ/ds along the vehicle's travel, length [m], direction +1 forward / -1 reverse).
+    dθ/ds along the vehicle's travel, length [m], direction +1 forward / -1 reverse), or
+    for a pivot (direction 0) (Δψ [rad], 0, 0): the distance to its start position and
+    the start heading.
     """
     kappa = shape[0]
     length = shape[1]
@@ -111,7 +132,9 @@ def segment_deviation(p: wp.vec2, start: wp.vec3, shape: wp.vec3) -> wp.vec2:
     th0 = start[2]
     h = wp.vec2(wp.cos(th0), wp.sin(th0))
     result = wp.vec2(0.0, th0)
-    if wp.abs(kappa) < 1.0e-6:
+    if dirn == 0.0:
+        result = wp.vec2(wp.length(p - p0), th0)
+    elif wp.abs(kappa) < 1.0e-6:
         t = wp.clamp(wp.dot(p - p0, h) * dirn, 0.0, length)
         result = wp.vec2(wp.length(p - (p0 + (t * dirn) * h)), th0)
     else:
@@ -141,7 +164,10 @@ def segment_deviation(p: wp.vec2, start: wp.vec3, shape: wp.vec3) -> wp.vec2:
 
 @wp.func
 def segment_end(start: wp.vec3, shape: wp.vec3) -> wp.vec3:
-    """Vehicle pose (x, y, θ) at the end of a nominal segment."""
+    """Vehicle pose (x, y, θ) at the end of a nominal segment (a pivot: its start
+    position at the start heading + Δψ)."""
+    if shape[2] == 0.0:
+        return wp.vec3(start[0], start[1], start[2] + shape[0])
     kappa = shape[0]
     travel = shape[1] * shape[2]
     half = 0.5 * kappa * travel
@@ -375,7 +401,135 @@ def kanayama(
 
 
 @wp.func
+def track_pivot(
+    params: ControlParams,
+    b: int,
+    k: int,
+    t: float,
+    xc: wp.vec3,
+    theta: float,
+    speed: float,
+    status: int,
+    start: wp.vec3,
+    shape: wp.vec3,
+    # Program:
+    seg_count: wp.array[wp.int32],
+    # Controller state in/out:
+    track_seg: wp.array[wp.int32],
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+    v_ref: wp.array[float],
+    # In/out (running maxima):
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+):
+    """The TRACK program on a pivot segment (a turn on the spot by Δψ = ``shape[0]``)
+    for one step; see the module docstring. The controller state is reused: ``dub_s``
+    is the reference angle turned [rad], ``v_ref`` the reference yaw rate [rad/s],
+    ``dub_path`` = (last heading, angle turned [rad], start time [s], 0) and
+    ``dub_origin`` the pose at the turn's start. Returns (v [m/s], ω [rad/s], status)."""
+    turn = shape[0]
+    sgn = float(1.0)
+    if turn < 0.0:
+        sgn = -1.0
+    total = wp.abs(turn)
+    if replan_time[b] < 0.0:
+        # A new pivot: the angle turned counts from the nominal start heading.
+        dub_origin[b] = wp.vec3(xc[0], xc[1], theta)
+        dub_path[b] = wp.vec4(theta, sgn * wrap_angle(theta - start[2]), t, 0.0)
+        dub_s[b] = 0.0
+        v_ref[b] = 0.0
+        replan_time[b] = t
+    mem = dub_path[b]
+    # Unwrapped: a turn of up to π and its overshoot stay unambiguous.
+    phi = mem[1] + sgn * wrap_angle(theta - mem[0])
+    dub_path[b] = wp.vec4(theta, phi, mem[2], mem[3])
+    s_r = dub_s[b]
+    w_r = v_ref[b]
+    # The turn starts once the chassis has stopped (an edge arrives moving).
+    if s_r > 0.0 or speed < params.pivot_stop_speed:
+        w_r = wp.min(w_r + params.pivot_accel * params.dt, params.pivot_rate)
+        w_r = wp.min(w_r, wp.sqrt(2.0 * params.pivot_accel * wp.max(total - s_r, 0.0)))
+        s_r = wp.min(s_r + w_r * params.dt, total)
+    dub_s[b] = s_r
+    v_ref[b] = w_r
+    w_cmd = sgn * (w_r + params.pivot_k_heading * (s_r - phi))
+    # Position hold: Kanayama's along-track term with v_r = 0, towards the pivot point.
+    p = wp.vec2(xc[0], xc[1])
+    d = wp.vec2(start[0], start[1]) - p
+    ex = wp.cos(theta) * d[0] + wp.sin(theta) * d[1]
+    v_cmd = wp.clamp(params.pivot_k_hold * ex, -params.pivot_hold_speed, params.pivot_hold_speed)
+    dev = wp.length(d)
+    lag = wp.abs(s_r - phi)
+    metric_max_dev[b] = wp.max(metric_max_dev[b], dev)
+    metric_max_heading_dev[b] = wp.max(metric_max_heading_dev[b], lag)
+    result = status
+    if dev > params.d_max or lag > params.heading_dev_max:
+        result = Outcome.SLIP  # drifted off the pivot point, or the turn stalls
+    elif phi - total > params.subgoal_heading:
+        result = Outcome.SLIP  # overshot
+    elif wp.abs(total - phi) <= wp.min(params.pivot_tolerance, params.subgoal_heading):
+        v_ref[b] = 0.0  # at rest: the next segment starts from rest
+        if k + 1 < seg_count[b]:
+            track_seg[b] = k + 1
+            replan_time[b] = -1.0
+            dub_s[b] = 0.0
+        else:
+            result = Outcome.OK
+    return v_cmd, w_cmd, result
+
+
+@wp.func
 def track_segments(
+    params: ControlParams,
+    b: int,
+    t: float,
+    xc: wp.vec3,
+    theta: float,
+    speed: float,
+    status: int,
+    # Program:
+    seg_start: wp.array2d[wp.vec3],
+    seg_shape: wp.array2d[wp.vec3],
+    seg_count: wp.array[wp.int32],
+    # Controller state in/out:
+    track_seg: wp.array[wp.int32],
+    dub_origin: wp.array[wp.vec3],
+    dub_path: wp.array[wp.vec4],
+    dub_radius: wp.array[float],
+    dub_s: wp.array[float],
+    replan_time: wp.array[float],
+    v_ref: wp.array[float],
+    # In/out (running maxima):
+    metric_max_dev: wp.array[float],
+    metric_max_heading_dev: wp.array[float],
+):
+    """The TRACK program for one step: a pivot segment (direction 0) by
+    ``track_pivot``, an arc or straight by ``track_drive``. Returns (v [m/s],
+    ω [rad/s], status)."""
+    k = track_seg[b]
+    v_cmd = float(0.0)
+    w_cmd = float(0.0)
+    result = status
+    if seg_shape[b, k][2] == 0.0:
+        v_cmd, w_cmd, result = track_pivot(
+            params, b, k, t, xc, theta, speed, status, seg_start[b, k], seg_shape[b, k],
+            seg_count, track_seg, dub_origin, dub_path, dub_s, replan_time, v_ref,
+            metric_max_dev, metric_max_heading_dev,
+        )  # fmt: skip
+    else:
+        v_cmd, w_cmd, result = track_drive(
+            params, b, t, xc, theta, status, seg_start, seg_shape, seg_count, track_seg,
+            dub_origin, dub_path, dub_radius, dub_s, replan_time, v_ref,
+            metric_max_dev, metric_max_heading_dev,
+        )  # fmt: skip
+    return v_cmd, w_cmd, result
+
+
+@wp.func
+def track_drive(
     params: ControlParams,
     b: int,
     t: float,
@@ -398,9 +552,10 @@ def track_segments(
     metric_max_dev: wp.array[float],
     metric_max_heading_dev: wp.array[float],
 ):
-    """The TRACK program for one step: deviation monitor, sub-path (re-)hypothesis, the
-    reference's advance, Kanayama's law (reverse segments as a forward rover flipped by
-    π) and the sub-goal test. Returns (v [m/s], ω [rad/s], status)."""
+    """The TRACK program on an arc or straight for one step: deviation monitor, sub-path
+    (re-)hypothesis, the reference's advance (slowed to stop at the sub-goal when a
+    pivot follows), Kanayama's law (reverse segments as a forward rover flipped by π) and
+    the sub-goal test. Returns (v [m/s], ω [rad/s], status)."""
     k = track_seg[b]
     start = seg_start[b, k]
     shape = seg_shape[b, k]
@@ -424,6 +579,12 @@ def track_segments(
     v_cap = params.cruise_speed
     if wp.abs(shape[0]) > 1.0e-6:
         v_cap = wp.min(v_cap, params.yaw_rate_max / wp.abs(shape[0]))
+    if k + 1 < seg_count[b]:
+        if seg_shape[b, k + 1][2] == 0.0:
+            # A pivot follows: stop at the sub-goal (braking ramp, at least 5 cm/s so the
+            # reference arrives).
+            left = wp.max(length - dub_s[b], 0.0)
+            v_cap = wp.min(v_cap, wp.max(wp.sqrt(2.0 * params.accel * left), 0.05))
     vr = wp.min(v_ref[b] + params.accel * params.dt, v_cap)
     s_new = dub_s[b] + vr * params.dt
     if s_new >= length:
@@ -449,7 +610,7 @@ def track_segments(
                 replan_time[b] = -1.0
                 dub_s[b] = 0.0
                 if seg_shape[b, k + 1][2] != dirn:
-                    v_ref[b] = 0.0  # a cusp: stop before driving the other way
+                    v_ref[b] = 0.0  # a cusp or a pivot: stop before driving the other way
             else:
                 result = Outcome.OK
         else:
@@ -761,8 +922,10 @@ def control_step(
         else:
             brake = 1
     elif mode == Mode.TRACK and status == Outcome.RUNNING:
+        cv = body_v[b, CHASSIS]
+        speed = wp.length(wp.vec2(cv[0], cv[1]))
         v_cmd, w_cmd, status = track_segments(
-            params, b, t, xc, theta, status, seg_start, seg_shape, seg_count, track_seg,
+            params, b, t, xc, theta, speed, status, seg_start, seg_shape, seg_count, track_seg,
             dub_origin, dub_path, dub_radius, dub_s, replan_time, v_ref,
             metric_max_dev, metric_max_heading_dev,
         )  # fmt: skip

@@ -16,6 +16,7 @@ __all__ = [
     "TrackingGains",
     "VehicleParams",
     "cruise_speed",
+    "pivot_rate",
     "preset_vehicle",
 ]
 
@@ -157,6 +158,9 @@ class PlannerParams:
     primitive_length: float = _f(1.5, 0.2, 20.0, "successor arc length L [m]")
     min_turn_radius: float = _f(1.5, 0.1, 100.0, "r_min [m]; κmax = 1/r_min")
     reverse: bool = True
+    pivot: bool = _f(
+        True, None, None, "turns on the spot: pivot successors and ways into the goal ending in one"
+    )
     reverse_penalty: float = _f(1.0, 0.0, 1e3, "extra cost per reverse second [s/s]")
     batch_nodes: int = _f(4, 1, 256, "K: open nodes popped per batched expansion")
     max_expansions: int = _f(600, 1, 10**7)
@@ -232,6 +236,26 @@ class TrackingGains:
     replan_min_remaining: float = _f(
         0.4, 0.0, 100.0, "no Dubins re-hypothesis with less than this sub-path left [m]"
     )
+    pivot_rate: float = _f(
+        0.4, 0.01, 10.0, "yaw rate of a turn on the spot [rad/s] (capped: ``pivot_rate``)"
+    )
+    pivot_accel: float = _f(1.0, 0.01, 100.0, "ramp of the pivot's reference yaw rate [rad/s²]")
+    pivot_k_heading: float = _f(2.0, 0.0, 100.0, "pivot: yaw-rate feedback on angle lag [1/s]")
+    pivot_k_hold: float = _f(1.0, 0.0, 100.0, "pivot: speed feedback on the offset [1/s]")
+    pivot_hold_speed: float = _f(0.2, 0.0, 10.0, "pivot: clamp of the hold speed [m/s]")
+    pivot_stop_speed: float = _f(0.1, 0.0, 10.0, "pivot: turn once slower than this [m/s]")
+    pivot_tolerance_deg: float = _f(2.0, 0.01, 90.0, "pivot: done this near its heading [deg]")
+
+
+def pivot_rate(gains: TrackingGains, vehicle: VehicleParams) -> float:
+    """The yaw rate [rad/s] of a turn on the spot: ``gains.pivot_rate``, at most the
+    ``yaw_rate_max`` every tracked turn keeps to (a κmax arc slows to it), and at most
+    what the wheel speed limit (2 × top speed over the wheel radius, ``sim.launches``)
+    allows once the skid-steering feedforward ``yaw_ff`` has scaled the wheel speeds:
+    a pivot drives the wheels at ±ω·yaw_ff·track/2 (0.4 rad/s: 0.40 m/s at the rims,
+    against 2.4 m/s allowed)."""
+    wheel_limited = 2.0 * vehicle.max_speed / (max(gains.yaw_ff, 1e-6) * 0.5 * vehicle.track)
+    return min(gains.pivot_rate, gains.yaw_rate_max, wheel_limited)
 
 
 def cruise_speed(planner: PlannerParams, vehicle: VehicleParams) -> float:

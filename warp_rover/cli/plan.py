@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..io.atomic import write_json
 from ..io.documents import plan_doc
 from ..planning.search import Planner
@@ -70,6 +72,7 @@ def write_plan_outputs(
     write_json(out / "plan.json", doc)
     traj = result.validation.trajectory if result.validation is not None else None
     nominal = sample_segments(result.segments, 0.1) if result.segments else None
+    pivots = [(*sg.start, sg.turn) for sg in result.segments if sg.is_pivot]
     title = (
         f"{world.scene.name}: {result.status}, "
         f"{'validated' if result.validated else 'not validated'}, "
@@ -89,6 +92,7 @@ def write_plan_outputs(
         edges=result.edges,
         title=title,
         quiet=quiet,
+        pivots=np.asarray(pivots, dtype=np.float64).reshape(-1, 4) if pivots else None,
     )
 
 

@@ -66,6 +66,16 @@ PLAN_MAX_PX = 2000
 PLAN_WHOLE_MAP_FRACTION = 1.0 / 3.0
 
 
+def _lift_pivots(world: World, pivots) -> np.ndarray | None:
+    """Pivot rows (x, y, heading, turn) as (x, y, z, heading, turn), 5 cm above the
+    ground."""
+    if pivots is None or not len(pivots):
+        return None
+    pv = np.asarray(pivots, dtype=np.float64).reshape(-1, 4)
+    z = _lift(world, pv[:, :2], 0.05)[:, 2]
+    return np.column_stack([pv[:, :2], z, pv[:, 2:]])
+
+
 def plan_region(size: tuple[float, float], xy: np.ndarray) -> tuple[float, float, float, float]:
     """The region plan.png shows, (x0, y0, x1, y1) [m]: the bounding box of ``xy`` (n, 2)
     [m] (route, edges, start and goal) grown by a quarter of its longer side and at least
@@ -120,6 +130,7 @@ def write_visuals(
     edges: list[EdgeRecord] | None = None,
     title: str = "",
     quiet: bool = False,
+    pivots: np.ndarray | None = None,
 ) -> None:
     """trajectory.usd(a) and plan.png in ``out``.
 
@@ -127,6 +138,8 @@ def write_visuals(
         traj: the executed trajectory (the chassis is drawn from it).
         nominal: the nominal path's samples (n, >= 2) [m], x and y first, or None.
         edges: the explored edges, each with ``path`` (n, 2) [m] and ``outcome``.
+        pivots: the plan's turns on the spot, rows (x [m], y [m], start heading [rad],
+            turn [rad]), (K, 4), or None.
     """
     t = world.terrain
     # The route the outputs centre on: the executed path, the nominal path, start and goal.
@@ -162,6 +175,7 @@ def write_visuals(
             nominal_path=nominal_xyz,
             executed_path=executed,
             explored_edges=explored,
+            pivots=_lift_pivots(world, pivots),
             usda=usda,
             layer_data={**stage_layer_data(world), "terrain_lod": lod},
         )
@@ -180,6 +194,7 @@ def write_visuals(
                 goal=s.goal,
                 goal_tolerance_m=s.goal_tolerance[0],
                 title=title,
+                pivots=pivots,
             )
         except ImportError as e:
             print(f"warp-rover: {e}; plan.json and the USD are still written", file=sys.stderr)

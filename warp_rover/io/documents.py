@@ -10,7 +10,7 @@ from .. import __version__
 from ..scene import Scene
 from ..sim.types import Trajectory
 
-__all__ = ["controls_doc", "plan_doc", "trajectory_doc"]
+__all__ = ["controls_doc", "plan_doc", "segment_doc", "trajectory_doc"]
 
 
 def _round(a, nd=6):
@@ -34,6 +34,21 @@ def controls_doc(traj: Trajectory, rate_hz: float) -> dict:
         "rate_hz": rate_hz,
         "t": _round(traj.t, 5),
         "wheel_torque": _round(traj.wheel_torque, 3),
+    }
+
+
+def segment_doc(seg) -> dict:
+    """One nominal segment of the plan for plan.json: its ``kind`` ("arc", "straight" or
+    "pivot"), start pose [x m, y m, θ rad], curvature [1/m], length [m], direction (+1
+    forward, -1 reverse, 0 pivot) and turn [rad] (a pivot's signed turn on the spot, 0
+    otherwise)."""
+    return {
+        "kind": seg.kind,
+        "start": _round(seg.start, 5),
+        "curvature": round(float(seg.kappa), 6),
+        "length": round(float(seg.length), 5),
+        "direction": int(seg.direction),
+        "turn": round(float(seg.turn), 6),
     }
 
 
@@ -63,6 +78,7 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
             "max_tilt_deg": round(e.max_tilt_deg, 3),
             "duration_s": round(e.duration_s, 4),
             "detail": e.detail,
+            "segment_kinds": list(e.kinds),
             "path": _round([*e.path[:: max(1, len(e.path) // 6)].tolist(), e.path[-1].tolist()], 3),
         }
         for e in result.edges
@@ -75,6 +91,7 @@ def plan_doc(scene: Scene, result, rate_hz: float) -> dict:
         "scene": {"name": scene.name, "sha256": scene.sha256},
         "waypoints": _round(waypoints, 5),
         "path_nodes": list(result.path_nodes),
+        "segments": [segment_doc(seg) for seg in result.segments],
         "trajectory": traj,
         "controls": ctrl,
         "edges": edges,

@@ -160,6 +160,25 @@ def _draw_pose(ax, pose, marker, label, arrow_len):
     return handle
 
 
+def _draw_pivots(ax, matplotlib, pivots: np.ndarray, size: float):
+    """Each turn on the spot (x, y, start heading, turn) as an arc of radius ``size`` / 2
+    about its point, from the start heading through the turn, ending in an arrow."""
+    r = 0.5 * size
+    for x, y, heading, turn in pivots.reshape(-1, 4):
+        a = heading + np.linspace(0.0, turn, max(2, int(abs(turn) / 0.1) + 2))
+        xs, ys = x + r * np.cos(a), y + r * np.sin(a)
+        ax.plot(xs, ys, color="black", lw=1.4, zorder=13)
+        ax.annotate(
+            "",
+            xy=(xs[-1], ys[-1]),
+            xytext=(xs[-2], ys[-2]),
+            arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.4},
+            zorder=13,
+        )
+        ax.scatter([x], [y], marker="o", s=10, color="black", zorder=13)
+    return matplotlib.lines.Line2D([], [], color="black", lw=1.4, label="pivot (turn on the spot)")
+
+
 def _save_atomic(fig, canvas_cls, path: Path) -> Path:
     canvas_cls(fig)
     fmt = path.suffix.lstrip(".").lower() or "png"
@@ -182,6 +201,7 @@ def plot_plan(
     goal: Sequence[float],
     goal_tolerance_m: float,
     title: str,
+    pivots: np.ndarray | None = None,
 ) -> Path:
     """Top view of a plan: hillshade, friction, keep-out zones, explored edges, executed path.
 
@@ -201,6 +221,8 @@ def plot_plan(
         goal: goal pose (x [m], y [m], heading [rad]).
         goal_tolerance_m: goal position tolerance [m], drawn as a dashed circle.
         title: figure title.
+        pivots: the plan's turns on the spot, rows (x [m], y [m], start heading [rad],
+            turn [rad]), (K, 4), or None; each drawn as an arc with an arrow head.
 
     Returns:
         the written path.
@@ -341,6 +363,8 @@ def plot_plan(
             handles.append(line)
 
         arrow_len = max(0.06 * max(width, height), 3 * spacing)
+        if pivots is not None and len(pivots):
+            handles.append(_draw_pivots(ax, matplotlib, np.asarray(pivots, float), arrow_len))
         handles.append(_draw_pose(ax, start, "o", "start", arrow_len))
         handles.append(_draw_pose(ax, goal, "*", "goal", arrow_len))
         ax.add_patch(

@@ -12,6 +12,10 @@ it writes (see DESIGN.md, "Outputs"):
   and ``xformOp:orient`` (quatf) sampled at the integer time codes ``0 .. T-1``; its child
   ``Geom`` is a Cube (unit size, scaled by its own ``xformOp:scale``) or a Cylinder.
 - ``/World/NominalPath``, ``/World/ExecutedPath``: linear BasisCurves.
+- ``/World/Pivots/pivot_k`` (optional): one per turn on the spot of the plan, a linear
+  BasisCurves arc of radius :data:`PIVOT_ARC_RADIUS_M` about the pivot point from its
+  start heading through its turn, with ``warp_rover:turn_rad`` (the signed turn) and
+  ``warp_rover:pivot`` (x, y, z [m]).
 - ``/World/Particles`` (optional): Points, widths = particle diameters.
 - ``/World/Explored`` (optional): linear BasisCurves, one curve per edge, coloured per curve
   by outcome (:data:`OUTCOME_COLORS`).
@@ -381,6 +385,31 @@ def export_stage(stage: Usd.Stage, path: str | os.PathLike, *, usda: bool = Fals
     return path
 
 
+PIVOT_ARC_RADIUS_M = 0.6
+"""Radius [m] of the arc that marks a pivot in the stage."""
+
+
+def pivot_arc(x: float, y: float, z: float, heading: float, turn: float) -> np.ndarray:
+    """The marker of a turn on the spot at (x, y, z) [m] from ``heading`` through ``turn``
+    [rad]: points (n, 3) on an arc of radius ``PIVOT_ARC_RADIUS_M``, every 5°."""
+    n = max(2, int(math.ceil(abs(turn) / math.radians(5.0))) + 1)
+    a = heading + np.linspace(0.0, turn, n)
+    r = PIVOT_ARC_RADIUS_M
+    return np.column_stack([x + r * np.cos(a), y + r * np.sin(a), np.full(n, z)])
+
+
+def _author_pivots(stage, pivots) -> None:
+    UsdGeom.Scope.Define(stage, "/World/Pivots")
+    for k, (x, y, z, heading, turn) in enumerate(pivots):
+        path = f"/World/Pivots/pivot_{k}"
+        author_curves(stage, path, [pivot_arc(x, y, z, heading, turn)], [_NOMINAL_COLOR], 0.04)
+        prim = stage.GetPrimAtPath(path)
+        prim.CreateAttribute("warp_rover:turn_rad", Sdf.ValueTypeNames.Double).Set(float(turn))
+        prim.CreateAttribute("warp_rover:pivot", Sdf.ValueTypeNames.Double3).Set(
+            Gf.Vec3d(float(x), float(y), float(z))
+        )
+
+
 def _build_stage(
     *,
     heights,
@@ -399,6 +428,7 @@ def _build_stage(
     explored_edges,
     layer_data,
     terrain_mesh,
+    pivots=None,
 ) -> Usd.Stage:
     stage = new_stage(rate_hz=rate_hz, frame_count=body_pose.shape[0], layer_data=layer_data)
 
@@ -413,6 +443,8 @@ def _build_stage(
     ):
         if curve is not None and len(curve) >= 2:
             author_curves(stage, path, [curve], [color], _PATH_WIDTH_M)
+    if pivots is not None and len(pivots):
+        _author_pivots(stage, pivots)
     if particles is not None and len(particles) > 0:
         _author_particles(stage, particles, particle_radius, max_points)
     if explored_edges:
@@ -448,6 +480,7 @@ def write_usd(
     explored_edges: list[tuple[np.ndarray, str]] | None = None,
     usda: bool = False,
     layer_data: dict | None = None,
+    pivots: np.ndarray | None = None,
 ) -> Path:
     """Write the trajectory stage to ``path``, atomically, and return the final path.
 
@@ -481,6 +514,8 @@ def write_usd(
         usda: write the text format instead of the binary crate format.
         layer_data: the root layer's ``customLayerData`` (the terrain's datum keys:
             numbers, strings, lists of numbers).
+        pivots: the plan's turns on the spot, rows (x [m], y [m], z [m], start heading
+            [rad], turn [rad]), shape (K, 5), or None.
 
     Raises:
         ValueError: inconsistent shapes, non-finite values, bad names, shapes or outcomes,
@@ -533,6 +568,9 @@ def write_usd(
         raise ValueError(f"particle_radius must be > 0 with particles, got {particle_radius}")
     if max_points < 1:
         raise ValueError(f"max_points must be >= 1, got {max_points}")
+    if pivots is not None:
+        pivots = np.asarray(pivots, dtype=np.float64).reshape(-1, 5)
+        _check_finite("pivots", pivots)
     edges = None
     if explored_edges is not None:
         edges = []
@@ -561,5 +599,6 @@ def write_usd(
         explored_edges=edges,
         layer_data=layer_data,
         terrain_mesh=terrain_mesh,
+        pivots=pivots,
     )
     return export_stage(stage, path, usda=usda)

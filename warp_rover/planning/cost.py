@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 from ..params import PlannerParams
 from ..sim.types import RolloutResult
-from .segments import Segment
+from .segments import Segment, pivot_time
 
 __all__ = [
     "FailureGrid",
@@ -119,15 +119,20 @@ def edge_cost(
     *,
     cruise: float,
     roughness_m: float,
+    pivot_rate: float = 0.4,
+    pivot_accel: float = 1.0,
 ) -> float:
     """Cost of an edge [s]: its travel time t, plus ``w_slip`` × mean slip × t, ``w_tilt``
     × the largest tilt [deg] and ``w_roughness`` × ``roughness_m`` (``checks.roughness``
     [m]), plus ``reverse_penalty`` × t × the share of the length driven in reverse.
     Without a rollout (``res`` None: physics off), t is the length over the ``cruise``
-    speed [m/s], with no slip or tilt."""
+    speed [m/s] plus each pivot's ``pivot_time`` at ``pivot_rate`` [rad/s] and
+    ``pivot_accel`` [rad/s²], with no slip or tilt. A pivot's simulated t is its turn's
+    time (at the pivot rate) and the stop before it, in the same seconds as driving."""
     p = params
     if res is None:
         t = sum(s.length for s in segments) / cruise
+        t += sum(pivot_time(s.turn, pivot_rate, pivot_accel) for s in segments if s.is_pivot)
         tilt = 0.0
         slip = 0.0
     else:

@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..params import PlannerParams
+from ..params import PlannerParams, pivot_rate
 from .checks import geometric_check, roughness
 from .cost import Goal, heuristic, reverse_fraction
-from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic
-from .segments import sample_segments
+from .heuristics import UNREACHABLE_S, CostToGo, build_cost_to_go, nonholonomic, pivot_distance
+from .segments import pivot_time, sample_segments
 from .successors import analytic_shots, guided_options
 from .types import Candidate, Node
 
@@ -85,6 +85,11 @@ class Guide:
         self.top_speed = top_speed
         self.discs = discs
         self.heading_slack = _SHOT_HEADING_SHARE * goal.heading_tol
+        gains = world.simulator.gains
+        self.pivot_rate = pivot_rate(gains, world.vehicle.params)
+        self.pivot_accel = gains.pivot_accel
+        # A pivot after a drive stops first: the reference's braking ramp [s].
+        self._stop_s = cruise / (2.0 * gains.accel)
         self.cost_to_go: CostToGo | None = None
         self.info: dict = {"kind": params.heuristic}
         if params.heuristic == "terrain":
@@ -132,7 +137,37 @@ class Guide:
             self.cruise,
             reverse=self.p.reverse,
         )
+        if self.p.pivot:
+            h_nh = min(h_nh, self._pivot_h(pose))
         return max(h2d, h_nh)
+
+    def _pivot_h(self, pose) -> float:
+        """``heuristics.pivot_distance`` at ``pose`` [s]."""
+        return pivot_distance(
+            pose,
+            self.goal.pose,
+            (self.goal.position_tol, self.goal.heading_tol),
+            self.cruise,
+            self.pivot_rate,
+            reverse=self.p.reverse,
+            reverse_penalty=self.p.reverse_penalty,
+        )
+
+    def pivot_s(self, turn: float) -> float:
+        """Nominal time [s] of a pivot by ``turn`` [rad] (``segments.pivot_time``)."""
+        return pivot_time(turn, self.pivot_rate, self.pivot_accel)
+
+    def _time_s(self, segs) -> float:
+        """Nominal time [s] of a list of segments to rank ways by, in the proportions
+        of ``nominal_cost``: length over the cruise speed, reverse metres weighted as in
+        the edge cost, and each pivot's time plus the stop before it."""
+        rp = self.p.reverse_penalty
+        return sum(
+            self.pivot_s(sg.turn) + self._stop_s
+            if sg.is_pivot
+            else sg.length * (1.0 + rp * (sg.direction < 0)) / self.cruise
+            for sg in segs
+        )
 
     def nominal_cost(self, c: Candidate) -> float:
         """Estimated cost of candidate edge ``c`` before it is simulated [s]: what the
@@ -149,7 +184,8 @@ class Guide:
         p = self.p
         rough = roughness(self.world.terrain.heightfield, c.segments)
         rev = p.reverse_penalty * length / self.cruise * reverse_fraction(c.segments)
-        return along + p.w_roughness * rough + rev
+        turns = sum(self.pivot_s(sg.turn) for sg in c.segments if sg.is_pivot)
+        return along + p.w_roughness * rough + rev + turns
 
     def guided(
         self, node: Node, *, max_length: float | None = None, goal_radius: float | None = None
@@ -172,12 +208,14 @@ class Guide:
             p.min_turn_radius,
             heading_slack=self.heading_slack,
             goal_radius=goal_radius,
+            pivot=p.pivot,
         )
         options = [o for o in options if o and math.isfinite(c2g.along(sample_segments(o, 0.25)))]
         if not options:
             return None
-        # The shortest that passes the geometric check (one placement batch for all).
-        options.sort(key=lambda o: sum(seg.length for seg in o))
+        # The quickest that passes the geometric check (one placement batch for all);
+        # without pivots, the shortest.
+        options.sort(key=self._time_s)
         reasons = geometric_check(self.world.placer, p, options, self.discs)
         ok = [o for o, why in zip(options, reasons) if not why]
         return Candidate(node, ok[0], name, False) if ok else None
@@ -197,6 +235,7 @@ class Guide:
             reverse=p.reverse,
             reverse_penalty=p.reverse_penalty,
             heading_slack=self.heading_slack,
+            pivot_cost=(lambda segs: self.cruise * self._time_s(segs)) if p.pivot else None,
         )
         c2g = self.cost_to_go
         if c2g is None:

@@ -83,7 +83,7 @@ from .checks import placement_failures
 from .dubins import dubins_shortest
 from .reeds_shepp import reeds_shepp_length
 
-__all__ = ["UNREACHABLE_S", "CostToGo", "build_cost_to_go", "nonholonomic"]
+__all__ = ["UNREACHABLE_S", "CostToGo", "build_cost_to_go", "nonholonomic", "pivot_distance"]
 
 # The most cells of the 2-D grid (whole map or band): 128 x 128, so that a 64 m x 64 m
 # map keeps 0.5 m cells and the build stays within about a second on two cores (about
@@ -686,3 +686,43 @@ def nonholonomic(
             length = dubins_shortest(start, g, min_turn_radius).length
         best = min(best, length)
     return max(best - tol, 0.0) / cruise
+
+
+def pivot_distance(
+    pose,
+    goal_pose,
+    goal_tolerance: tuple[float, float],
+    cruise: float,
+    pivot_rate: float,
+    *,
+    reverse: bool,
+    reverse_penalty: float = 0.0,
+) -> float:
+    """Time [s] of the simplest way into the goal region for a rover that turns on the
+    spot: turn to face the goal position (or away from it, ``reverse``), drive the
+    straight line to its tolerance disc at ``cruise`` [m/s] (reverse metres weighted by
+    1 + ``reverse_penalty``), turn to the goal heading's tolerance; the turns at
+    ``pivot_rate`` [rad/s], with no ramps. A turn inside the disc needs no drive, and a
+    heading inside the tolerance no turn. It is the nominal time of a real motion, not a
+    lower bound; ``Guide.h`` takes the smaller of it and ``nonholonomic``."""
+    gx, gy, gth = goal_pose
+    tol, tol_h = goal_tolerance
+    dx, dy = gx - pose[0], gy - pose[1]
+    d = math.hypot(dx, dy)
+    th = float(pose[2])
+
+    def turn(a: float) -> float:
+        return abs((a + math.pi) % (2 * math.pi) - math.pi)
+
+    def final(heading: float) -> float:
+        return max(turn(gth - heading) - tol_h, 0.0) / pivot_rate
+
+    if d <= tol:
+        return final(th)
+    bearing = math.atan2(dy, dx)
+    drive = (d - tol) / cruise
+    best = turn(bearing - th) / pivot_rate + drive + final(bearing)
+    if reverse:
+        back = turn(bearing + math.pi - th) / pivot_rate
+        best = min(best, back + drive * (1.0 + reverse_penalty) + final(bearing + math.pi))
+    return best

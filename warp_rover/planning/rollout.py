@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..params import cruise_speed
+from ..params import cruise_speed, pivot_rate
 from ..sim.types import RolloutResult, RolloutSpec, Trajectory
 from .segments import Edge, Segment, nominal_duration, sample_segments, segment_end
 
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 __all__ = [
     "PIECE_LENGTH_M",
     "edge_corridor",
+    "edge_duration",
     "edge_spec",
     "plan_pieces",
     "rollout_chains",
@@ -55,12 +56,25 @@ def edge_corridor(world: World, segments, margin: float | None = None) -> np.nda
     return world.footprint_corridor(sample_segments(segments, 0.1), margin)
 
 
+def edge_duration(world: World, segments) -> float:
+    """The nominal duration [s] of the segments on this world: at the cruise speed, and
+    each pivot at the rover's pivot rate (``params.pivot_rate``)."""
+    gains = world.simulator.gains
+    vp = world.vehicle.params
+    return nominal_duration(
+        segments,
+        cruise_speed(world.scene.planner, vp),
+        gains.accel,
+        pivot_rate=pivot_rate(gains, vp),
+        pivot_accel=gains.pivot_accel,
+    )
+
+
 def edge_spec(world: World, edge: Edge, *, slack_s: float = 1.0) -> RolloutSpec:
     """The TRACK rollout of an edge: its corridor, the planner's failure limits, and a
     time limit of ``timeout_factor`` × the nominal duration plus ``slack_s`` [s]."""
     p = world.scene.planner
-    cruise = cruise_speed(p, world.vehicle.params)
-    nominal = nominal_duration(edge.segments, cruise, world.simulator.gains.accel)
+    nominal = edge_duration(world, edge.segments)
     return RolloutSpec(
         state=edge.state,
         mode="track",
@@ -75,7 +89,7 @@ def edge_spec(world: World, edge: Edge, *, slack_s: float = 1.0) -> RolloutSpec:
 def split_segments(segments: list[Segment], max_length: float) -> list[list[Segment]]:
     """The segments cut into consecutive pieces of at most ``max_length`` [m] of path
     each (a segment is cut where a piece ends; its parts keep its curvature and
-    direction), in order."""
+    direction; a pivot, of no length, is never cut), in order."""
     pieces: list[list[Segment]] = []
     cur: list[Segment] = []
     room = max_length
@@ -86,7 +100,7 @@ def split_segments(segments: list[Segment], max_length: float) -> list[list[Segm
             pieces.append(cur)
             cur, room = [], max_length
             seg = Segment(segment_end(head), seg.kappa, seg.length - head.length, seg.direction)
-        if seg.length > 1e-9:
+        if seg.length > 1e-9 or seg.is_pivot:
             cur.append(seg)
             room -= seg.length
     if cur:

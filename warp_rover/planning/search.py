@@ -64,7 +64,7 @@ from .guide import Guide, gentle_radius
 from .open_list import CANDIDATE, NODE, OpenEntry, OpenList
 from .rollout import plan_pieces, rollout_chains, rollout_edges
 from .segments import Edge, Segment, sample_segments, segment_end
-from .successors import lattice_key, primitives
+from .successors import PIVOT_SHOT, lattice_key, pivot_into_goal, pivot_successors, primitives
 from .types import Candidate, EdgeRecord, Node, PlanResult, SearchStats
 
 if TYPE_CHECKING:
@@ -331,13 +331,22 @@ class Planner:
         return s.best_g.get(end_key, math.inf) <= lower
 
     def _expand(self, s: _Search, batch: list[tuple[Node, int]]) -> list[Candidate]:
-        """The primitives of every popped node and, forwards, its guided successor
+        """The primitives of every popped node (forwards, with ``pivot``, also its
+        pivots, and a pivot alone into the goal from within its position tolerance:
+        ``successors.pivot_into_goal``) and, forwards, its guided successor
         (``successors.guided``), less the pruned ones, plus an analytic shot
         (``_shot``)."""
         p = self.p
         cands: list[Candidate] = []
         for n, dirn in batch:
             succ = primitives(n, dirn, p)
+            if p.pivot and dirn > 0:
+                into = pivot_into_goal(
+                    n, self.goal.pose, self.goal.position_tol, self.guide.heading_slack
+                )
+                if into is not None:
+                    cands.append(into)
+                succ.extend(pivot_successors(n))
             # From the start, the guided successor runs the whole route to the goal:
             # when the physics agrees with the 2-D route, the plan is that one rollout,
             # and it is its own validation (``_finish``).
@@ -439,7 +448,7 @@ class Planner:
                 s.edges.append(_record(c, None, res.outcome, res))
                 s.stats.count_failure(res.outcome)
                 self._count_forward_failure(s, c)
-                if c.primitive.startswith(("shot:dubins", "shot:reeds-shepp")):
+                if c.primitive.startswith(("shot:dubins", "shot:reeds-shepp", PIVOT_SHOT)):
                     s.shots_failed += 1
                 # Remember where the physics failed, to steer the search away.
                 s.failures.add(res.end_state.pose)
@@ -453,7 +462,15 @@ class Planner:
                 state = res.end_state
                 end_pose = state.pose
             rough = roughness(self.world.terrain.heightfield, c.segments)
-            g = src.g + edge_cost(c.segments, res, self.p, cruise=self.cruise, roughness_m=rough)
+            g = src.g + edge_cost(
+                c.segments,
+                res,
+                self.p,
+                cruise=self.cruise,
+                roughness_m=rough,
+                pivot_rate=self.guide.pivot_rate,
+                pivot_accel=self.guide.pivot_accel,
+            )
             k = lattice_key(end_pose, self.p)
             if g >= s.best_g.get(k, math.inf) - _G_EPS:
                 # Executable, but its cell is already reached more cheaply: no node.
@@ -679,6 +696,7 @@ def _record(
         duration_s=float(res.duration) if res is not None else 0.0,
         path=sample_segments(c.segments, 0.25)[:, :2],
         detail=detail,
+        kinds=tuple(seg.kind for seg in c.segments),
     )
 
 

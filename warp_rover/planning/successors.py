@@ -1,9 +1,11 @@
 """Successors of a node: the motion primitives, the analytic shot at the goal (Dubins, or
-Reeds–Shepp when reverse is allowed), and the lattice cell a pose falls in.
+Reeds–Shepp when reverse is allowed, and with pivots the ways in that end in a turn on
+the spot), and the lattice cell a pose falls in.
 
 The primitives are circular arcs and straights of curvature {-κmax, -κmax/2, 0, κmax/2,
 κmax} (κmax = 1 / ``min_turn_radius``) over ``primitive_length``, forwards or in reverse,
-started from the node's pose. The lattice only decides which nodes count as the same cell
+started from the node's pose, and pivots (turns on the spot) of ±45° and ±90°. The
+lattice only decides which nodes count as the same cell
 (``best_g``, duplicate pruning); successors start from the simulated pose, off the lattice.
 """
 
@@ -17,7 +19,7 @@ import numpy as np
 from ..params import PlannerParams
 from .dubins import NominalPath, dubins_shortest
 from .reeds_shepp import reeds_shepp_candidates
-from .segments import Segment, path_segments, sample_segments
+from .segments import Segment, path_segments, sample_segments, segment_end
 from .types import Candidate, Node
 
 if TYPE_CHECKING:
@@ -25,6 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "GUIDED",
+    "PIVOT_SHOT",
     "SHOT",
     "SHOT_GUIDED",
     "SHOT_RS",
@@ -34,6 +37,8 @@ __all__ = [
     "guided",
     "guided_options",
     "lattice_key",
+    "pivot_into_goal",
+    "pivot_successors",
     "primitives",
 ]
 
@@ -45,6 +50,19 @@ SHOT_GUIDED = "shot:guided"
 """The primitive name of a guided successor that runs all the way to the goal."""
 GUIDED = "guided"
 """The primitive name (prefix) of a guided successor that stops short of the goal."""
+PIVOT_SHOT = "shot:pivot"
+"""The primitive name of an analytic shot that ends with a turn on the spot to the goal
+heading: a pivot alone inside the goal's position tolerance, pivot–straight–pivot, or a
+Dubins path to the goal position and a pivot."""
+
+# The turns of the pivot primitives [deg]: a quarter turn is what a κmax arc needs 2.4 m
+# for, and half of it the finer step (with 16 heading bins, two bins and four).
+PIVOT_TURNS_DEG = (-90, -45, 45, 90)
+# Arrival headings sampled for a Dubins path that ends with a pivot (every 45°).
+_PIVOT_ARRIVALS = 8
+# A node this share of the goal's position tolerance from it gets a pivot alone into
+# the goal: the pivot holds its position within a few centimetres.
+_PIVOT_IN_TOL_SHARE = 0.75
 
 # Waypoints of a guided successor are about this far apart along the grid route [m].
 _GUIDE_SPACING = 3.0
@@ -78,6 +96,78 @@ def primitives(node: Node, direction: int, params: PlannerParams) -> list[Candid
         out.append(
             Candidate(node, [Segment(tuple(node.pose), k, L, direction)], name, direction < 0)
         )
+    return out
+
+
+def pivot_successors(node: Node) -> list[Candidate]:
+    """Turns on the spot by each of ``PIVOT_TURNS_DEG`` from ``node``; none from a node
+    reached by a pivot (two in a row are one)."""
+    if node.segments and node.segments[-1].is_pivot:
+        return []
+    return [
+        Candidate(node, [Segment.pivot(node.pose, math.radians(a))], f"pivot {a:+d}", False)
+        for a in PIVOT_TURNS_DEG
+    ]
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _pivot_to(pose, goal_heading: float, heading_slack: float) -> Segment | None:
+    """The pivot at ``pose`` to the nearest heading within ``heading_slack`` [rad] of
+    ``goal_heading``; None when the pose's heading is already within it."""
+    err = _wrap(goal_heading - pose[2])
+    if abs(err) <= heading_slack + 1e-9:
+        return None
+    return Segment.pivot(pose, err - math.copysign(heading_slack, err))
+
+
+def pivot_into_goal(node: Node, goal, position_tol: float, heading_slack: float):
+    """A pivot alone to the goal heading (± ``heading_slack`` [rad]) from a node within
+    ``_PIVOT_IN_TOL_SHARE`` of the goal's ``position_tol`` [m], off its heading; else
+    None."""
+    gx, gy, gth = (float(v) for v in goal[:3])
+    if math.hypot(gx - node.pose[0], gy - node.pose[1]) > _PIVOT_IN_TOL_SHARE * position_tol:
+        return None
+    seg = _pivot_to(node.pose, gth, heading_slack)
+    return None if seg is None else Candidate(node, [seg], PIVOT_SHOT, False)
+
+
+def _pivot_shots(node: Node, goal, min_turn_radius: float, reverse: bool, heading_slack: float):
+    """Ways into the goal that end with a pivot to its heading: pivot–straight–pivot
+    (reverse: the straight backwards too), and the Dubins paths to the goal position at
+    ``_PIVOT_ARRIVALS`` arrival headings, each followed by the pivot. Lists of
+    segments."""
+    gx, gy, gth = (float(v) for v in goal[:3])
+    start = tuple(float(v) for v in node.pose)
+    dx, dy = gx - start[0], gy - start[1]
+    d = math.hypot(dx, dy)
+    out: list[list[Segment]] = []
+    if d < 1e-6:
+        return out
+    bearing = math.atan2(dy, dx)
+    for direction, face in ((1, bearing), (-1, bearing + math.pi)):
+        if direction < 0 and not reverse:
+            continue
+        segs: list[Segment] = []
+        first = _pivot_to(start, face, 0.0)
+        if first is not None and abs(first.turn) > math.radians(1.0):
+            segs.append(first)
+        segs.append(Segment((start[0], start[1], face), 0.0, d, direction))
+        last = _pivot_to(segment_end(segs[-1]), gth, heading_slack)
+        if last is not None:
+            segs.append(last)
+        out.append(segs)
+    for k in range(_PIVOT_ARRIVALS):
+        arrival = gth + 2.0 * math.pi * k / _PIVOT_ARRIVALS
+        segs = path_segments(start, dubins_shortest(start, (gx, gy, arrival), min_turn_radius))
+        if not segs:
+            continue
+        last = _pivot_to(segment_end(segs[-1]), gth, heading_slack)
+        if last is not None:
+            segs.append(last)
+        out.append(segs)
     return out
 
 
@@ -115,13 +205,16 @@ def analytic_shots(
     reverse: bool = False,
     reverse_penalty: float = 0.0,
     heading_slack: float = 0.0,
+    pivot_cost=None,
 ) -> list[Candidate]:
     """The analytic shots from ``node`` to the ``goal`` position at the goal heading or
     ± ``heading_slack`` [rad], cheapest first: the shortest Dubins path to each, and,
     when ``reverse`` is allowed, every Reeds–Shepp path with a reverse piece, with
     reverse metres weighted by 1 + ``reverse_penalty`` (the proportion of the edge cost);
-    on a tie the Dubins path and the exact heading come first. Empty when the node
-    already is at the goal pose."""
+    on a tie the Dubins path and the exact heading come first. With ``pivot_cost`` (a
+    list of segments to its weighted length [m]: a pivot as the metres driven in its time,
+    ``Guide``) also the shots that end with a pivot (``_pivot_shots``), ranked by it
+    among the others. Empty when the node already is at the goal pose."""
     start = tuple(node.pose)
     ranked: list[tuple[float, int, NominalPath, str]] = []
     for g in _goal_headings(goal, heading_slack):
@@ -133,10 +226,13 @@ def analytic_shots(
             if any(p.direction < 0 and p.length > 1e-6 for p in path.segments):
                 c = _weighted_length(path, reverse_penalty)
                 ranked.append((c, len(ranked), path, SHOT_RS))
+    if pivot_cost is not None:
+        for segs in _pivot_shots(node, goal, min_turn_radius, reverse, heading_slack):
+            ranked.append((pivot_cost(segs), len(ranked), segs, PIVOT_SHOT))
     ranked.sort(key=lambda r: (round(r[0], 9), r[1]))
     out = []
     for _, _, path, name in ranked:
-        segs = path_segments(node.pose, path)
+        segs = path if isinstance(path, list) else path_segments(node.pose, path)
         if segs:
             out.append(Candidate(node, segs, name, False))
     return out
@@ -172,6 +268,7 @@ def guided_options(
     *,
     heading_slack: float = 0.0,
     goal_radius: float | None = None,
+    pivot: bool = False,
 ) -> tuple[str, list[list[Segment]]]:
     """The ways to follow the 2-D cost-to-go's cheapest grid route from ``node`` for up to
     ``max_length`` [m] (to the ``goal`` pose when it is nearer), as forward Dubins
@@ -184,7 +281,9 @@ def guided_options(
     would otherwise need a loop at the very end). Returns (the primitive name, the
     options); no option when the node's cell has no route. ``goal_radius`` [m] (default
     ``min_turn_radius``): the turning radius of an option that ends at the goal, and its
-    approach pose 2 ``goal_radius`` before it."""
+    approach pose 2 ``goal_radius`` before it. With ``pivot``, an option may also arrive
+    at the goal position headed along the route and turn on the spot to the goal
+    heading."""
     route = cost_to_go.route(node.pose[0], node.pose[1])
     if route is None:
         return GUIDED, []
@@ -215,6 +314,18 @@ def guided_options(
         for d in spacings:
             lead = _through_waypoints(node.pose, pts, s, total - back, d, [approach], r)
             options.append([*lead, Segment(approach, 0.0, back, 1)])
+    if pivot:
+        # Arrive along the route's last stretch, then turn on the spot.
+        a = (
+            np.interp(max(total - _GUIDE_SPACING, 0.0), s, pts[:, 0]),
+            np.interp(max(total - _GUIDE_SPACING, 0.0), s, pts[:, 1]),
+        )
+        arrival = (gx, gy, math.atan2(gy - a[1], gx - a[0]))
+        for d in spacings:
+            lead = _through_waypoints(node.pose, pts, s, total, d, [arrival], r)
+            last = _pivot_to(arrival, float(goal[2]), heading_slack) if lead else None
+            if last is not None:
+                options.append([*lead, last])
     return SHOT_GUIDED, options
 
 

@@ -87,6 +87,7 @@ class EdgeRecord:
         duration_s: simulated duration [s] (0 untried).
         path: the sampled nominal (x, y) [m], (n, 2).
         detail: why a geometric check failed, "dominated", or "".
+        kinds: the kind of each of its segments ("arc", "straight", "pivot").
     """
 
     src: int
@@ -98,6 +99,7 @@ class EdgeRecord:
     duration_s: float
     path: np.ndarray
     detail: str = ""
+    kinds: tuple[str, ...] = ()
 
 
 @dataclass

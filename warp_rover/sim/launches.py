@@ -29,7 +29,7 @@ from ..kernels import contact as kernels_contact
 from ..kernels import control as kernels_control
 from ..kernels import terrain as kernels_terrain
 from ..kernels.types import LANES, WHEEL_COUNT
-from ..params import PlannerParams, SimulationParams, TrackingGains, cruise_speed
+from ..params import PlannerParams, SimulationParams, TrackingGains, cruise_speed, pivot_rate
 from ..terrain.model import TerrainModel
 from ..vehicle.model import GRAVITY, VehicleModel
 from .arrays import (
@@ -116,6 +116,13 @@ def control_params(
     params.yaw_ki = gains.yaw_ki
     params.yaw_int_max = gains.yaw_int_max
     params.yaw_rate_max = gains.yaw_rate_max
+    params.pivot_rate = pivot_rate(gains, v)
+    params.pivot_accel = gains.pivot_accel
+    params.pivot_k_heading = gains.pivot_k_heading
+    params.pivot_k_hold = gains.pivot_k_hold
+    params.pivot_hold_speed = gains.pivot_hold_speed
+    params.pivot_stop_speed = gains.pivot_stop_speed
+    params.pivot_tolerance = math.radians(gains.pivot_tolerance_deg)
     params.replan_period = planner.replan_period
     params.replan_min_remaining = gains.replan_min_remaining
     params.d_max = planner.d_max
