@@ -87,6 +87,10 @@ _REFINE_FACTOR = 3.0
 # Lazy: after each failed guided successor or shot, the whole route from the start is
 # tried again (refined grid, gentler way into the goal), at most this many times.
 _WHOLE_RETRIES = 4
+# A pivot into the goal that turns more than this [rad] is tried with its first step of
+# _PIVOT_STEP_TURN [rad] beside it (``_pivot_due``).
+_PIVOT_STEP = math.radians(60.0)
+_PIVOT_STEP_TURN = math.radians(45.0)
 
 
 @dataclass
@@ -109,6 +113,7 @@ class _Search:
     goal_failed: int = 0  # ways into the goal (shots, guided to the goal) it rejected
     whole_tried: list[float] = field(default_factory=list)  # lengths of whole-route tries
     min_h: float = math.inf  # the smallest h of any node so far [s]
+    pivots_due: list[Candidate] = field(default_factory=list)  # pivots into the goal
     last_log: float = 0.0
 
 
@@ -188,6 +193,11 @@ class Planner:
                 continue
             results = self._simulate(s, survivors)
             goal_node = self._insert(s, survivors, results)
+            while goal_node is None and s.pivots_due:
+                # A node inside the goal's position tolerance, off its heading: its
+                # pivot into the goal is tried at once (Hybrid A*'s analytic expansion).
+                due, s.pivots_due = s.pivots_due, []
+                goal_node = self._insert(s, due, self._simulate(s, due))
             self._queue_reverse(s)
             if goal_node is not None:
                 status = "found"
@@ -332,8 +342,7 @@ class Planner:
 
     def _expand(self, s: _Search, batch: list[tuple[Node, int]]) -> list[Candidate]:
         """The primitives of every popped node (forwards, with ``pivot``, also its
-        pivots, and a pivot alone into the goal from within its position tolerance:
-        ``successors.pivot_into_goal``) and, forwards, its guided successor
+        pivots) and, forwards, its guided successor
         (``successors.guided``), less the pruned ones, plus an analytic shot
         (``_shot``)."""
         p = self.p
@@ -341,11 +350,6 @@ class Planner:
         for n, dirn in batch:
             succ = primitives(n, dirn, p)
             if p.pivot and dirn > 0:
-                into = pivot_into_goal(
-                    n, self.goal.pose, self.goal.position_tol, self.guide.heading_slack
-                )
-                if into is not None:
-                    cands.append(into)
                 succ.extend(pivot_successors(n))
             # From the start, the guided successor runs the whole route to the goal:
             # when the physics agrees with the 2-D route, the plan is that one rollout,
@@ -486,11 +490,45 @@ class Planner:
                 # the search.
                 at_goal_nodes.append(node)
                 continue
+            self._pivot_due(s, node)
             h = self.h(node.pose)
             s.min_h = min(s.min_h, h)
             s.open.push(priority(g, h, node.pose, s.failures, self.p), NODE, nid, 1)
             self._endgame_reverse(s, node)
         return min(at_goal_nodes, key=lambda n: n.g) if at_goal_nodes else None
+
+    def _pivot_due(self, s: _Search, node: Node) -> None:
+        """With ``pivot``: a new node inside the goal's position tolerance (a share of
+        it: ``successors.pivot_into_goal``) but off its heading gets its pivot into the
+        goal, simulated right after this batch, ahead of the open list: a few seconds of
+        rollout that end the search, which the failure penalty of the failed ways into
+        the goal nearby would otherwise keep at the back. A turn of more than
+        ``_PIVOT_STEP`` also gets its first 45° step, whose node then gets its own."""
+        if not self.p.pivot:
+            return
+        into = pivot_into_goal(
+            node, self.goal.pose, self.goal.position_tol, self.guide.heading_slack
+        )
+        if into is None:
+            return
+        due = [into]
+        turn = into.segments[0].turn
+        if abs(turn) > _PIVOT_STEP:
+            # On a slope the rover slides downhill while it turns (about 0.26 m per
+            # radian on 10°), so a large turn may break d_max where steps do not: the
+            # first step too, from whose node the rest is tried again.
+            step = math.copysign(_PIVOT_STEP_TURN, turn)
+            due.append(
+                Candidate(
+                    node,
+                    [Segment.pivot(node.pose, step)],
+                    f"pivot {math.degrees(step):+.0f}",
+                    False,
+                )
+            )
+        for c in self._filter(s, due):
+            c.g_est = node.g + self.guide.nominal_cost(c)
+            s.pivots_due.append(c)
 
     def _learn(self, s: _Search, c: Candidate, res: RolloutResult) -> None:
         """A guided successor or shot the physics rejected. Near the goal (within two

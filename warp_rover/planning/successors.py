@@ -100,14 +100,20 @@ def primitives(node: Node, direction: int, params: PlannerParams) -> list[Candid
 
 
 def pivot_successors(node: Node) -> list[Candidate]:
-    """Turns on the spot by each of ``PIVOT_TURNS_DEG`` from ``node``; none from a node
-    reached by a pivot (two in a row are one)."""
-    if node.segments and node.segments[-1].is_pivot:
-        return []
-    return [
-        Candidate(node, [Segment.pivot(node.pose, math.radians(a))], f"pivot {a:+d}", False)
-        for a in PIVOT_TURNS_DEG
-    ]
+    """Turns on the spot by each of ``PIVOT_TURNS_DEG`` from ``node``; from a node reached
+    by a pivot only those that turn on the same way (not undoing it). Two pivots in a row
+    are one on level ground, but on a slope the rover slides downhill while its wheels
+    skid round (on a 10° slope about 0.26 m per radian turned), so a turn too large for
+    one edge's ``d_max`` can still be made in steps, each from where the last one ended."""
+    last = node.segments[-1] if node.segments else None
+    out = []
+    for a in PIVOT_TURNS_DEG:
+        if last is not None and last.is_pivot and a * last.turn < 0:
+            continue
+        out.append(
+            Candidate(node, [Segment.pivot(node.pose, math.radians(a))], f"pivot {a:+d}", False)
+        )
+    return out
 
 
 def _wrap(a: float) -> float:
