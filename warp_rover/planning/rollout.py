@@ -203,11 +203,17 @@ def plan_pieces(edges: list[list[Segment]]) -> list[list[Segment]]:
     segments) grouped while their path stays within ``PIECE_LENGTH_M``, so a piece ends
     only where one of the plan's edges ended (where the search's rollouts carried their
     state too); an edge longer than that is cut as its own rollout was
-    (:func:`split_segments`)."""
+    (:func:`split_segments`). An edge that starts with a pivot starts a piece: in the
+    search it began from the previous edge's end state, the rover still moving, while
+    inside one rollout a drive followed by a pivot slows to stop at the pivot point
+    (``kernels.control``), which on a slope drifts differently."""
     pieces: list[list[Segment]] = []
     cur: list[Segment] = []
     length = 0.0
     for segs in edges:
+        if cur and segs and segs[0].is_pivot:
+            pieces.append(cur)
+            cur, length = [], 0.0
         edge_length = sum(s.length for s in segs)
         if edge_length > PIECE_LENGTH_M:
             if cur:
