@@ -72,6 +72,11 @@ class DisplayGrid:
     keep_out: np.ndarray
 
 
+_CORRIDOR_CHUNK = 1 << 21
+"""Candidate nodes tested at once by ``TerrainModel.corridor`` (bounds its temporaries
+to about 20 MB)."""
+
+
 @dataclass
 class TerrainModel:
     """Static terrain data of a scene: the height model and the particle grid's settings.
@@ -284,7 +289,8 @@ class TerrainModel:
         """Global ids of the particles within ``radius`` [m] of any point of ``xy`` (M, 2).
 
         Rasterises one disc per point, so it costs O(M · (radius/spacing)²), independent
-        of the map size. Returns sorted unique ids.
+        of the map size: each disc's box of candidate nodes at once, in chunks of points
+        of at most ``_CORRIDOR_CHUNK`` candidates. Returns sorted unique ids.
         """
         s = self.spacing
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
@@ -296,21 +302,34 @@ class TerrainModel:
         hi = np.minimum(hi, [self.nx - 1, self.ny - 1])
         if np.any(hi < lo):
             return np.zeros(0, dtype=np.int64)
-        ii = np.arange(lo[0], hi[0] + 1)
-        jj = np.arange(lo[1], hi[1] + 1)
-        mask = np.zeros((len(jj), len(ii)), dtype=bool)
-        gx = ii * s
-        gy = jj * s
-        for (px, py), r in zip(xy, rad):
-            i0, i1 = np.searchsorted(gx, [px - r, px + r + 1e-12])
-            j0, j1 = np.searchsorted(gy, [py - r, py + r + 1e-12])
-            if i1 <= i0 or j1 <= j0:
-                continue
-            dx = gx[i0:i1] - px
-            dy = gy[j0:j1] - py
-            mask[j0:j1, i0:i1] |= dx[None, :] ** 2 + dy[:, None] ** 2 <= r * r
+        gx = np.arange(lo[0], hi[0] + 1) * s
+        gy = np.arange(lo[1], hi[1] + 1) * s
+        px, py = xy[:, 0], xy[:, 1]
+        # Each disc's nodes: x in [px - r, px + r], y likewise, and inside the circle.
+        i0 = np.searchsorted(gx, px - rad)
+        i1 = np.searchsorted(gx, px + rad + 1e-12)
+        j0 = np.searchsorted(gy, py - rad)
+        j1 = np.searchsorted(gy, py + rad + 1e-12)
+        ni, nj = int((i1 - i0).max()), int((j1 - j0).max())
+        if ni <= 0 or nj <= 0:
+            return np.zeros(0, dtype=np.int64)
+        ci = i0[:, None] + np.arange(ni)[None, :]  # (M, ni) candidate columns
+        cj = j0[:, None] + np.arange(nj)[None, :]  # (M, nj) candidate rows
+        dx = gx[np.minimum(ci, len(gx) - 1)] - px[:, None]
+        dy = gy[np.minimum(cj, len(gy) - 1)] - py[:, None]
+        ok_i = ci < i1[:, None]
+        ok_j = cj < j1[:, None]
+        r2 = rad * rad
+        mask = np.zeros((len(gy), len(gx)), dtype=bool)
+        step = max(1, _CORRIDOR_CHUNK // (ni * nj))
+        for a in range(0, len(xy), step):
+            b = slice(a, a + step)
+            inside = dx[b, None, :] ** 2 + dy[b, :, None] ** 2 <= r2[b, None, None]
+            inside &= ok_i[b, None, :] & ok_j[b, :, None]
+            m, rj, ri = np.nonzero(inside)
+            mask[cj[b][m, rj], ci[b][m, ri]] = True
         jl, il = np.nonzero(mask)
-        return np.sort((jl + lo[1]) * self.nx + (il + lo[0]))
+        return (jl + lo[1]) * self.nx + (il + lo[0])
 
     def corridor_polygon(self, points: np.ndarray) -> np.ndarray:
         """Global ids of the particles inside a polygon ``points`` (n, 2) [m] (even–odd

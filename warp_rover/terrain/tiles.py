@@ -67,6 +67,11 @@ Builder = Callable[[np.ndarray, np.ndarray], TileData]
 """Builds the node data at grid indices (i (cols,), j (rows,)) of one tile."""
 
 
+def _consecutive(index: np.ndarray) -> bool:
+    """Whether ``index`` (1-D) is a run of consecutive increasing integers."""
+    return len(index) < 2 or bool(np.all(np.diff(index) == 1))
+
+
 class TileCache:
     """LRU cache of the particle grid's tiles.
 
@@ -158,6 +163,9 @@ class TileCache:
         ti_all, tj_all = ii // TILE, jj // TILE
         keys = [(int(tj), int(ti)) for tj in np.unique(tj_all) for ti in np.unique(ti_all)]
         pinned = frozenset(keys)
+        # A window's indices are runs of consecutive nodes (repeats only where it is
+        # clamped at the map's edge): each tile's part of a run is a run, copied by slices.
+        runs = _consecutive(ii) and _consecutive(jj)
         out = None
         for tj, ti in keys:
             data = getattr(self.tile((tj, ti), pinned), field)
@@ -165,7 +173,13 @@ class TileCache:
                 out = np.empty((len(jj), len(ii), *data.shape[2:]), data.dtype)
             sj = np.nonzero(tj_all == tj)[0]
             si = np.nonzero(ti_all == ti)[0]
-            out[np.ix_(sj, si)] = data[np.ix_(jj[sj] - tj * TILE, ii[si] - ti * TILE)]
+            if runs:
+                r0, c0 = int(jj[sj[0]]) - tj * TILE, int(ii[si[0]]) - ti * TILE
+                out[sj[0] : sj[-1] + 1, si[0] : si[-1] + 1] = data[
+                    r0 : r0 + len(sj), c0 : c0 + len(si)
+                ]
+            else:
+                out[np.ix_(sj, si)] = data[np.ix_(jj[sj] - tj * TILE, ii[si] - ti * TILE)]
         self._release()
         return out
 
