@@ -282,6 +282,26 @@ def test_corridor_is_exactly_the_disc_union(hills):
         assert np.array_equal(got, want)
 
 
+def test_corridor_with_a_radius_per_point_and_in_chunks(hills, monkeypatch):
+    """The same brute-force union with one radius per point (some zero, some wider than
+    the others' boxes), also when the discs are tested a few points at a time (a
+    candidate budget of 300 nodes: the chunked path of long corridors)."""
+    from warp_rover.terrain import model as terrain_model
+
+    rng = np.random.default_rng(5)
+    x, y = hills.heightfield.node_xy()
+    nodes = np.stack([x.ravel(), y.ravel()], axis=1)
+    xy = rng.uniform(-0.5, 10.5, (40, 2))
+    radius = rng.uniform(0.0, 0.9, 40)
+    radius[::7] = 0.0
+    d2 = ((nodes[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2)
+    want = np.nonzero((d2 <= radius[None, :] ** 2).any(axis=1))[0]
+    assert len(want) > 100
+    assert np.array_equal(hills.corridor(xy, radius), want)
+    monkeypatch.setattr(terrain_model, "_CORRIDOR_CHUNK", 300)
+    assert np.array_equal(hills.corridor(xy, radius), want)
+
+
 def test_local_neighbors(hills):
     """``local_neighbors`` gives, for neighbour k of each corridor particle, its local
     index in the corridor, -1 when it is on the map but outside the corridor, and -2 when
