@@ -99,6 +99,8 @@ def test_fused_launch_equals_the_five_launches_bit_for_bit(worlds, launches_worl
     fused = worlds[1].simulator.run(_specs(worlds[1]))
     for t in (1, 2):
         _assert_same(fused, launches_worlds[t].simulator.run(_specs(launches_worlds[t])))
+    assert all(rb.fused for rb in worlds[1].simulator._cache)
+    assert not any(rb.fused for w in launches_worlds.values() for rb in w.simulator._cache)
     specs = _specs(worlds[1])[:3]
     relaxed = worlds[1].simulator.relax(specs, 300)
     _assert_same(relaxed, launches_worlds[1].simulator.relax(_specs(launches_worlds[1])[:3], 300))

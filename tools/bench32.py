@@ -37,8 +37,7 @@ def main(argv=None):
     for fused in (True, False) if a.five_launches else (True,):
         for batch in a.batches:
             for t in sorted(worlds):
-                sim = worlds[t].simulator
-                sim.fused, sim._cache = fused, []
+                worlds[t].simulator.fused = fused
                 row, _results, _ = _measure_row(worlds[t], edges, batch, t, a.repeats)
                 key = f"{'fused' if fused else 'five_launches'} batch {batch} threads {t}"
                 out[key] = {

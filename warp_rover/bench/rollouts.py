@@ -395,12 +395,11 @@ def _five_launches(worlds: dict[int, World], edges, batch: int, repeats: int, ke
     rows, agree = [], {}
     for threads, world in sorted(worlds.items()):
         sim = world.simulator
-        sim.fused, cached = False, sim._cache
-        sim._cache = []
+        sim.fused = False
         try:
             row, results, _ = _measure_row(world, edges, batch, threads, repeats)
         finally:
-            sim.fused, sim._cache = True, cached
+            sim.fused = True
         rows.append(row)
         agree[str(threads)] = _agreement(kept[(threads, batch)], results)
     return {"runs": rows, "fused_vs_five_launches": agree}

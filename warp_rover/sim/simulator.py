@@ -16,6 +16,8 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
+import warp as wp
+
 from ..kernels.types import LANES
 from ..params import PlannerParams, SimulationParams, TrackingGains
 from ..terrain.model import TerrainModel
@@ -129,9 +131,12 @@ class Simulator:
         """A cached batch that fits ``specs``, or a new one, with capacities rounded up so
         that similar lists reuse it."""
         need = self._need(specs)
+        fused = self.fused and wp.get_device(self.device).is_cpu
         with self._lock:
             for rb in self._cache:
-                if rb.fits(need):
+                # A batch steps the way it was built: one built before ``fused`` changed
+                # is not reused.
+                if rb.fits(need) and rb.fused == fused:
                     return rb
             shape = BatchShape(
                 capacity=_round_up(need.capacity, 4),
