@@ -3,13 +3,15 @@
 A Warp CPU launch costs about 6–8 µs of Python and ctypes before its kernel runs, and that
 part holds the GIL. Replaying the five recorded launches of a step costs each host thread
 about 40 µs a step, and two threads queue for the GIL between launches. ``step_loop``
-runs ``steps`` whole steps in one launch (one kernel thread): each step calls, for every
-rollout of the batch in turn, the same per-rollout functions the five kernels call
+runs ``steps`` whole steps in one launch (one kernel thread): each step takes the
+rollouts one after the other and calls, for each, the same per-rollout functions the
+five kernels call
 (``kernels.control.control_rollout``, ``kernels.terrain.active_set_rollout``,
 ``kernels.contact.contact_wheel``, ``kernels.terrain.terrain_part``,
 ``kernels.bodies.vehicle_rollout``, and with ``damping`` ``kernels.bodies.damping_rollout``),
-in the kernels' order. A rollout's steps see exactly the inputs they see under the
-separate launches (rollouts share no state), so the results are the same bit for bit.
+in the kernels' order. Each function reads and writes only its own rollout's entries,
+so a rollout's step sees exactly the inputs it sees under the separate launches, and the
+results are the same bit for bit; one rollout's state stays in the cache for its step.
 
 It is a CPU path: one kernel thread steps a host thread's rollouts one after the other,
 where a GPU runs the separate launches with a thread per rollout, wheel or block. The
@@ -167,7 +169,6 @@ def step_loop(
                 frame_velocity, frame_wheel_state, frame_wheel_slip, frame_wheel_torque,
                 frame_wheel_load, frame_segment,
             )  # fmt: skip
-        for b in range(loop.lo, loop.hi):
             if even:
                 active_set_rollout(
                     b, active_set, particle_rest, particle_corridor, rollout_active, body_x,
@@ -180,7 +181,6 @@ def step_loop(
                     q1, qd1, active_age, active_anchor, active_flag, active_block,
                     active_block_count, q0, qd0, particle_f,
                 )  # fmt: skip
-        for b in range(loop.lo, loop.hi):
             for w in range(WHEEL_COUNT):
                 if even:
                     contact_wheel(
@@ -196,7 +196,6 @@ def step_loop(
                         particle_dh, qd1, contact_state, contact_delta, particle_f,
                         wheel_f, wheel_t, wheel_load, wheel_state,
                     )  # fmt: skip
-        for b in range(loop.lo, loop.hi):
             for t in range(parts):
                 if even:
                     terrain_part(
@@ -210,15 +209,13 @@ def step_loop(
                         particle_corridor, rollout_active, active_block, active_block_count,
                         body_x, q1, qd1, particle_f, q0, qd0, particle_dh,
                     )  # fmt: skip
-        for b in range(loop.lo, loop.hi):
             vehicle_rollout(
                 b, vehicle, body_mass, body_inertia, connector_a, connector_b, connector_pa,
                 connector_pb, rollout_active, wheel_f, wheel_t, wheel_target, wheel_mode,
                 body_x, body_quat, body_v, body_w, wheel_angle_error, rollout_work, body_f,
                 body_t, wheel_torque,
             )  # fmt: skip
-        if loop.damping != 0:
-            for b in range(loop.lo, loop.hi):
+            if loop.damping != 0:
                 damping_rollout(
                     b, body_mass, body_inertia, rollout_active, body_quat, body_v, body_w,
                     ke_prev, qd0, qd1,
