@@ -77,11 +77,6 @@ def _contact_params() -> ContactParams:
     return params
 
 
-def _flat_normals() -> np.ndarray:
-    """Unit normals of the flat grid's nodes, (NX·NY, 3)."""
-    return np.tile([0.0, 0.0, 1.0], (NX * NY, 1))
-
-
 class _FlatGrid:
     """A flat NY x NX grid at z = 0 with μ everywhere: the node data that
     ``CorridorWindows.tables`` reads (``TerrainModel.window``)."""

@@ -313,7 +313,9 @@ def measure_rollouts(
         rollout ends), ``ratio_batch`` R,
         ``batch_vs_serial`` (B = R against B = 1, per thread count),
         ``thread_scaling`` (2 threads against 1 at B = R), ``kernel_profile`` (1 thread,
-        B = R) and ``cross_check`` (batched = serial, 2 threads = 1).
+        B = R), ``five_launches`` (the B = R rows with the five launches of every step
+        replayed, and their agreement with the fused rows) and ``cross_check`` (batched =
+        serial, 2 threads = 1).
     """
     init_warp("cpu" if worlds is None else next(iter(worlds.values())).device)
     if worlds is None:
@@ -395,11 +397,11 @@ def _five_launches(worlds: dict[int, World], edges, batch: int, repeats: int, ke
     rows, agree = [], {}
     for threads, world in sorted(worlds.items()):
         sim = world.simulator
-        sim.fused = False
+        fused, sim.fused = sim.fused, False
         try:
             row, results, _ = _measure_row(world, edges, batch, threads, repeats)
         finally:
-            sim.fused = True
+            sim.fused = fused
         rows.append(row)
         agree[str(threads)] = _agreement(kept[(threads, batch)], results)
     return {"runs": rows, "fused_vs_five_launches": agree}

@@ -26,7 +26,7 @@ from ..kernels.lanes import vec8
 from ..kernels.types import BODY_COUNT, NEIGHBOR_COUNT, WHEEL_COUNT
 from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
-from .windows import window_blocks
+from .windows import node_window, window_blocks
 
 __all__ = [
     "BatchArrays",
@@ -567,7 +567,7 @@ class BatchArrays:
                 shape,
                 contact_slots,
                 device,
-                (shape.window[0] + 2 * node_margin, shape.window[1] + 2 * node_margin),
+                node_window(shape.window, node_margin),
             ),
             program=ProgramArrays.allocate(shape, device),
             controller=ControllerArrays.allocate(rollouts, device),

@@ -266,14 +266,21 @@ class RolloutBatch:
         self.windows = packed.windows
         self.rollout_count = len(specs)
 
-    def run(self, max_steps: int, check_every: int = 50, pool: Executor | None = None) -> int:
+    def run(
+        self,
+        max_steps: int,
+        check_every: int = 50,
+        pool: Executor | None = None,
+        threads: int | None = None,
+    ) -> int:
         """Step until every rollout is done or ``max_steps``; returns the steps taken.
-        With a ``pool`` (of at least ``len(owners)`` workers) the host threads step the
-        batch together (``sim.threads.run_threads``)."""
+        With a ``pool`` (of at least ``threads`` workers, default ``len(owners)``) the host
+        threads step the batch together (``sim.threads.run_groups``, or ``run_threads``
+        with the five launches, which uses every owner)."""
         start = time.perf_counter()
         if self.fused:
-            threads = len(self.owners) if pool is not None else 1
-            steps = run_groups(self, pool, max_steps, check_every, threads)
+            count = min(threads or len(self.owners), len(self.owners)) if pool is not None else 1
+            steps = run_groups(self, pool, max_steps, check_every, count)
         elif pool is not None and len(self.owners) > 1:
             steps = run_threads(self, pool, max_steps, check_every)
         else:

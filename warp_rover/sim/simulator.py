@@ -24,7 +24,6 @@ from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from .arrays import BatchShape, StaticArrays
 from .rollout_batch import RolloutBatch
-from .threads import split_contiguous
 from .types import RolloutResult, RolloutSpec, record_rate_hz
 from .windows import window_need
 
@@ -33,7 +32,6 @@ __all__ = [
     "MIN_ROLLOUTS_PER_THREAD_LAUNCHES",
     "Simulator",
     "StepLoopObserver",
-    "split_contiguous",
 ]
 
 StepLoopObserver = Callable[[RolloutBatch, float], None]
@@ -172,7 +170,9 @@ class Simulator:
             least = MIN_ROLLOUTS_PER_THREAD if rb.fused else MIN_ROLLOUTS_PER_THREAD_LAUNCHES
         threads = min(self.threads, len(specs) // least) or 1
         rb.run(
-            int(math.ceil(duration / self.sim.dt)) + 10, pool=self._pool if threads > 1 else None
+            int(math.ceil(duration / self.sim.dt)) + 10,
+            pool=self._pool if threads > 1 else None,
+            threads=threads,
         )
         observer = self.on_step_loop
         if observer is not None:
