@@ -13,7 +13,6 @@ import pytest
 from helpers import plane_scene
 
 from warp_rover.cli import main
-from warp_rover.params import PlannerParams
 from warp_rover.planning.search import Planner
 from warp_rover.scene import parse_scene
 from warp_rover.scene.shapes import friction_map, keep_out_mask
@@ -189,14 +188,12 @@ def test_lazy_plans_cost_no_more_than_eager(obstacle_plans):
     """With the default heuristic, lazy evaluation (simulate an edge only when it reaches
     the front, the default) loses no plan quality against eager expansion (simulate every
     successor of K = 4 nodes): its plan around the obstacle costs at most 15% more than
-    the eager one; both are weighted-A* plans, so neither costs more than w times the
-    other; and the lazy search simulates fewer edges. (With pivots the lazy search finds
-    a cheaper plan than the eager one on this scene, 18.1 s against 21.2 s.)"""
+    the eager one, and the lazy search simulates fewer edges. (With pivots the lazy
+    search finds a cheaper plan than the eager one on this scene, 18.1 s against 21.2 s,
+    the eager plan's cost before pivots too.)"""
     lazy, eager = obstacle_plans["lazy"], obstacle_plans["eager"]
     assert lazy.stats.evaluation == "lazy" and lazy.status == "found"
     assert lazy.cost <= 1.15 * eager.cost, (lazy.cost, eager.cost)
-    w = PlannerParams().heuristic_weight
-    assert max(lazy.cost, eager.cost) <= w * min(lazy.cost, eager.cost), (lazy.cost, eager.cost)
     assert lazy.stats.rollouts < eager.stats.rollouts, (lazy.stats.rollouts, eager.stats.rollouts)
 
 

@@ -80,6 +80,7 @@ from ..terrain.model import TerrainModel
 from ..vehicle.model import VehicleModel
 from ..vehicle.placement import Placer
 from .checks import placement_failures
+from .cost import _wrap
 from .dubins import dubins_shortest
 from .reeds_shepp import reeds_shepp_length
 
@@ -712,7 +713,7 @@ def pivot_distance(
     th = float(pose[2])
 
     def turn(a: float) -> float:
-        return abs((a + math.pi) % (2 * math.pi) - math.pi)
+        return abs(_wrap(a))
 
     def final(heading: float) -> float:
         return max(turn(gth - heading) - tol_h, 0.0) / pivot_rate

@@ -526,9 +526,7 @@ class Planner:
                     False,
                 )
             )
-        for c in self._filter(s, due):
-            c.g_est = node.g + self.guide.nominal_cost(c)
-            s.pivots_due.append(c)
+        s.pivots_due.extend(self._filter(s, due))
 
     def _learn(self, s: _Search, c: Candidate, res: RolloutResult) -> None:
         """A guided successor or shot the physics rejected. Near the goal (within two

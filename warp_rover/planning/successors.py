@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..params import PlannerParams
+from .cost import _wrap
 from .dubins import NominalPath, dubins_shortest
 from .reeds_shepp import reeds_shepp_candidates
 from .segments import Segment, path_segments, sample_segments, segment_end
@@ -114,10 +115,6 @@ def pivot_successors(node: Node) -> list[Candidate]:
             Candidate(node, [Segment.pivot(node.pose, math.radians(a))], f"pivot {a:+d}", False)
         )
     return out
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def _pivot_to(pose, goal_heading: float, heading_slack: float) -> Segment | None:
@@ -248,20 +245,11 @@ def analytic_shot(
     node: Node,
     goal,
     min_turn_radius: float,
-    *,
-    reverse: bool = False,
-    reverse_penalty: float = 0.0,
-    heading_slack: float = 0.0,
+    **kw,
 ) -> Candidate | None:
-    """The cheapest of ``analytic_shots``, as in Hybrid A*; None when there is none."""
-    shots = analytic_shots(
-        node,
-        goal,
-        min_turn_radius,
-        reverse=reverse,
-        reverse_penalty=reverse_penalty,
-        heading_slack=heading_slack,
-    )
+    """The cheapest of ``analytic_shots`` (the same keyword arguments), as in Hybrid A*;
+    None when there is none."""
+    shots = analytic_shots(node, goal, min_turn_radius, **kw)
     return shots[0] if shots else None
 
 
