@@ -153,3 +153,23 @@ def test_forest_floor_datum():
     # between samples).
     crop = hf.sample_grid(scene.terrain.spacing)
     assert crop[::10, ::10].min() == pytest.approx(0.0, abs=1e-9) and crop.min() > -0.05
+
+
+def test_a_dem_at_its_own_resolution_accepts_poses_on_the_map_only(tmp_path):
+    """A DEM crop read at its own cells has a height model reaching a cell or more past
+    the map (its interpolation margin): a goal 0.2 m inside the crop's east edge is on
+    the map and accepted, one 0.5 m west of its west edge is off it and refused (both
+    were judged against the height model's corner, 1 m south-west of the map's)."""
+    from warp_rover.errors import InputError
+    from warp_rover.world import World
+
+    np.save(tmp_path / "dem.npy", dem_grid())
+    (tmp_path / "dem.json").write_text(json.dumps({"cell_size_m": CELL}))
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text("dem.npy"), encoding="utf-8")
+    world = World(load_scene(scene), threads=1)
+    hf = world.terrain.heightfield
+    assert tuple(hf.origin) != hf.map_origin == (0.0, 0.0)  # the margin this is about
+    world.require_on_map("goal.pose", (9.8, 3.0, 0.0))
+    with pytest.raises(InputError):
+        world.require_on_map("goal.pose", (-0.5, 3.0, 0.0))

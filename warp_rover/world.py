@@ -131,9 +131,7 @@ class World:
 
         hf = self.terrain.heightfield
         vehicle = self.scene.vehicle if footprint else None
-        require_on_map(
-            self.scene.file, key, pose, hf.size, vehicle=vehicle, origin=tuple(hf.origin)
-        )
+        require_on_map(self.scene.file, key, pose, hf.size, vehicle=vehicle, origin=hf.map_origin)
 
     def settled_state(self, pose, *, seconds: float | None = None) -> VehicleState:
         """The rover at rest at ``pose``, relaxed for ``seconds`` (default
