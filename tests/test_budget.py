@@ -118,3 +118,33 @@ def test_on_demand_estimate_grows_with_the_route_not_the_map(monkeypatch):
     assert extra == pytest.approx(scene.planner.max_expansions * EXPANSION_BYTES)
     monkeypatch.setenv(ENV_LIMIT, "4GB")
     check_memory(scene, (3800.0, 3800.0), on_demand=True)
+
+
+def test_a_dem_crop_is_estimated_on_demand_by_default(tmp_path, monkeypatch):
+    """Every caller of ``check_memory`` (the CLI and batch check the scene before the
+    terrain builds) counts a DEM without features as built on demand: a 4 km x 4 km crop
+    at 0.1 m fits in 4 GB, which its whole grid (1.6 G nodes) would not; with a feature
+    the particles are built for the whole map and the same crop is refused."""
+    import numpy as np
+
+    np.save(tmp_path / "dem.npy", np.zeros((40, 40)))
+    (tmp_path / "dem.json").write_text('{"cell_size_m": 100.0}')
+    data = {
+        "name": "km-crop",
+        "terrain": {
+            "source": "dem",
+            "spacing": 0.1,
+            "dem": {"path": "dem.npy", "crop": [0.0, 0.0, 4000.0, 4000.0]},
+        },
+        "start": {"pose": [10.0, 10.0, 0.0]},
+        "goal": {"pose": [30.0, 10.0, 0.0]},
+    }
+    scene = parse_scene(data, str(tmp_path / "s.toml"), tmp_path)
+    monkeypatch.setenv(ENV_LIMIT, "4GB")
+    assert check_memory(scene).total < 4e9
+    assert estimate_memory(scene, on_demand=False).total > 100e9
+    data["terrain"]["features"] = [
+        {"kind": "bump", "center": [20.0, 20.0], "radius": 1.0, "height": 0.2}
+    ]
+    with pytest.raises(SceneError, match="expected a terrain that fits"):
+        check_memory(parse_scene(data, str(tmp_path / "s.toml"), tmp_path))

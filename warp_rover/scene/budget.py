@@ -36,6 +36,7 @@ from .schema import Scene
 __all__ = [
     "ENV_LIMIT",
     "MemoryEstimate",
+    "builds_on_demand",
     "check_memory",
     "declared_extent",
     "estimate_memory",
@@ -179,20 +180,29 @@ def _raster_bytes(scene: Scene) -> float:
     return 3.0 * size * (4.0 if t.dem.path.suffix.lower() == ".png" else 2.0)
 
 
+def builds_on_demand(scene: Scene) -> bool:
+    """Whether the scene's particles are built on demand, tile by tile: a DEM without
+    features (``terrain.surface``)."""
+    t = scene.terrain
+    return t.source == "dem" and not t.features
+
+
 def estimate_memory(
-    scene: Scene, extent: tuple[float, float] | None = None, *, on_demand: bool = False
+    scene: Scene, extent: tuple[float, float] | None = None, *, on_demand: bool | None = None
 ) -> MemoryEstimate:
     """Estimate the peak memory [bytes] of building ``scene``'s terrain and world and
     planning on it, part by part.
 
     Args:
         extent: (width, height) [m] of the map; default :func:`declared_extent`.
-        on_demand: the particles are built on demand (a DEM without features): count
-            the tile cache's bound and the route instead of the map's area.
+        on_demand: the particles are built on demand: count the tile cache's bound and
+            the route instead of the map's area (default: :func:`builds_on_demand`).
 
     Raises:
         ValueError: no ``extent`` and the scene does not declare one.
     """
+    if on_demand is None:
+        on_demand = builds_on_demand(scene)
     ext = extent if extent is not None else declared_extent(scene)
     if ext is None:
         raise ValueError(f"{scene.file}: the map's extent is in the {scene.terrain.source} file")
@@ -214,7 +224,7 @@ def estimate_memory(
 
 
 def check_memory(
-    scene: Scene, extent: tuple[float, float] | None = None, *, on_demand: bool = False
+    scene: Scene, extent: tuple[float, float] | None = None, *, on_demand: bool | None = None
 ) -> MemoryEstimate:
     """:func:`estimate_memory` then :meth:`MemoryEstimate.check` against
     :func:`memory_limit`; a scene without a declared extent and no ``extent`` passes

@@ -129,7 +129,7 @@ def build_heightfield(scene: Scene, *, device: str = "cpu") -> HeightField:
     s = t.spacing
     # Before any grid: a map too large for memory is bad input (a DEM without features is
     # built on demand, so its area is not what counts).
-    check_memory(scene, on_demand=t.source == "dem" and not t.features)
+    check_memory(scene)
 
     def budget(extent):  # the extent of a source that only its file knows
         return check_memory(scene, extent)
@@ -206,7 +206,7 @@ def _dem_native(scene: Scene) -> HeightField:
         # Only the file knew the extent (a declared crop was checked on entry). The
         # particles are built on demand: the map's area costs the tile cache's bound at
         # most, and the route its corridors (``scene.budget``).
-        check_memory(scene, (crop[2], crop[3]), on_demand=True)
+        check_memory(scene, (crop[2], crop[3]))
     heights, origin, extent = dem_surface(
         grid, cell, crop, scene_file=scene.file, key="terrain.dem.crop"
     )
