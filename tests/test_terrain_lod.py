@@ -26,8 +26,6 @@ from warp_rover.terrain.model import build_terrain
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "terrain"
 JEZERO = SHARED / "mars_jezero_hirise_3p7m.npy"
-if not JEZERO.exists():
-    JEZERO = SHARED / "mars_jezero_hirise_3p7m.npy"
 
 # An analytic surface with a known curvature bound: A·sin(kx)·sin(ky) has a Hessian of
 # spectral norm <= A·k², so linear (triangles) and bilinear interpolation on a grid of
@@ -213,13 +211,15 @@ pose = [10.0, 4.0, 0.0]
 
 def test_small_map_keeps_its_uniform_mesh(tmp_path):
     """A map of at most DISPLAY_NODES nodes is written as before: the particle nodes'
-    grid (display_grid), one uniform level, its error measured (a few mm at 0.1 m here)."""
+    heights (``node_heights``, what ``display_grid`` gives at stride 1), one uniform
+    level, its error measured (a few mm at 0.1 m here)."""
     (tmp_path / "small.toml").write_text(SMALL)
     model = build_terrain(load_scene(tmp_path / "small.toml"))
     kw, lod = stage_terrain(model, np.array([[2.0, 4.0], [10.0, 4.0]]))
     grid = model.display_grid()
     assert "terrain_mesh" not in kw
-    np.testing.assert_array_equal(kw["heights"], grid.heights)
+    np.testing.assert_array_equal(kw["heights"], model.node_heights())
+    np.testing.assert_array_equal(grid.heights, model.node_heights())
     assert kw["spacing"] == grid.spacing == 0.1
     assert lod["scheme"] == "uniform" and lod["levels"] == 1
     assert lod["spacing_m"] == [0.1]

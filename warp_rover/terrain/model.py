@@ -84,7 +84,7 @@ class TerrainModel:
     The particle grid (one node every ``spacing`` over the map) is virtual: its node data
     (rest positions, gradients, friction, keep-out) are built on demand, tile by tile,
     by ``tiles`` (:class:`~.tiles.TileCache`). The whole-map arrays (``rest_q``, ``mu``,
-    ``keep_out``, ``node_gradients()``, ``mu_grid()``) are for small maps (tests, tools):
+    ``keep_out``, ``node_heights()``, ``mu_grid()``) are for small maps (tests, tools):
     they build every tile and refuse maps of more than ``FULL_MAP_LIMIT`` nodes.
 
     Attributes:
@@ -271,10 +271,6 @@ class TerrainModel:
     def keep_out(self) -> np.ndarray:
         """True where a node lies in a keep-out zone, (ny, nx) (small maps)."""
         return self._whole("keep")
-
-    def node_gradients(self) -> np.ndarray:
-        """(−∂h/∂x, −∂h/∂y, 1) at every node, (ny·nx, 3) float32 (small maps)."""
-        return self._whole("g").reshape(-1, 3)
 
     def node_heights(self) -> np.ndarray:
         """Surface height at every node [m], (ny, nx) (small maps)."""
