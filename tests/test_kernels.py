@@ -490,3 +490,50 @@ def test_wheel_contact_is_launched_for_every_wheel():
     assert load.shape == (WHEEL_COUNT,)
     assert load[0] > 0.0 and np.all(load[1:] == 0.0)
     assert state[0] == ContactState.GRIP and np.all(state[1:] == ContactState.NONE)
+
+
+def test_surface_past_the_node_window_is_the_map_height_model():
+    """On a 12° plane (a real world, its batch loaded with one edge), ``sample_surface``
+    gives the plane's height and normal between the wheels (the particles at rest), in
+    the node window beside the corridor (its rest heights) and 6–10 m past it, where the
+    contact reads the map's height model (``map_height``) instead: all to 1e-4 m and 1e-4
+    in the normal, heights moved back from the rollout's frame onto the map. A wrong
+    window test, map offset or frame height would put the far points off the plane by
+    metres."""
+    from helpers import plane_world
+
+    from warp_rover.planning.rollout import edge_spec
+    from warp_rover.planning.segments import Edge, Segment
+
+    world = plane_world(
+        threads=1, size=(30.0, 12.0), start=(5.0, 6.0, 0.0), slope=12.0, direction=0.0
+    )
+    start = world.rest_state(world.scene.start)
+    spec = edge_spec(world, Edge(start, [Segment(tuple(start.pose), 0.0, 1.0, 1)]))
+    rb = world.simulator._batch([spec])
+    rb.load([spec])
+    frame = rb.windows.frame[0]
+    pts = np.array([[5.0, 6.0], [5.6, 6.3], [6.5, 8.0], [12.0, 6.0], [15.0, 2.0], [11.0, 10.0]])
+    xy = wp.array((pts - frame[:2]).astype(np.float32), dtype=wp.vec2, device=rb.device)
+    out = (
+        launch_sample_surface(
+            rb.params.contact, rb.static, rb.arrays.particles, rb.arrays.contacts, xy, rollout=0
+        )
+        .numpy()
+        .astype(np.float64)
+    )
+    a = math.radians(12.0)
+    want_z, want_n = world.terrain.heightfield.height_at(pts[:, 0], pts[:, 1])
+    # The plane rises along +x at 12° (the model's own heights, checked analytically).
+    np.testing.assert_allclose(want_z - want_z[0], np.tan(a) * (pts[:, 0] - 5.0), atol=1e-6)
+    np.testing.assert_allclose(out[:, 3] + frame[2], want_z, atol=1e-4)
+    normal = np.array([-math.sin(a), 0.0, math.cos(a)])
+    np.testing.assert_allclose(want_n, np.tile(normal, (len(pts), 1)), atol=1e-6)
+    np.testing.assert_allclose(out[:, :3], want_n, atol=1e-4)
+    # The far points lie past the node window (its 2 m margin around the particles).
+    hy, hx = rb.arrays.contacts.node_height.shape[1:]
+    org = rb.arrays.contacts.window_origin.numpy()[0] - rb.node_margin
+    cells = (pts - org * world.terrain.spacing) / world.terrain.spacing
+    assert (cells[3:, 0] > hx - 1).any() and (
+        (cells[3:, 0] > hx - 1) | (cells[3:, 1] < 0) | (cells[3:, 1] > hy - 1)
+    ).all()
