@@ -184,3 +184,36 @@ def test_robust_plan_reports_its_success_on_held_out_samples(robust_plan):
     ev = world.search_context().evaluator
     assert isinstance(ev, robust.RobustEvaluator)
     assert math.isfinite(result.cost)
+
+
+def test_long_edges_that_fail_on_a_sample_are_rejected_there(monkeypatch):
+    """With a height error (no corner), a 20 m edge that fails on one sample of the first
+    chunk is rejected after that chunk; a 1.5 m one with the same failure runs on all 24
+    and is accepted (one failure is within the allowance)."""
+    fake = FakeRollouts({"long": {2}, "short": {2}}, near_limit={"long", "short"})
+    ev = _evaluator(monkeypatch, fake)
+    ev.hardest = None
+    ev.height_error = True
+    long_, short = ev.evaluate([_edge("long", length=20.0), _edge("short")])
+    assert long_.outcome == Outcome.SLIP and len(long_.rollouts) == 1 + robust.SAMPLE_CHUNK
+    assert short.outcome == Outcome.OK and len(short.rollouts) == 1 + 24
+
+
+def test_the_screen_runs_the_corner_then_the_map_and_never_the_samples(monkeypatch):
+    """``screen`` (the goal funnel's verdicts): an edge that holds at the hardest corner
+    is accepted on that run, with its time; one that fails there is judged by its run on
+    the map, whether that succeeds or fails; no sample runs."""
+    fake = FakeRollouts({"fails": {"map", "hard"}, "tight": {"hard", 1, 2}})
+    ev = _evaluator(monkeypatch, fake)
+    bad, good, tight = ev.screen([_edge("fails"), _edge("easy"), _edge("tight")])
+    assert fake.runs == 3 + 2
+    assert bad.outcome == Outcome.SLIP and tight.outcome == Outcome.OK
+    assert good.outcome == Outcome.OK and good.duration == pytest.approx(2.0 / 0.6)
+    assert tight.duration == pytest.approx(2.0)  # the map's run
+    assert ev.stats.sampled == 0 and ev.stats.rollouts == 5
+    ev.height_error = True  # no corner with a height error: the map alone
+    assert [v.outcome for v in ev.screen([_edge("easy"), _edge("fails")])] == [
+        Outcome.OK,
+        Outcome.SLIP,
+    ]
+    assert fake.runs == 5 + 2

@@ -117,6 +117,12 @@ class EdgeEvaluator(Protocol):
         """What the progress line adds ("" for one rollout per edge)."""
         ...
 
+    def screen(self, edges: list[Edge]) -> list[EdgeEvaluation]:
+        """A cheaper verdict per edge for a screen of many short manoeuvres (the goal
+        funnel) whose survivors are judged again by :meth:`evaluate` when the search
+        takes them. Optional: an evaluator without it is asked to ``evaluate``."""
+        ...
+
 
 class NominalEvaluator:
     """One rollout per edge on the scene's terrain (:mod:`~warp_rover.planning.rollout`).
@@ -145,6 +151,10 @@ class NominalEvaluator:
     def estimate(self, start_state, edges, *, count: int, first: int = 0) -> None:
         """None: the map is taken as exact, there is nothing to estimate."""
         return None
+
+    def screen(self, edges: list[Edge]) -> list[EdgeEvaluation]:
+        """The same as :meth:`evaluate`: one rollout per edge is already the cheapest."""
+        return self.evaluate(edges)
 
     def progress(self) -> str:
         """Nothing: one rollout per edge."""

@@ -23,10 +23,11 @@ and its path pass the geometric check, cross no blocked cell and no ground where
 friction cannot hold the rover (the 2-D cost-to-go's hold ratio at least
 ``_HOLD_LIMIT``), and the 2-D cost-to-go connects its approach pose to the goal. The
 rover is settled at rest at every approach pose in one batch (``SearchContext.rest``)
-and the manoeuvres are simulated by the context's edge evaluator in one batch (the
-pivots one batch per step), so an evaluator that runs several rollouts per edge judges
-the approaches as it judges the search's edges. An approach succeeds when each of its
-rollouts is executable and the last ends inside the goal region.
+and the manoeuvres are simulated by the context's edge evaluator's screen in one batch
+(``EdgeEvaluator.screen``; the pivots one batch per step): the funnel is a screen of
+which manoeuvres are worth trying, and each way through it is judged in full (on an
+uncertain map, on the terrain samples) when the search takes it. An approach succeeds
+when each of its rollouts is executable and the last ends inside the goal region.
 
 **Use** (``goal_approach``): the approach poses that succeeded are the search's
 intermediate goals: the shots aim at them (then run their manoeuvre), the guided
@@ -357,6 +358,10 @@ def _simulate(ctx: SearchContext, approaches: list[Approach], funnel: GoalFunnel
     if not approaches:
         return []
     goal = ctx.goal
+    # The evaluator's screen where it has one: the ways through the funnel are judged
+    # in full when the search takes them, so the funnel only needs to know which
+    # manoeuvres are worth it (on an uncertain map, the hardest corner or the map).
+    judge = getattr(ctx.evaluator, "screen", None) or ctx.evaluator.evaluate
     states = ctx.rest.settle(np.array([a.pose for a in approaches]))
     funnel.settled += len(approaches)
     # Each approach's pending rollouts: drives run whole, pivots a step at a time.
@@ -375,7 +380,7 @@ def _simulate(ctx: SearchContext, approaches: list[Approach], funnel: GoalFunnel
                 edges.append(Edge(cur[k], [Segment.pivot(cur[k].pose, seg.turn)]))
             else:
                 edges.append(Edge(cur[k], list(a.segments)))
-        evaluations = ctx.evaluator.evaluate(edges)
+        evaluations = judge(edges)
         funnel.rollouts += sum(len(e.rollouts) for e in evaluations)
         still = []
         for k, ev in zip(running, evaluations):

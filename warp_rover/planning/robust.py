@@ -23,7 +23,8 @@ the first):
    put on that sample (``uncertainty.onto_sample``), in two chunks (sequential
    testing): the first ``SAMPLE_CHUNK``, then the rest only for an edge that is not
    clear yet (it failed within its allowance, or some run came within half a failure
-   limit).
+   limit). An edge longer than ``SAMPLED_LENGTH_M`` that fails on one sample is
+   rejected there (the long-edge rule of stage 1, for a height error's samples).
 
 The samples are the same for every edge (common random numbers), and each node carries
 the samples its path has not failed on (``EdgeEvaluation.memo``, a bit mask): an edge
@@ -226,10 +227,37 @@ class RobustEvaluator:
             self._sample(edges, pending, nominal, hard, alive, verdicts)
         return verdicts
 
+    def screen(self, edges: list[Edge]) -> list[EdgeEvaluation]:
+        """Stage 1 alone, for a screen of many short manoeuvres (the goal funnel, whose
+        ways in are judged in full by :meth:`evaluate` when the search takes them): each
+        edge on the hardest corner when the table declares a friction error and no
+        height error, else (and where the corner failed) on the map; its verdict is that
+        run's. One batch per stage, at most two rollouts per edge."""
+        if not edges:
+            return []
+        n = len(edges)
+        self.stats.edges += n
+        self.stats.screened += n
+        verdicts: list[EdgeEvaluation | None] = [None] * n
+        if self.hardest is not None and not self.height_error:
+            corner = [Edge(e.state, e.segments, self.hardest) for e in edges]
+            for k, run in enumerate(rollout_edges(self.rollouts, corner)):
+                if run.outcome == Outcome.OK:
+                    verdicts[k] = EdgeEvaluation.of(run)
+            self.stats.rollouts += n
+        rest = [k for k in range(n) if verdicts[k] is None]
+        if rest:
+            runs = rollout_edges(self.rollouts, [edges[k] for k in rest])
+            self.stats.rollouts += len(runs)
+            for k, run in zip(rest, runs):
+                verdicts[k] = EdgeEvaluation.of(run)
+        return verdicts
+
     def _sample(self, edges, pending, nominal, hard, alive, verdicts) -> None:
         """Stage 2 for the ``pending`` edges: the search's samples in chunks (sequential
         testing), each chunk of every pending edge in one batch; ``verdicts`` filled in."""
         runs: dict[int, list[RolloutResult]] = {k: [] for k in pending}
+        given_up: set[int] = set()
         # The samples each edge still lives on, and those it has failed on.
         mask = {k: alive[k] for k in pending}
         open_ = list(pending)
@@ -253,11 +281,17 @@ class RobustEvaluator:
             for k in open_:
                 if bin(mask[k]).count("1") < self.need:
                     continue  # clearly failed: decided
+                if mask[k] != alive[k] and _length(edges[k]) > SAMPLED_LENGTH_M:
+                    # A long edge that failed on a sample is rejected there, as one that
+                    # fails at the hardest corner: its other samples would cost their
+                    # number times its whole length, and shorter edges thread the place.
+                    given_up.add(k)
+                    continue
                 if hi < len(self.samples) and not self._comfortable(runs[k]):
                     still.append(k)  # not clear yet: the next chunk
             open_ = still
         for k in pending:
-            verdicts[k] = self._judge(nominal[k], hard[k], runs[k], mask[k])
+            verdicts[k] = self._judge(nominal[k], hard[k], runs[k], mask[k], k in given_up)
 
     def _comfortable(self, runs: list[RolloutResult]) -> bool:
         """Whether every run of an edge so far succeeded with room to spare (a deviation,
@@ -279,11 +313,13 @@ class RobustEvaluator:
         hard: RolloutResult | None,
         runs: list[RolloutResult],
         alive: int,
+        given_up: bool = False,
     ) -> EdgeEvaluation:
         """The verdict on an edge from its runs on the search's samples: accepted while
-        at least ``need`` samples are alive on its path (``alive``: their bits)."""
+        at least ``need`` samples are alive on its path (``alive``: their bits), unless
+        it was ``given_up`` (a long edge that failed on a sample: rejected)."""
         everything = [nominal, *([hard] if hard is not None else []), *runs]
-        if bin(alive).count("1") < self.need:
+        if given_up or bin(alive).count("1") < self.need:
             failed = [r for r in runs if r.outcome != Outcome.OK]
             worst = Counter(r.outcome for r in failed).most_common(1)[0][0]
             first = next(r for r in failed if r.outcome == worst)
