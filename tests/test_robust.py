@@ -95,7 +95,7 @@ def test_map_failure_and_hardest_success_decide_without_samples(monkeypatch):
     bad, good = ev.evaluate([_edge("fails"), _edge("easy")])
     assert bad.outcome == Outcome.SLIP and good.outcome == Outcome.OK
     assert fake.runs == 3 and len(good.rollouts) == 1 and len(bad.rollouts) == 2
-    assert good.memo == ev.everyone and ev.stats.sampled == 0
+    assert good.memo.alive == ev.everyone and ev.stats.sampled == 0
     assert good.duration == pytest.approx(2.0 / 0.6) and good.extra_cost == 0.0
 
 
@@ -112,7 +112,7 @@ def test_undecided_edges_are_judged_on_the_samples(monkeypatch):
     one, two, other = ev.evaluate([_edge("one"), _edge("two"), _edge("other")])
     assert one.outcome == Outcome.OK and other.outcome == Outcome.OK
     assert two.outcome == Outcome.SLIP
-    assert one.memo == ev.everyone & ~(1 << 3)
+    assert one.memo.alive == ev.everyone & ~(1 << 3)
     assert len(one.rollouts) == 2 + 24
     after = ev.evaluate([_edge("other", memo=one.memo)])[0]
     assert after.outcome == Outcome.SLIP  # samples 3 and 9 lost along the path
@@ -217,3 +217,47 @@ def test_the_screen_runs_the_corner_then_the_map_and_never_the_samples(monkeypat
         Outcome.SLIP,
     ]
     assert fake.runs == 5 + 2
+
+
+class TracingRollouts(FakeRollouts):
+    """FakeRollouts whose runs end in a state marked with their sample (body 0's x is
+    100 + the sample's index; the map's run ends at 0), recording where each run of an
+    edge started (``starts[(name, sample index)]``)."""
+
+    def __init__(self, fails, near_limit=()):
+        super().__init__(fails, near_limit)
+        self.starts = {}
+
+    def __call__(self, rollouts, edges, **kw):
+        out = super().__call__(rollouts, edges, **kw)
+        for e, r in zip(edges, out):
+            index = None if e.sample is None else e.sample.index
+            self.starts[(e.segments[0].name, index)] = e.state
+            end = r.end_state.copy()
+            end.body_x[0, 0] = 0.0 if index is None else 100.0 + index
+            r.end_state = end
+        return out
+
+
+def test_a_path_is_driven_on_each_sample_as_one_run(monkeypatch):
+    """An edge accepted on the samples hands its successor the state each sample's run
+    ended in, and the next edge runs on sample i from there (not from the map's state
+    moved onto it); a sample the edge failed on carries nothing, and an edge decided
+    without samples hands on no sample states."""
+    fake = TracingRollouts({"first": {"hard", 5}, "second": {"hard"}}, near_limit={"first"})
+    ev = _evaluator(monkeypatch, fake)
+    first = ev.evaluate([_edge("first")])[0]
+    assert first.outcome == Outcome.OK
+    assert sorted(first.memo.states) == [i for i in range(24) if i != 5]
+    assert first.memo.states[7].body_x[0, 0] == 107.0
+    second = ev.evaluate([Edge(first.end_state, [Seg("second")], memo=first.memo)])[0]
+    assert second.outcome == Outcome.OK
+    for i in range(robust.SAMPLE_CHUNK):
+        if i == 5:
+            assert ("second", 5) not in fake.starts  # failed on the path: not rerun
+        else:
+            assert fake.starts[("second", i)] is first.memo.states[i]
+    assert fake.starts[("second", None)] is first.end_state  # the map's run: the map's state
+    easy = ev.evaluate([_edge("easy", memo=first.memo)])[0]
+    assert len(easy.rollouts) == 1 and easy.memo.states == {}
+    assert easy.memo.alive == first.memo.alive

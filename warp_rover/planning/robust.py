@@ -19,18 +19,21 @@ the first):
    the risky stretch with shorter edges, whose samples cost little.
 2. **The search's samples.** The rest (an edge that needs some of the mapped grip, or
    whose terrain has a height error, which has no worst sign) runs on the
-   ``robust_samples`` samples of the search's stream, each from the edge's start state
-   put on that sample (``uncertainty.onto_sample``), in two chunks (sequential
+   ``robust_samples`` samples of the search's stream, each from where the path's run on
+   that sample ended (else the edge's start state put on that sample:
+   ``uncertainty.onto_sample``), in two chunks (sequential
    testing): the first ``SAMPLE_CHUNK``, then the rest only for an edge that is not
    clear yet (it failed within its allowance, or some run came within half a failure
    limit). An edge longer than ``SAMPLED_LENGTH_M`` that fails on one sample is
    rejected there (the long-edge rule of stage 1, for a height error's samples).
 
 The samples are the same for every edge (common random numbers), and each node carries
-the samples its path has not failed on (``EdgeEvaluation.memo``, a bit mask): an edge
-runs only on those, and is accepted while at least ``ceil((1 − risk) · N)`` of them
-remain (with the defaults, N = 24 and risk 0.05: 23, one failure along the whole path).
-An edge accepted on the samples keeps the map's end state; its cost adds the spread of
+the samples its path has not failed on and where its runs on them ended
+(``EdgeEvaluation.memo``, a :class:`PathSamples`): an edge runs only on those, each from
+where the path's run on it stands (a path is driven on a sample as one run, as a
+held-out run drives the plan), and is accepted while at least ``ceil((1 − risk) · N)``
+of them remain (with the defaults, N = 24 and risk 0.05: 23, one failure along the whole
+path). An edge accepted on the samples keeps the map's end state; its cost adds the spread of
 the runs it took: ``extra_cost`` is the conditional value at risk of the samples' travel
 costs (the mean of the worst ``CVAR_TAIL`` of them) less the map's. The plan's honest
 success estimate comes from held-out samples (:meth:`RobustEvaluator.estimate`), never
@@ -41,7 +44,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from ..kernels.types import Mode, Outcome
@@ -112,6 +115,24 @@ def _cvar(costs: list[float]) -> float:
     worst = sorted(costs, reverse=True)
     k = max(1, math.ceil(CVAR_TAIL * len(worst) - 1e-9))
     return sum(worst[:k]) / k
+
+
+@dataclass(frozen=True)
+class PathSamples:
+    """What a node carries for the robust evaluator (``EdgeEvaluation.memo``).
+
+    Attributes:
+        alive: the search's samples its path has not failed on (bit i: sample i).
+        states: for the samples its last edge ran on and succeeded, the state that run
+            ended in (sample index → VehicleState): the next edge runs on sample i from
+            there, so that a path is driven on each sample as one run, as the held-out
+            runs drive the plan. A sample its last edge did not run on (an edge decided
+            without samples, or accepted after the first chunk) starts the next edge
+            from the map's state moved onto it (``uncertainty.onto_sample``).
+    """
+
+    alive: int
+    states: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -190,7 +211,7 @@ class RobustEvaluator:
             return []
         n = len(edges)
         self.stats.edges += n
-        alive = [self.everyone if e.memo is None else int(e.memo) for e in edges]
+        alive = [self.everyone if e.memo is None else e.memo.alive for e in edges]
         verdicts: list[EdgeEvaluation | None] = [None] * n
         hard: list[RolloutResult | None] = [None] * n
         if self.hardest is not None and not self.height_error:
@@ -258,6 +279,7 @@ class RobustEvaluator:
         testing), each chunk of every pending edge in one batch; ``verdicts`` filled in."""
         runs: dict[int, list[RolloutResult]] = {k: [] for k in pending}
         given_up: set[int] = set()
+        ended: dict[int, dict[int, VehicleState]] = {k: {} for k in pending}
         # The samples each edge still lives on, and those it has failed on.
         mask = {k: alive[k] for k in pending}
         open_ = list(pending)
@@ -266,9 +288,7 @@ class RobustEvaluator:
             if not jobs:
                 break
             batch = [
-                Edge(
-                    onto_sample(edges[k].state, self.samples[i]), edges[k].segments, self.samples[i]
-                )
+                Edge(self._start_on(edges[k], i), edges[k].segments, self.samples[i])
                 for k, i in jobs
             ]
             results = rollout_edges(self.rollouts, batch)
@@ -277,6 +297,8 @@ class RobustEvaluator:
                 runs[k].append(r)
                 if r.outcome != Outcome.OK:
                     mask[k] &= ~(1 << i)
+                else:
+                    ended[k][i] = r.end_state
             still = []
             for k in open_:
                 if bin(mask[k]).count("1") < self.need:
@@ -291,7 +313,16 @@ class RobustEvaluator:
                     still.append(k)  # not clear yet: the next chunk
             open_ = still
         for k in pending:
-            verdicts[k] = self._judge(nominal[k], hard[k], runs[k], mask[k], k in given_up)
+            verdicts[k] = self._judge(
+                nominal[k], hard[k], runs[k], PathSamples(mask[k], ended[k]), k in given_up
+            )
+
+    def _start_on(self, edge: Edge, i: int) -> VehicleState:
+        """Where edge ``edge`` starts on sample ``i``: the state the path's run on that
+        sample ended in, when its last edge ran there (the path driven on the sample as
+        one run); else the edge's start on the map, moved onto the sample."""
+        carried = edge.memo.states.get(i) if edge.memo is not None else None
+        return carried if carried is not None else onto_sample(edge.state, self.samples[i])
 
     def _comfortable(self, runs: list[RolloutResult]) -> bool:
         """Whether every run of an edge so far succeeded with room to spare (a deviation,
@@ -312,22 +343,23 @@ class RobustEvaluator:
         nominal: RolloutResult,
         hard: RolloutResult | None,
         runs: list[RolloutResult],
-        alive: int,
+        path: PathSamples,
         given_up: bool = False,
     ) -> EdgeEvaluation:
         """The verdict on an edge from its runs on the search's samples: accepted while
-        at least ``need`` samples are alive on its path (``alive``: their bits), unless
-        it was ``given_up`` (a long edge that failed on a sample: rejected)."""
+        at least ``need`` samples are alive on its path (``path``: their bits and the
+        states its runs ended in), unless it was ``given_up`` (a long edge that failed on
+        a sample: rejected)."""
         everything = [nominal, *([hard] if hard is not None else []), *runs]
-        if given_up or bin(alive).count("1") < self.need:
+        if given_up or bin(path.alive).count("1") < self.need:
             failed = [r for r in runs if r.outcome != Outcome.OK]
             worst = Counter(r.outcome for r in failed).most_common(1)[0][0]
             first = next(r for r in failed if r.outcome == worst)
-            return _with_runs(EdgeEvaluation.of(first), everything, alive)
+            return _with_runs(EdgeEvaluation.of(first), everything, path.alive)
         ok = [r for r in runs if r.outcome == Outcome.OK]
         tail = _cvar([_travel_cost(r, self.params) for r in ok]) if ok else 0.0
         extra = max(0.0, tail - _travel_cost(nominal, self.params))
-        return _accepted(nominal, everything, extra, alive)
+        return _accepted(nominal, everything, extra, path)
 
     def progress(self) -> str:
         """The progress line's note: rollouts per judged edge, and the share of edges
@@ -410,7 +442,7 @@ def settle_on(
 
 
 def _accepted(
-    nominal: RolloutResult, runs: list[RolloutResult], extra_cost: float, alive: int
+    nominal: RolloutResult, runs: list[RolloutResult], extra_cost: float, path: PathSamples
 ) -> EdgeEvaluation:
     """An accepted edge: the map's run for its successor, with the spread's cost."""
     base = EdgeEvaluation.of(nominal)
@@ -425,10 +457,12 @@ def _accepted(
         extra_cost=float(extra_cost),
         result=nominal,
         rollouts=tuple(runs),
-        memo=alive,
+        memo=path,
     )
 
 
 def _with_runs(evaluation: EdgeEvaluation, runs: list[RolloutResult], alive: int) -> EdgeEvaluation:
-    """``evaluation`` counting every run the edge took."""
-    return EdgeEvaluation(**{**evaluation.__dict__, "rollouts": tuple(runs), "memo": alive})
+    """``evaluation`` counting every run the edge took; its successor carries the
+    ``alive`` samples and no sample states (none of its runs was on a sample)."""
+    memo = PathSamples(alive, {})
+    return EdgeEvaluation(**{**evaluation.__dict__, "rollouts": tuple(runs), "memo": memo})
