@@ -76,3 +76,16 @@ def test_summary_pools_truths_and_scores_calibration_where_predicted():
     table = format_uncertain_table({"summary": s})
     assert "| robust | 63.3% | 2/3 |" in table
     assert "2 of 2 scenes with a prediction" in table
+
+
+def test_an_infinite_hold_ratio_is_written_null():
+    """A route no friction holds (hold ratio inf) is a fact JSON can hold: null, with
+    ``slippery`` saying why; finite facts pass unchanged and the row is strict JSON."""
+    import json
+
+    from warp_rover.bench.uncertain import json_facts
+
+    facts = json_facts({"slippery": True, "route_hold_ratio": float("inf")})
+    assert facts == {"slippery": True, "route_hold_ratio": None}
+    assert json_facts({"route_hold_ratio": 0.4}) == {"route_hold_ratio": 0.4}
+    json.dumps(facts, allow_nan=False)

@@ -28,15 +28,22 @@ def main(argv=None) -> int:
     ap.add_argument("--indices", type=int, nargs="+")
     ap.add_argument("--out")
     a = ap.parse_args(argv)
+    command = " ".join(["python tools/uncertain_suite.py", *sys.argv[1:]])
+
+    def save(report: dict) -> None:
+        # After every scene, atomically: a run stopped after an hour keeps its rows.
+        if a.out:
+            write_json(a.out, {"provenance": provenance(command), **report})
+
     report = run_uncertain_suite(
-        a.suite, a.seed, truths=a.truths, indices=a.indices, log=lambda m: print(m, file=sys.stderr)
+        a.suite,
+        a.seed,
+        truths=a.truths,
+        indices=a.indices,
+        log=lambda m: print(m, file=sys.stderr),
+        partial=save,
     )
-    report = {
-        "provenance": provenance(" ".join(["python tools/uncertain_suite.py", *sys.argv[1:]])),
-        **report,
-    }
-    if a.out:
-        write_json(a.out, report)
+    save(report)
     print(json.dumps(report["summary"], indent=1))
     return 0
 

@@ -183,6 +183,14 @@ def _truth_labels(world, plan, samples, start) -> list[str]:
     return [run_label(r, goal) for r in runs]
 
 
+def json_facts(facts: dict) -> dict:
+    """A scene's facts as JSON can hold them: a straight route that no friction holds has
+    an infinite hold ratio, written null (``slippery`` already says so)."""
+    return {
+        k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in facts.items()
+    }
+
+
 def plan_uncertain_scene(
     doc: dict, *, truths: int = 20, methods=METHODS, log: Callable | None = None
 ) -> dict:
@@ -196,7 +204,7 @@ def plan_uncertain_scene(
     world = World(scene)
     row: dict = {"name": doc["name"], "kind": doc["description"].split(",")[1].split(":")[0]}
     ok, why, facts = _accept(world)
-    row.update(facts)
+    row.update(json_facts(facts))
     if not ok:
         row["rejected"] = why
         return row
@@ -306,10 +314,12 @@ def run_uncertain_suite(
     methods=METHODS,
     indices=None,
     log: Callable | None = None,
+    partial: Callable[[dict], None] | None = None,
 ) -> dict:
     """Plan scenes ``indices`` (default 0 .. n − 1) of uncertain suite ``seed``: each
     drawn until the suite's test accepts it (at most ``_MAX_DRAWS`` times), planned
-    three ways and scored on ``truths`` truths. The rows and their summary."""
+    three ways and scored on ``truths`` truths. The rows and their summary; ``partial``
+    is handed the report so far after every scene (a long run that stops keeps them)."""
     from .suite import DEMS, _scenes_dir
 
     rows = []
@@ -338,10 +348,16 @@ def run_uncertain_suite(
                 row["draw"] = draw
                 break
         rows.append(row)
+        if partial is not None:
+            partial(_report(n, seed, truths, methods, rows, t_all))
+    return _report(n, seed, truths, methods, rows, t_all)
+
+
+def _report(n, seed, truths, methods, rows, t_all) -> dict:
     return {
         "suite": {"n": n, "seed": seed, "truths": truths, "methods": list(methods)},
         "summary": summarise_uncertain(rows),
-        "rows": rows,
+        "rows": list(rows),
         "wall_s": time.perf_counter() - t_all,
     }
 

@@ -303,9 +303,14 @@ def _bench_uncertain(args, log) -> int:
 
     out = Path(args.out or "out/uncertain-suite.json")
     check_out_dir(str(out.parent), flag="--out (its folder)")
-    report = run_uncertain_suite(args.suite, args.seed or 0, truths=truths, log=log)
     command = f"warp-rover bench --suite {args.suite} --seed {args.seed or 0} --uncertain"
-    write_json(out, {"provenance": provenance(command), **report})
+
+    def save(report: dict) -> None:
+        # After every scene (atomically): a long run that stops keeps the scenes it did.
+        write_json(out, {"provenance": provenance(command), **report})
+
+    report = run_uncertain_suite(args.suite, args.seed or 0, truths=truths, log=log, partial=save)
+    save(report)
     print(format_uncertain_table(report))
     if not args.quiet:
         print(f"bench: wrote {out}", file=sys.stderr)
