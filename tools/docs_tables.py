@@ -121,6 +121,7 @@ RESULT_TITLES = {
     "suite_30_seed12": "fresh seed 12: 30 generated scenes and 6 infeasible ones, defaults",
     "closed_loop": "drives on truths at 100-55% of the map's friction, open and closed loop",
     "uncertain_suite_seed21": "maps declared wrong: nominal, worst-case, robust plans on truths",
+    "drive_uncertain_seed21": "robust drives with replanning on the uncertain suite, μ at 55%",
 }
 
 
@@ -457,6 +458,26 @@ def _uncertain(rep: dict) -> str:
     return format_uncertain_table(rep) + "\n\n" + _table(rows, head)
 
 
+def _drive_uncertain(rep: dict) -> str:
+    rows = [
+        [f"`{r['scene']}`", r["kind"], "yes" if r["reached"] else "no", r["ended"],
+         str(r["replans"]), f"{r['first_plan_wall_s']:.0f}",
+         ", ".join(f"{w:.1f}" for w in r["replan_wall_s"]) or "—"]
+        for r in rep["rows"]
+    ]  # fmt: skip
+    s = rep["summary"]
+    head = ("scene", "kind", "reached", "ended", "replans", "first plan [s]", "replans [s]")
+    second = rep.get("provenance_second_run")
+    tail = (
+        f"\n\n{s['reached']}/{s['drives']} reached; median {s['median_replans']:g} replans "
+        f"per drive (at most {s['max_replans']}); median replan {s['median_replan_wall_s']:.1f} s "
+        f"over {s['replans']} replans."
+    )
+    if second:
+        tail += f" Second run: `{second['command']}`, load {second['machine'].split('load ')[-1].split(', Python')[0]}."
+    return _table(rows, head) + tail
+
+
 def _cold_start(rep: dict) -> str:
     rows = [
         [f"`{r['scene']}`", r["run"], f"{r['wall_s']:.1f}", str(r["modules_compiled"])]
@@ -474,6 +495,7 @@ RENDERERS = {
     "check_scenes": _check_scenes,
     "closed_loop": _closed_loop,
     "cold_start": _cold_start,
+    "drive_uncertain_seed21": _drive_uncertain,
     "uncertain_suite_seed21": _uncertain,
     "fidelity": _fidelity,
     "fidelity_placed_start": _fidelity,
