@@ -474,7 +474,8 @@ def _drive_uncertain(rep: dict) -> str:
         f"over {s['replans']} replans."
     )
     if second:
-        tail += f" Second run: `{second['command']}`, load {second['machine'].split('load ')[-1].split(', Python')[0]}."
+        load = second["machine"].split("load ")[-1].split(", Python")[0]
+        tail += f" Second run: `{second['command']}`, load {load}."
     return _table(rows, head) + tail
 
 
