@@ -80,12 +80,13 @@ def test_summary_pools_truths_and_scores_calibration_where_predicted():
 
 def test_an_infinite_hold_ratio_is_written_null():
     """A route no friction holds (hold ratio inf) is a fact JSON can hold: null, with
-    ``slippery`` saying why; finite facts pass unchanged and the row is strict JSON."""
+    ``slippery`` saying why; finite facts pass unchanged and the row is strict JSON (the
+    facts of the plain suite's scenes and of the uncertain suite's alike)."""
     import json
 
-    from warp_rover.bench.uncertain import json_facts
+    from warp_rover.bench.suite import route_facts
 
-    facts = json_facts({"slippery": True, "route_hold_ratio": float("inf")})
+    facts = route_facts(float("inf"))
     assert facts == {"slippery": True, "route_hold_ratio": None}
-    assert json_facts({"route_hold_ratio": 0.4}) == {"route_hold_ratio": 0.4}
+    assert route_facts(0.4)["route_hold_ratio"] == 0.4
     json.dumps(facts, allow_nan=False)

@@ -141,10 +141,9 @@ def main(argv=None) -> int:
         "fidelity": compare_fidelity(*a.fidelity),
         "bench32": compare_bench(a.bench),
     }
-    doc = rep
-    print(json.dumps(doc, indent=1))
+    print(json.dumps(rep, indent=1))
     if a.json:
-        write_json(a.json, doc)  # atomically: a stopped run leaves no half-written file
+        write_json(a.json, rep)  # atomically: a stopped run leaves no half-written file
     return 0
 
 

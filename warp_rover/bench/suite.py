@@ -327,7 +327,15 @@ def _accept(world) -> tuple[bool, str, dict]:
     t = np.linspace(0.0, 1.0, 200)
     line = ends[0, :2] + t[:, None] * (ends[1, :2] - ends[0, :2])
     ratio = max(float(c2g.hold_ratio[cell(q)]) for q in line)
-    return True, "", {"slippery": bool(ratio >= _HOLD_LIMIT), "route_hold_ratio": ratio}
+    return True, "", route_facts(ratio)
+
+
+def route_facts(ratio: float) -> dict:
+    """A scene's facts from the largest hold ratio along its straight route: whether it
+    crosses ground that cannot hold the rover (``slippery``), and the ratio, null where
+    no friction holds it at all (an infinite ratio: JSON has no infinity)."""
+    finite = math.isfinite(ratio)
+    return {"slippery": bool(ratio >= _HOLD_LIMIT), "route_hold_ratio": ratio if finite else None}
 
 
 def _median(v):

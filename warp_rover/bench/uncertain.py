@@ -183,14 +183,6 @@ def _truth_labels(world, plan, samples, start) -> list[str]:
     return [run_label(r, goal) for r in runs]
 
 
-def json_facts(facts: dict) -> dict:
-    """A scene's facts as JSON can hold them: a straight route that no friction holds has
-    an infinite hold ratio, written null (``slippery`` already says so)."""
-    return {
-        k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in facts.items()
-    }
-
-
 def plan_uncertain_scene(
     doc: dict, *, truths: int = 20, methods=METHODS, log: Callable | None = None
 ) -> dict:
@@ -204,7 +196,7 @@ def plan_uncertain_scene(
     world = World(scene)
     row: dict = {"name": doc["name"], "kind": doc["description"].split(",")[1].split(":")[0]}
     ok, why, facts = _accept(world)
-    row.update(json_facts(facts))
+    row.update(facts)
     if not ok:
         row["rejected"] = why
         return row

@@ -213,14 +213,10 @@ class RobustEvaluator:
         self.stats.edges += n
         alive = [self.everyone if e.memo is None else e.memo.alive for e in edges]
         verdicts: list[EdgeEvaluation | None] = [None] * n
-        hard: list[RolloutResult | None] = [None] * n
-        if self.hardest is not None and not self.height_error:
-            corner = [Edge(e.state, e.segments, self.hardest) for e in edges]
-            hard = rollout_edges(self.rollouts, corner)
-            self.stats.rollouts += n
-            for k, run in enumerate(hard):
-                if run.outcome == Outcome.OK:
-                    verdicts[k] = _with_runs(EdgeEvaluation.of(run), [run], alive[k])
+        hard = self._on_corner(edges)
+        for k, run in enumerate(hard):
+            if run is not None and run.outcome == Outcome.OK:
+                verdicts[k] = _with_runs(EdgeEvaluation.of(run), [run], alive[k])
         # A long edge (a whole-route shot, a guided run) that fails at the corner is
         # rejected as the corner's failure: sampling it would cost robust_samples times
         # its whole length, and the search reaches the same place by shorter edges,
@@ -232,9 +228,7 @@ class RobustEvaluator:
         self.stats.screened += n - len(rest)
         if not rest:
             return verdicts
-        runs = rollout_edges(self.rollouts, [edges[k] for k in rest])
-        self.stats.rollouts += len(runs)
-        nominal: dict[int, RolloutResult] = dict(zip(rest, runs))
+        nominal = dict(zip(rest, self._on_map([edges[k] for k in rest])))
         pending = []
         for k in rest:
             ran = [nominal[k]] + ([hard[k]] if hard[k] is not None else [])
@@ -259,20 +253,27 @@ class RobustEvaluator:
         n = len(edges)
         self.stats.edges += n
         self.stats.screened += n
-        verdicts: list[EdgeEvaluation | None] = [None] * n
-        if self.hardest is not None and not self.height_error:
-            corner = [Edge(e.state, e.segments, self.hardest) for e in edges]
-            for k, run in enumerate(rollout_edges(self.rollouts, corner)):
-                if run.outcome == Outcome.OK:
-                    verdicts[k] = EdgeEvaluation.of(run)
-            self.stats.rollouts += n
-        rest = [k for k in range(n) if verdicts[k] is None]
-        if rest:
-            runs = rollout_edges(self.rollouts, [edges[k] for k in rest])
-            self.stats.rollouts += len(runs)
-            for k, run in zip(rest, runs):
-                verdicts[k] = EdgeEvaluation.of(run)
-        return verdicts
+        hard = self._on_corner(edges)
+        rest = [k for k in range(n) if hard[k] is None or hard[k].outcome != Outcome.OK]
+        on_map = dict(zip(rest, self._on_map([edges[k] for k in rest])))
+        return [EdgeEvaluation.of(on_map.get(k, hard[k])) for k in range(n)]
+
+    def _on_corner(self, edges: list[Edge]) -> list[RolloutResult | None]:
+        """Each edge run on the hardest corner, one batch, when the table declares a
+        friction error and no height error (else no runs: None each)."""
+        if self.hardest is None or self.height_error:
+            return [None] * len(edges)
+        self.stats.rollouts += len(edges)
+        return rollout_edges(
+            self.rollouts, [Edge(e.state, e.segments, self.hardest) for e in edges]
+        )
+
+    def _on_map(self, edges: list[Edge]) -> list[RolloutResult]:
+        """Each edge run on the map, one batch."""
+        if not edges:
+            return []
+        self.stats.rollouts += len(edges)
+        return rollout_edges(self.rollouts, edges)
 
     def _sample(self, edges, pending, nominal, hard, alive, verdicts) -> None:
         """Stage 2 for the ``pending`` edges: the search's samples in chunks (sequential
@@ -462,7 +463,8 @@ def _accepted(
 
 
 def _with_runs(evaluation: EdgeEvaluation, runs: list[RolloutResult], alive: int) -> EdgeEvaluation:
-    """``evaluation`` counting every run the edge took; its successor carries the
-    ``alive`` samples and no sample states (none of its runs was on a sample)."""
+    """``evaluation`` counting every run the edge took, with the ``alive`` samples and no
+    sample states: an edge decided without samples (a successor restarts each sample
+    from its state moved onto it), or a rejected one (no successor)."""
     memo = PathSamples(alive, {})
     return EdgeEvaluation(**{**evaluation.__dict__, "rollouts": tuple(runs), "memo": memo})
