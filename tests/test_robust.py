@@ -184,6 +184,9 @@ def test_robust_plan_reports_its_success_on_held_out_samples(robust_plan):
     ev = world.search_context().evaluator
     assert isinstance(ev, robust.RobustEvaluator)
     assert math.isfinite(result.cost)
+    # The held-out runs' time is a part of the validation's, and of the physics'.
+    w = result.stats.wall_s
+    assert 0.0 < w.estimate <= w.validation <= w.physics <= w.total
 
 
 def test_long_edges_that_fail_on_a_sample_are_rejected_there(monkeypatch):

@@ -73,6 +73,7 @@ def test_summary_pools_truths_and_scores_calibration_where_predicted():
     assert s["robust"]["observed_in_interval"] == 2
     assert s["robust_only_validated"] == 1
     assert s["robust_wall_over_nominal_median"] == pytest.approx(10.0)
+    assert "robust_estimate_share_median" not in s  # rows from before the split
     table = format_uncertain_table({"summary": s})
     assert "| robust | 63.3% | 2/3 |" in table
     assert "2 of 2 scenes with a prediction" in table
@@ -90,3 +91,22 @@ def test_an_infinite_hold_ratio_is_written_null():
     assert facts == {"slippery": True, "route_hold_ratio": None}
     assert route_facts(0.4)["route_hold_ratio"] == 0.4
     json.dumps(facts, allow_nan=False)
+
+
+def test_summary_splits_the_robust_wall_at_its_held_out_estimate():
+    """The price of robustness, where it goes: the median share of the robust wall that
+    the held-out estimate took, and the median robust-over-nominal wall without it."""
+    rows = []
+    for nominal_wall, robust_wall, estimate in (
+        (1.0, 10.0, 8.0),
+        (2.0, 30.0, 20.0),
+        (1.0, 5.0, 1.0),
+    ):
+        robust = _entry(20, wall=robust_wall, pred=(1.0, (0.94, 1.0)))
+        robust["estimate_s"] = estimate
+        rows.append(_row(_entry(20, wall=nominal_wall), _entry(20), robust))
+    s = summarise_uncertain(rows)
+    # Shares 0.8, 0.667, 0.2; ratios without the estimate 2, 5, 4.
+    assert s["robust_estimate_share_median"] == pytest.approx(2.0 / 3.0)
+    assert s["robust_wall_without_estimate_over_nominal_median"] == pytest.approx(4.0)
+    assert s["robust_wall_over_nominal_median"] == pytest.approx(10.0)

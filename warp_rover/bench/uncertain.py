@@ -31,8 +31,9 @@ Each plan is then run open-loop on ``truths`` fresh truths drawn from the declar
 (stream ``Stream.BENCH``, which neither the search nor the validation draws from), each
 from the start settled on it, as a replay runs it; a truth is reached when the run ends
 ok inside the goal tolerance. Per method the row gives the plan's status, cost [s] (as
-planned), wall [s] (search and validation; robust: with its held-out estimate), rollouts,
-the success on truths and, for the robust plan, the predicted success and its interval.
+planned), wall [s] (search and validation; robust: with its held-out estimate, whose
+own share is ``estimate_s``), rollouts, the success on truths and, for the robust plan,
+the predicted success and its interval.
 """
 
 from __future__ import annotations
@@ -225,6 +226,7 @@ def plan_uncertain_scene(
             "validated": bool(result.validated),
             "cost_s": result.cost if math.isfinite(result.cost) else None,
             "wall_s": wall,
+            "estimate_s": result.stats.wall_s.estimate,
             "rollouts": result.stats.rollouts,
             "expansions": result.stats.expansions,
             "truths": truths,
@@ -295,6 +297,20 @@ def summarise_uncertain(rows: list[dict]) -> dict:
         if {"robust", "nominal"} <= set(r["methods"])
     ]
     out["robust_wall_over_nominal_median"] = float(np.median(ratios)) if ratios else None
+    # Where the price goes: the held-out estimate's share of the robust wall, and the
+    # ratio without it (the search and its continuous run alone).
+    split = [
+        (r["methods"]["robust"], r["methods"]["nominal"]["wall_s"])
+        for r in planned
+        if {"robust", "nominal"} <= set(r["methods"]) and "estimate_s" in r["methods"]["robust"]
+    ]
+    if split:
+        out["robust_estimate_share_median"] = float(
+            np.median([e["estimate_s"] / max(e["wall_s"], 1e-9) for e, _ in split])
+        )
+        out["robust_wall_without_estimate_over_nominal_median"] = float(
+            np.median([(e["wall_s"] - e["estimate_s"]) / max(n, 1e-9) for e, n in split])
+        )
     return out
 
 

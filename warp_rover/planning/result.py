@@ -127,13 +127,16 @@ def finish(
         goal_err = goal_error(start_state.pose, goal)
         validated = at_goal(start_state.pose, goal)
     robustness, sample_runs = None, []
+    estimate_s = search.estimate_s
     count = search.params.validation_samples
     if check is not None and goal_node is check.node and check.robustness is not None:
         robustness, sample_runs = check.robustness, check.sample_runs
     elif goal_node is not None and segments and count > 0:
+        t_est = time.perf_counter()
         estimated = evaluator.estimate(
             start_state, [search.nodes[i].segments for i in path_nodes[1:]], count=count
         )
+        estimate_s += time.perf_counter() - t_est
         if estimated is not None:
             robustness, sample_runs = estimated
     t_val = time.perf_counter() - t_val
@@ -143,6 +146,7 @@ def finish(
     w.search = wall - search.physics_s
     # The continuous runs the search made of the plans it found are validation too.
     w.validation = t_val + search.validation_s
+    w.estimate = estimate_s
     return PlanResult(
         status=status,
         nodes=search.nodes,

@@ -244,6 +244,7 @@ class Planner:
         dt = time.perf_counter() - t0
         search.physics_s += dt
         search.validation_s += dt
+        search.estimate_s += dt
         if risky and search.risk_checks > MAX_RISK_RETRIES:
             est = check.robustness
             search.stats.reason = (
@@ -335,6 +336,7 @@ class Search:
         self.banned: dict[tuple[int, tuple[Segment, ...]], Outcome] = {}
         self.dead: set[int] = set()
         self.validation_s = 0.0
+        self.estimate_s = 0.0  # of validation_s: the held-out runs (``Planner.too_risky``)
         self.risk_checks = 0  # held-out blocks used (``Planner.too_risky``)
         self._last_log = 0.0
         self.stats.heuristic = dict(guide.info)

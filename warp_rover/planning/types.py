@@ -117,7 +117,9 @@ class EdgeRecord:
 class WallTimes:
     """Wall-clock time of one search [s]: ``total`` = ``search`` + ``physics``, where
     ``physics`` includes the final ``validation`` and the ``funnel``'s build (when this
-    search built it) and ``search`` the ``heuristic``'s build and the ``goal_check``."""
+    search built it) and ``search`` the ``heuristic``'s build and the ``goal_check``.
+    ``validation`` includes ``estimate``: the held-out runs of the success estimate (on
+    an uncertain map; 0 otherwise)."""
 
     total: float = 0.0
     physics: float = 0.0
@@ -126,6 +128,7 @@ class WallTimes:
     heuristic: float = 0.0
     goal_check: float = 0.0
     funnel: float = 0.0
+    estimate: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
         """The plan.json ``stats.wall_s`` object."""
@@ -137,6 +140,7 @@ class WallTimes:
             "heuristic": self.heuristic,
             "goal_check": self.goal_check,
             "funnel": self.funnel,
+            "estimate": self.estimate,
         }
 
 
