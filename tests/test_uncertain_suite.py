@@ -110,3 +110,6 @@ def test_summary_splits_the_robust_wall_at_its_held_out_estimate():
     assert s["robust_estimate_share_median"] == pytest.approx(2.0 / 3.0)
     assert s["robust_wall_without_estimate_over_nominal_median"] == pytest.approx(4.0)
     assert s["robust_wall_over_nominal_median"] == pytest.approx(10.0)
+    assert "held-out estimate took a median 67%; without it" in format_uncertain_table(
+        {"summary": s}
+    )

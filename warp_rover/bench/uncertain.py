@@ -404,4 +404,11 @@ def format_uncertain_table(report: dict) -> str:
             f"{s['robust_only_validated']}; robust wall / nominal wall, median "
             f"{_fmt(s['robust_wall_over_nominal_median'], '.2f')}×."
         )
+        if "robust_estimate_share_median" in s:
+            lines[-1] += (
+                " Of the robust wall, the held-out estimate took a median "
+                f"{_fmt(s['robust_estimate_share_median'], '.0f', 100)}%; without it, robust "
+                f"wall / nominal wall, median "
+                f"{_fmt(s['robust_wall_without_estimate_over_nominal_median'], '.2f')}×."
+            )
     return "\n".join(lines)
