@@ -121,6 +121,7 @@ RESULT_TITLES = {
     "suite_30_seed12": "fresh seed 12: 30 generated scenes and 6 infeasible ones, defaults",
     "closed_loop": "drives on truths at 100-55% of the map's friction, open and closed loop",
     "uncertain_suite_seed21": "maps declared wrong: nominal, worst-case, robust plans on truths",
+    "uncertain_suite_seed22": "the same on a second fresh seed",
     "drive_uncertain_seed21": "robust drives with replanning on the uncertain suite, μ at 55%",
 }
 
@@ -498,6 +499,7 @@ RENDERERS = {
     "cold_start": _cold_start,
     "drive_uncertain_seed21": _drive_uncertain,
     "uncertain_suite_seed21": _uncertain,
+    "uncertain_suite_seed22": _uncertain,
     "fidelity": _fidelity,
     "fidelity_placed_start": _fidelity,
     "suite_30_seed0": _suite,
