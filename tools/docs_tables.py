@@ -122,6 +122,7 @@ RESULT_TITLES = {
     "closed_loop": "drives on truths at 100-55% of the map's friction, open and closed loop",
     "uncertain_suite_seed21": "maps declared wrong: nominal, worst-case, robust plans on truths",
     "uncertain_suite_seed22": "the same on a second fresh seed",
+    "bench_samples": "a batch of rollouts each on its own terrain sample against the map's",
     "drive_uncertain_seed21": "robust drives with replanning on the uncertain suite, μ at 55%",
 }
 
@@ -480,6 +481,18 @@ def _drive_uncertain(rep: dict) -> str:
     return _table(rows, head) + tail
 
 
+def _bench_samples(rep: dict) -> str:
+    rows = [
+        [name, ", ".join(f"{v:.1f}" for v in r["plain_vehicle_s_per_wall_s"]),
+         ", ".join(f"{v:.1f}" for v in r["mixed_vehicle_s_per_wall_s"]),
+         f"{r['ratio_of_medians']:.3f}"]
+        for name, r in rep["rows"].items()
+    ]  # fmt: skip
+    head = ("host threads", "on the map [veh-s/s]", "each on its sample [veh-s/s]",
+            "mixed / plain (medians)")  # fmt: skip
+    return _table(rows, head)
+
+
 def _cold_start(rep: dict) -> str:
     rows = [
         [f"`{r['scene']}`", r["run"], f"{r['wall_s']:.1f}", str(r["modules_compiled"])]
@@ -494,6 +507,7 @@ def _cold_start(rep: dict) -> str:
 RENDERERS = {
     "bench": _bench,
     "bench_batch": _bench_batch,
+    "bench_samples": _bench_samples,
     "check_scenes": _check_scenes,
     "closed_loop": _closed_loop,
     "cold_start": _cold_start,
