@@ -124,6 +124,7 @@ RESULT_TITLES = {
     "uncertain_suite_seed22": "the same on a second fresh seed",
     "bench_samples": "a batch of rollouts each on its own terrain sample against the map's",
     "drive_uncertain_seed21": "robust drives with replanning on the uncertain suite, μ at 55%",
+    "drive_uncertain_seed22": "the same drives on the suite's seed 22",
 }
 
 
@@ -470,11 +471,13 @@ def _drive_uncertain(rep: dict) -> str:
     s = rep["summary"]
     head = ("scene", "kind", "reached", "ended", "replans", "first plan [s]", "replans [s]")
     second = rep.get("provenance_second_run")
+    wall = s["median_replan_wall_s"]
     tail = (
         f"\n\n{s['reached']}/{s['drives']} reached; median {s['median_replans']:g} replans "
-        f"per drive (at most {s['max_replans']}); median replan {s['median_replan_wall_s']:.1f} s "
-        f"over {s['replans']} replans."
-    )
+        f"per drive (at most {s['max_replans']}); "
+        + (f"median replan {wall:.1f} s over {s['replans']} replans." if wall is not None
+           else "no replan.")
+    )  # fmt: skip
     if second:
         load = second["machine"].split("load ")[-1].split(", Python")[0]
         tail += f" Second run: `{second['command']}`, load {load}."
@@ -512,6 +515,7 @@ RENDERERS = {
     "closed_loop": _closed_loop,
     "cold_start": _cold_start,
     "drive_uncertain_seed21": _drive_uncertain,
+    "drive_uncertain_seed22": _drive_uncertain,
     "uncertain_suite_seed21": _uncertain,
     "uncertain_suite_seed22": _uncertain,
     "fidelity": _fidelity,

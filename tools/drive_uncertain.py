@@ -8,13 +8,15 @@ each patch's edge moved 1 m outward or inward, as ``bench --closed-loop`` draws 
         [--out docs/results/drive_uncertain_seed21.json]
 
 Prints one JSON row per drive (reached, replans, why it ended, the first plan's and each
-replan's wall time) and writes them, with a provenance header, after every drive.
+replan's wall time) and writes them, with a provenance header and their summary
+(``summarise``), after every drive.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
 
@@ -60,8 +62,27 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
         if a.out:
-            write_json(a.out, {"provenance": provenance(command), "rows": rows})
+            write_json(
+                a.out, {"provenance": provenance(command), "rows": rows, "summary": summarise(rows)}
+            )
     return 0
+
+
+def summarise(rows: list[dict]) -> dict:
+    """The drives' summary: how many reached the goal, the replans per drive (median,
+    most, all) and the replans' wall times [s] (sorted, and their median; None when
+    there was no replan)."""
+    walls = sorted(w for r in rows for w in r["replan_wall_s"])
+    counts = [r["replans"] for r in rows]
+    return {
+        "drives": len(rows),
+        "reached": sum(bool(r["reached"]) for r in rows),
+        "median_replans": float(statistics.median(counts)) if counts else None,
+        "max_replans": max(counts, default=0),
+        "replans": len(walls),
+        "median_replan_wall_s": round(statistics.median(walls), 3) if walls else None,
+        "replan_wall_s": walls,
+    }
 
 
 if __name__ == "__main__":
