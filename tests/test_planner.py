@@ -55,6 +55,8 @@ def test_one_edge_plan_is_its_own_validation(flat_world, flat_plan):
     assert again.outcome == r.validation.outcome == Outcome.OK
     assert np.array_equal(again.trajectory.body_pose, r.validation.trajectory.body_pose)
     assert np.array_equal(again.end_state.body_x, r.validation.end_state.body_x)
+    # The map is taken as exact: no held-out runs, so no estimate time.
+    assert r.robustness is None and r.stats.wall_s.estimate == 0.0
 
 
 def test_arcs_past_a_half_circle_are_cut_and_tracked(flat_world):

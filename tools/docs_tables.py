@@ -473,7 +473,9 @@ def _drive_uncertain(rep: dict) -> str:
     second = rep.get("provenance_second_run")
     wall = s["median_replan_wall_s"]
     tail = (
-        f"\n\n{s['reached']}/{s['drives']} reached; median {s['median_replans']:g} replans "
+        f"\n\n{s['reached']}/{s['drives']} reached"
+        + (f" (Wilson 95% [{s['ci95'][0]:.2f}, {s['ci95'][1]:.2f}])" if "ci95" in s else "")
+        + f"; median {s['median_replans']:g} replans "
         f"per drive (at most {s['max_replans']}); "
         + (f"median replan {wall:.1f} s over {s['replans']} replans." if wall is not None
            else "no replan.")

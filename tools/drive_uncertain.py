@@ -9,18 +9,17 @@ each patch's edge moved 1 m outward or inward, as ``bench --closed-loop`` draws 
 
 Prints one JSON row per drive (reached, replans, why it ended, the first plan's and each
 replan's wall time) and writes them, with a provenance header and their summary
-(``summarise``), after every drive.
+(``bench.closed_loop.drive_figures``), after every drive.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 import time
 
-from warp_rover.bench.closed_loop import closed_loop_truth
+from warp_rover.bench.closed_loop import closed_loop_truth, drive_figures
 from warp_rover.bench.machine import provenance
 from warp_rover.bench.suite import _scenes_dir
 from warp_rover.bench.uncertain import generate_uncertain_scene
@@ -63,26 +62,10 @@ def main(argv=None) -> int:
         print(json.dumps(row), flush=True)
         if a.out:
             write_json(
-                a.out, {"provenance": provenance(command), "rows": rows, "summary": summarise(rows)}
+                a.out,
+                {"provenance": provenance(command), "rows": rows, "summary": drive_figures(rows)},
             )
     return 0
-
-
-def summarise(rows: list[dict]) -> dict:
-    """The drives' summary: how many reached the goal, the replans per drive (median,
-    most, all) and the replans' wall times [s] (sorted, and their median; None when
-    there was no replan)."""
-    walls = sorted(w for r in rows for w in r["replan_wall_s"])
-    counts = [r["replans"] for r in rows]
-    return {
-        "drives": len(rows),
-        "reached": sum(bool(r["reached"]) for r in rows),
-        "median_replans": float(statistics.median(counts)) if counts else None,
-        "max_replans": max(counts, default=0),
-        "replans": len(walls),
-        "median_replan_wall_s": round(statistics.median(walls), 3) if walls else None,
-        "replan_wall_s": walls,
-    }
 
 
 if __name__ == "__main__":

@@ -224,11 +224,36 @@ def run_closed_loop(
     return report(n)
 
 
-def summarise_closed_loop(rows: list[dict]) -> list[dict]:
-    """Per (planner, loop, mismatch): drives, reached, the success rate and its Wilson
-    95% interval, the median replans and the median replan wall time [s]."""
+def drive_figures(rows: list[dict]) -> dict:
+    """The figures of a set of drives (rows with ``reached``, ``replans`` and
+    ``replan_wall_s``): drives, reached, the success rate and its Wilson 95% interval,
+    the replans per drive (median, most), the replans' wall times [s] pooled (sorted)
+    and their median; None where there is nothing to take a median of."""
     from ..uncertainty.stats import wilson_interval
 
+    k = sum(bool(r["reached"]) for r in rows)
+    walls = sorted(w for r in rows for w in r["replan_wall_s"])
+    counts = [r["replans"] for r in rows]
+    lo, hi = wilson_interval(k, len(rows))
+    return {
+        "drives": len(rows),
+        "reached": k,
+        "success_rate": round(k / len(rows), 4) if rows else None,
+        "ci95": [round(lo, 4), round(hi, 4)],
+        "median_replans": float(np.median(counts)) if counts else None,
+        "max_replans": max(counts, default=0),
+        "replans": len(walls),
+        "median_replan_wall_s": round(float(np.median(walls)), 3) if walls else None,
+        "replan_wall_s": walls,
+    }
+
+
+def summarise_closed_loop(rows: list[dict]) -> list[dict]:
+    """Per (planner, loop, mismatch): drives, reached, the success rate and its Wilson
+    95% interval, the median replans and the median replan wall time [s]
+    (``drive_figures``)."""
+    keep = ("drives", "reached", "success_rate", "ci95", "median_replans",
+            "median_replan_wall_s")  # fmt: skip
     out = []
 
     def order(t):
@@ -239,20 +264,9 @@ def summarise_closed_loop(rows: list[dict]) -> list[dict]:
         sel = [
             r for r in rows if (r["planner"], r["loop"], r["mismatch"]) == (planner, loop, factor)
         ]
-        k = sum(r["reached"] for r in sel)
-        walls = [w for r in sel for w in r["replan_wall_s"]]
-        lo, hi = wilson_interval(k, len(sel))
-        out.append({
-            "planner": planner,
-            "loop": loop,
-            "mismatch": factor,
-            "drives": len(sel),
-            "reached": k,
-            "success_rate": round(k / len(sel), 4) if sel else None,
-            "ci95": [round(lo, 4), round(hi, 4)],
-            "median_replans": float(np.median([r["replans"] for r in sel])) if sel else None,
-            "median_replan_wall_s": round(float(np.median(walls)), 3) if walls else None,
-        })  # fmt: skip
+        figures = drive_figures(sel)
+        out.append({"planner": planner, "loop": loop, "mismatch": factor,
+                    **{key: figures[key] for key in keep}})  # fmt: skip
     return out
 
 

@@ -136,8 +136,8 @@ def finish(
         estimated = evaluator.estimate(
             start_state, [search.nodes[i].segments for i in path_nodes[1:]], count=count
         )
-        estimate_s += time.perf_counter() - t_est
-        if estimated is not None:
+        if estimated is not None:  # None: the map taken as exact, nothing was run
+            estimate_s += time.perf_counter() - t_est
             robustness, sample_runs = estimated
     t_val = time.perf_counter() - t_val
     w = stats.wall_s

@@ -244,7 +244,8 @@ class Planner:
         dt = time.perf_counter() - t0
         search.physics_s += dt
         search.validation_s += dt
-        search.estimate_s += dt
+        if check.robustness is not None:  # else the map is taken as exact: nothing ran
+            search.estimate_s += dt
         if risky and search.risk_checks > MAX_RISK_RETRIES:
             est = check.robustness
             search.stats.reason = (
